@@ -1,0 +1,152 @@
+"""PCW energy-based damage (paper eqs. 8-12) made non-local, and the damaged stress.
+
+Eq. (9): ``E(D)/E0 = (1 - alpha D) / (1 + beta D)``; eq. (10): the energy release
+``Y = (alpha + beta) E0 eps^2 / (2 (1 + beta D)^2)``; eq. (11): ``Y <= Y_crit(D)``. With
+eq. (12a) (model 1) or (12b) (model 2) the criterion at equality has a closed form D(eps)
+(BAR.md 3.5), so the damage update is explicit and exact:
+
+- model 1, ``alpha = 1, beta = 0``:  ``D = (1/eps - 1/eps_t0) / (1/eps_tu - 1/eps_t0)``
+- model 2, ``alpha = 1, beta = eps_tu/eps_t0 - 1``:  ``D = (eps - eps_t0) / (eps_tu - eps_t0)``
+
+Both give the same bilinear stress-strain law. Non-locality (the role of the kernel averages of
+eq. 8): D is driven by the Shepard average of the tensile equivalent strain over the support.
+Damage is irreversible (D never decreases) and only tension drives it.
+"""
+
+import warp as wp
+
+from warpsph.kernels.spline import KernelParams, cubic_spline
+
+DAMAGE_NONE = wp.constant(0)
+DAMAGE_MODEL_1 = wp.constant(1)
+DAMAGE_MODEL_2 = wp.constant(2)
+
+
+@wp.struct
+class DamageParams:
+    """Constants of the damage law, built once per run on the host."""
+
+    model: wp.int32
+    """0: no damage (elastic), 1: eq. (12a), 2: eq. (12b)."""
+    initial_failure_strain: wp.float32
+    """eps_t0: strain at which damage starts [-]."""
+    critical_failure_strain: wp.float32
+    """eps_tu: strain at which the stress reaches zero [-]."""
+
+
+@wp.struct
+class MaterialParams:
+    """Undamaged isotropic elastic constants."""
+
+    youngs_modulus: wp.float32
+    """E0 [Pa]."""
+    lame_lambda: wp.float32
+    """First Lame constant of the undamaged material [Pa]."""
+    shear_modulus: wp.float32
+    """Second Lame constant mu of the undamaged material [Pa]."""
+    reference_density: wp.float32
+    """rho0 [kg/m^3]."""
+    wave_speed: wp.float32
+    """Longitudinal wave speed of the undamaged material [m/s]."""
+
+
+@wp.func
+def pcw_beta(damage: DamageParams):
+    """beta of eq. (9) for the chosen model [-]."""
+    beta = wp.float32(0.0)
+    if damage.model == DAMAGE_MODEL_2:
+        beta = damage.critical_failure_strain / damage.initial_failure_strain - 1.0
+    return beta
+
+
+@wp.func
+def damage_from_strain(strain: wp.float32, damage: DamageParams):
+    """D solving Y(D, eps) = Y_crit(D) (eqs. 10-12) for a tensile strain eps; 0 below eps_t0."""
+    eps_t0 = damage.initial_failure_strain
+    eps_tu = damage.critical_failure_strain
+    d = wp.float32(0.0)
+    if damage.model == DAMAGE_NONE or strain <= eps_t0:
+        d = 0.0
+    elif strain >= eps_tu:
+        d = 1.0
+    elif damage.model == DAMAGE_MODEL_1:
+        d = (1.0 / strain - 1.0 / eps_t0) / (1.0 / eps_tu - 1.0 / eps_t0)
+    else:
+        d = (strain - eps_t0) / (eps_tu - eps_t0)
+    return wp.clamp(d, 0.0, 1.0)
+
+
+@wp.func
+def stiffness_ratio(d: wp.float32, damage: DamageParams):
+    """E(D)/E0 of eq. (9) with alpha = 1 [-]."""
+    return (1.0 - d) / (1.0 + pcw_beta(damage) * d)
+
+
+@wp.func
+def damaged_stress(strain: wp.mat33, d: wp.float32, material: MaterialParams, damage: DamageParams):
+    """Isotropic elasticity scaled by E(D)/E0: (E(D)/E0) (lambda tr(eps) I + 2 mu eps) [Pa]."""
+    identity = wp.identity(n=3, dtype=wp.float32)
+    elastic = material.lame_lambda * wp.trace(strain) * identity + 2.0 * material.shear_modulus * strain
+    return stiffness_ratio(d, damage) * elastic
+
+
+@wp.kernel
+def evaluate_damage_law(
+    strains: wp.array(dtype=wp.float32),
+    damage: DamageParams,
+    # outputs
+    damage_values: wp.array(dtype=wp.float32),
+    stiffness_ratios: wp.array(dtype=wp.float32),
+):
+    """D(eps) and E(D(eps))/E0 at each strain: lets the host test the device functions."""
+    tid = wp.tid()
+    d = damage_from_strain(strains[tid], damage)
+    damage_values[tid] = d
+    stiffness_ratios[tid] = stiffness_ratio(d, damage)
+
+
+@wp.kernel
+def update_damage_and_stress(
+    grid: wp.uint64,
+    positions: wp.array(dtype=wp.vec3),
+    masses: wp.array(dtype=wp.float32),
+    densities: wp.array(dtype=wp.float32),
+    shepard_sum: wp.array(dtype=wp.float32),
+    equivalent_strain: wp.array(dtype=wp.float32),
+    strain: wp.array(dtype=wp.mat33),
+    deformation_gradient: wp.array(dtype=wp.mat33),
+    old_damage: wp.array(dtype=wp.float32),
+    damage_allowed: wp.array(dtype=wp.int32),
+    kernel: KernelParams,
+    material: MaterialParams,
+    damage: DamageParams,
+    # outputs
+    nonlocal_strain: wp.array(dtype=wp.float32),
+    new_damage: wp.array(dtype=wp.float32),
+    stress_pk1: wp.array(dtype=wp.mat33),
+    stress_cauchy: wp.array(dtype=wp.mat33),
+):
+    """Non-local strain ``sum_j V_j eps_j W_ij / S_i`` [-], D_i = max(D_i_old, D(eps_i_bar)),
+    the first Piola-Kirchhoff stress P_i (the paper's measure) and Cauchy sigma_i = P F^T / J [Pa].
+    """
+    i = wp.tid()
+    x_i = positions[i]
+    average = wp.float32(0.0)
+    query = wp.hash_grid_query(grid, x_i, kernel.support_radius)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        r = wp.length(x_i - positions[j])
+        if r < kernel.support_radius:
+            average += (masses[j] / densities[j]) * equivalent_strain[j] * cubic_spline(r, kernel)
+    average = average / shepard_sum[i]
+
+    d = old_damage[i]
+    if damage_allowed[i] != 0:
+        d = wp.max(d, damage_from_strain(average, damage))
+
+    p = damaged_stress(strain[i], d, material, damage)
+    f = deformation_gradient[i]
+    nonlocal_strain[i] = average
+    new_damage[i] = d
+    stress_pk1[i] = p
+    stress_cauchy[i] = p * wp.transpose(f) / wp.determinant(f)

@@ -1,0 +1,57 @@
+"""Diagnostics read by the host: the instability guard and the centre-station history.
+
+Not physics: the guard reduces one flag per run with an atomic maximum of small integers, which
+is order independent, so CPU and CUDA still agree bit for bit on the physics fields.
+"""
+
+import warp as wp
+
+GUARD_OK = wp.constant(0)
+GUARD_NON_FINITE = wp.constant(1)
+GUARD_TOO_FAST = wp.constant(2)
+
+
+@wp.kernel
+def check_particles(
+    positions: wp.array(dtype=wp.vec3),
+    velocities: wp.array(dtype=wp.vec3),
+    speed_limit: wp.float32,
+    # outputs
+    status: wp.array(dtype=wp.int32),
+    offender: wp.array(dtype=wp.int32),
+):
+    """Raise status to GUARD_NON_FINITE or GUARD_TOO_FAST (|v| > speed_limit [m/s])."""
+    i = wp.tid()
+    x = positions[i]
+    v = velocities[i]
+    code = GUARD_OK
+    finite = wp.isfinite(x[0]) and wp.isfinite(x[1]) and wp.isfinite(x[2])
+    finite = finite and wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])
+    if not finite:
+        code = GUARD_NON_FINITE
+    elif wp.length(v) > speed_limit:
+        code = GUARD_TOO_FAST
+    if code != GUARD_OK:
+        wp.atomic_max(status, 0, code)
+        wp.atomic_max(offender, 0, i)
+
+
+@wp.kernel
+def record_station_history(
+    members: wp.array(dtype=wp.int32),
+    strain: wp.array(dtype=wp.mat33),
+    stress_pk1: wp.array(dtype=wp.mat33),
+    damage: wp.array(dtype=wp.float32),
+    slot: wp.int32,
+    # outputs
+    history: wp.array(dtype=wp.vec3, ndim=1),
+):
+    """history[slot] = (mean strain_xx, mean P_xx [Pa], mean D) over one station's particles.
+
+    One thread: the station holds a cross-section of particles (tens), and a single sequential
+    sum keeps the result identical on every device."""
+    total = wp.vec3(0.0)
+    for k in range(members.shape[0]):
+        p = members[k]
+        total += wp.vec3(strain[p][0, 0], stress_pk1[p][0, 0], damage[p])
+    history[slot] = total / float(members.shape[0])

@@ -1,0 +1,119 @@
+"""Momentum balance (BAR.md 3.7) with the corrected kernel gradient, and artificial viscosity.
+
+Two forms of ``rho dv/dt = div sigma``, with ``grad^W_ij = L_i grad W_ij``:
+
+- difference form (default): ``dv_i/dt = (1/rho_i) sum_j V_j (sigma_j - sigma_i) grad^W_ij``,
+  first-order consistent (exact for a linear stress field), not pairwise antisymmetric.
+- symmetric form: ``dv_i/dt = sum_j m_j (sigma_i/rho_i^2 + sigma_j/rho_j^2) grad^W_ij``.
+- variational form (default): ``dv_i/dt = (1/rho_i) sum_j V_j (sigma_i L_i + sigma_j L_j) grad W_ij``,
+  the negative transpose of the strain operator of :mod:`~warpsph.kernels.kinematics`: the force
+  is minus the derivative of the discrete elastic energy sum_i V_i eps_i:sigma_i/2, so the pair
+  terms are antisymmetric (momentum is conserved exactly) and the scheme cannot gain energy.
+  The difference form, whose operator is not the transpose of the strain operator near a
+  boundary, grows an odd-even instability beside the driven layers of the 3D bar.
+
+Artificial viscosity (Monaghan's linear term), acting on approaching *and* separating pairs so
+that it also damps the odd-even mode at a tensile front (BAR.md 7):
+``Pi_ij = -alpha c h mu_ij / rho_ij``, ``mu_ij = h v_ij.x_ij / (r^2 + 0.01 h^2)``, added as
+``-sum_j m_j Pi_ij grad W_ij`` with the uncorrected, antisymmetric gradient so it conserves
+momentum. It is scaled by ``1 - max(D_i, D_j)``: an open crack transmits no viscous tension.
+
+Hourglass control (Ganzenmueller, CMAME 286, 2015), adapted to the updated-Lagrangian form:
+the corrected gradient cannot see a non-affine (odd-even, zero-energy) displacement, and under
+tension the geometric stiffness of updated-Lagrangian SPH makes such a mode grow (the tensile
+instability). For each pair the separation that F predicts is compared with the actual one,
+``delta_ij = ((F_i + F_j) X_ji / 2 - x_ji) . x_ji / |x_ji|`` with ``X_ji = X_j - X_i``,
+``x_ji = x_j - x_i``, and a central pair force
+``f_i = -gamma E0 sum_j V_i V_j W_ij delta_ij / |X_ji|^2 * x_ji / |x_ji|`` restores the affine
+motion. It vanishes for any linear displacement field (so it keeps first-order consistency),
+is pairwise antisymmetric (momentum is conserved) and is scaled by ``1 - max(D_i, D_j)``.
+"""
+
+import warp as wp
+
+from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
+
+MOMENTUM_DIFFERENCE = wp.constant(0)
+MOMENTUM_SYMMETRIC = wp.constant(1)
+MOMENTUM_VARIATIONAL = wp.constant(2)
+
+
+@wp.struct
+class MomentumParams:
+    """Constants of the momentum pass."""
+
+    form: wp.int32
+    """0: difference form, 1: symmetric form, 2: variational form."""
+    viscosity_alpha: wp.float32
+    """Linear artificial-viscosity coefficient alpha [-]; 0 switches it off."""
+    wave_speed: wp.float32
+    """Sound speed c used in the viscosity [m/s]."""
+    hourglass_coefficient: wp.float32
+    """Hourglass-control strength gamma [-]; 0 switches it off."""
+    youngs_modulus: wp.float32
+    """E0, the stiffness scale of the hourglass force [Pa]."""
+
+
+@wp.kernel
+def compute_acceleration(
+    grid: wp.uint64,
+    positions: wp.array(dtype=wp.vec3),
+    reference_positions: wp.array(dtype=wp.vec3),
+    velocities: wp.array(dtype=wp.vec3),
+    masses: wp.array(dtype=wp.float32),
+    densities: wp.array(dtype=wp.float32),
+    correction: wp.array(dtype=wp.mat33),
+    deformation_gradient: wp.array(dtype=wp.mat33),
+    stress_cauchy: wp.array(dtype=wp.mat33),
+    damage: wp.array(dtype=wp.float32),
+    kernel: KernelParams,
+    momentum: MomentumParams,
+    # outputs
+    acceleration: wp.array(dtype=wp.vec3),
+):
+    """dv_i/dt [m/s^2] from the stress divergence, artificial viscosity and hourglass control."""
+    i = wp.tid()
+    x_i = positions[i]
+    ref_i = reference_positions[i]
+    f_i = deformation_gradient[i]
+    v_i = velocities[i]
+    rho_i = densities[i]
+    sigma_i = stress_cauchy[i]
+    l_i = correction[i]
+    d_i = damage[i]
+    h = kernel.support_radius
+    total = wp.vec3(0.0)
+
+    query = wp.hash_grid_query(grid, x_i, h)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        x_ij = x_i - positions[j]
+        r = wp.length(x_ij)
+        if r < h and j != i:
+            m_j = masses[j]
+            rho_j = densities[j]
+            grad_w = cubic_spline_grad(x_ij, kernel)
+            corrected = l_i * grad_w
+            if momentum.form == MOMENTUM_VARIATIONAL:
+                pair = sigma_i * corrected + stress_cauchy[j] * (correction[j] * grad_w)
+                total += (m_j / (rho_j * rho_i)) * pair
+            elif momentum.form == MOMENTUM_DIFFERENCE:
+                total += (m_j / (rho_j * rho_i)) * ((stress_cauchy[j] - sigma_i) * corrected)
+            else:
+                total += m_j * ((sigma_i / (rho_i * rho_i) + stress_cauchy[j] / (rho_j * rho_j)) * corrected)
+            if momentum.viscosity_alpha > 0.0:
+                mu_ij = h * wp.dot(v_i - velocities[j], x_ij) / (r * r + 0.01 * h * h)
+                intact = 1.0 - wp.max(d_i, damage[j])
+                pi_ij = -momentum.viscosity_alpha * momentum.wave_speed * mu_ij / (0.5 * (rho_i + rho_j))
+                total -= (intact * m_j * pi_ij) * grad_w
+            if momentum.hourglass_coefficient > 0.0:
+                ref_ji = reference_positions[j] - ref_i
+                x_ji = -x_ij
+                bond = x_ji / r
+                predicted = 0.5 * ((f_i + deformation_gradient[j]) * ref_ji)
+                delta = wp.dot(predicted - x_ji, bond)
+                intact = 1.0 - wp.max(d_i, damage[j])
+                stiffness = momentum.hourglass_coefficient * momentum.youngs_modulus / wp.dot(ref_ji, ref_ji)
+                total -= (intact * stiffness * (m_j / (rho_j * rho_i)) * cubic_spline(r, kernel) * delta) * bond
+
+    acceleration[i] = total

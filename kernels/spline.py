@@ -1,0 +1,69 @@
+"""Cubic spline of the paper's eq. (4) and the constants every neighbour pass shares.
+
+``W(r) = 16/(pi h^3) * {1/2 - 3 q^2 + 3 q^3 for q < 1/2; (1 - q)^3 for 1/2 <= q < 1; 0 beyond}``
+with ``q = |x - x'| / h``: here ``h`` is the support radius, as eq. (4) is written.
+"""
+
+import warp as wp
+
+
+@wp.struct
+class KernelParams:
+    """Constants of the smoothing kernel, built once per run on the host."""
+
+    support_radius: wp.float32
+    """Radius h of the spline support, eq. (4) [m]; neighbours lie strictly inside it."""
+    normalisation: wp.float32
+    """16 / (pi h^3) [1/m^3]."""
+
+
+@wp.func
+def cubic_spline(r: wp.float32, kernel: KernelParams):
+    """W(r) of eq. (4) [1/m^3] for a distance r [m]."""
+    q = r / kernel.support_radius
+    w = wp.float32(0.0)
+    if q < 0.5:
+        w = 0.5 - 3.0 * q * q + 3.0 * q * q * q
+    elif q < 1.0:
+        s = 1.0 - q
+        w = s * s * s
+    return kernel.normalisation * w
+
+
+@wp.func
+def cubic_spline_derivative(r: wp.float32, kernel: KernelParams):
+    """dW/dr of eq. (4) [1/m^4]."""
+    q = r / kernel.support_radius
+    dw = wp.float32(0.0)
+    if q < 0.5:
+        dw = -6.0 * q + 9.0 * q * q
+    elif q < 1.0:
+        s = 1.0 - q
+        dw = -3.0 * s * s
+    return kernel.normalisation * dw / kernel.support_radius
+
+
+@wp.func
+def cubic_spline_grad(x_ij: wp.vec3, kernel: KernelParams):
+    """Gradient of W(x_i - x_j) with respect to x_i [1/m^4], given x_ij = x_i - x_j.
+
+    Zero at r = 0, where the spline is flat, so the self term never contributes to a gradient.
+    """
+    r = wp.length(x_ij)
+    if r <= 0.0:
+        return wp.vec3(0.0)
+    return x_ij * (cubic_spline_derivative(r, kernel) / r)
+
+
+@wp.kernel
+def evaluate_spline(
+    distances: wp.array(dtype=wp.float32),
+    kernel: KernelParams,
+    # outputs
+    values: wp.array(dtype=wp.float32),
+    derivatives: wp.array(dtype=wp.float32),
+):
+    """W(r) and dW/dr at each distance: lets the host test the device functions directly."""
+    tid = wp.tid()
+    values[tid] = cubic_spline(distances[tid], kernel)
+    derivatives[tid] = cubic_spline_derivative(distances[tid], kernel)

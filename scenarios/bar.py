@@ -1,0 +1,191 @@
+"""The dynamically pulled strain-softening bar (BAR.md sections 1, 5, 6).
+
+A 3D bar of N x M x M particles on a cubic lattice at cell centres (spacing dx = length / N),
+x from -length/2 to +length/2, both ends pulled outward at the end velocity v. The end layers
+that the kernel support spans (ceil(support/dx) at each end) move rigidly at +-v; damage is kept
+out of the grip zone, within support + dx of the innermost driven layer (BAR.md 3.10 and 7).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from warpsph.model import Model
+from warpsph.params import BarSetup
+
+PROFILE_HEADER = ["x", "damage", "u_x", "v_x", "strain_xx", "stress_xx"]
+CENTRE_HEADER = ["t", "strain_xx", "stress_xx", "damage"]
+WIDTH_FRACTION = 0.5
+"""The damaged zone's width is the length of bar where the section damage exceeds this
+fraction of its peak (BAR.md 7 uses the same measure)."""
+WIDTH_THRESHOLD = 1.0e-3
+"""Second width measure: the length of bar where the section damage exceeds this value."""
+
+
+@dataclass
+class BarGeometry:
+    """Host-side lattice of the bar."""
+
+    positions: np.ndarray
+    """Reference positions X [m], (n, 3)."""
+    station: np.ndarray
+    """Index of each particle's x station, 0..N-1."""
+    station_x: np.ndarray
+    """Reference x of each station [m]."""
+    is_driven: np.ndarray
+    driven_velocity: np.ndarray
+    damage_allowed: np.ndarray
+    centre_members: np.ndarray
+    """Particles of the centre station(s): the one at x = 0 for odd N, the two nearest for even N."""
+
+
+def build_geometry(setup: BarSetup) -> BarGeometry:
+    n, m, dx = setup.particles, setup.resolved_layers, setup.spacing
+    half = setup.half_length
+    station_x = -half + (np.arange(n) + 0.5) * dx
+    across = (np.arange(m) - 0.5 * (m - 1)) * dx
+    sx, sy, sz = np.meshgrid(np.arange(n), np.arange(m), np.arange(m), indexing="ij")
+    station = sx.ravel()
+    positions = np.stack([station_x[station], across[sy.ravel()], across[sz.ravel()]], axis=1)
+
+    driven_layers = setup.driven_layers
+    left, right = station < driven_layers, station >= n - driven_layers
+    is_driven = (left | right).astype(np.int32)
+    velocity = setup.resolved_velocity
+    driven_velocity = np.zeros_like(positions)
+    driven_velocity[left, 0] = -velocity
+    driven_velocity[right, 0] = velocity
+
+    inner_driven_x = half - (driven_layers - 0.5) * dx
+    grip = setup.numerics.support_radius + dx
+    damage_allowed = (inner_driven_x - np.abs(positions[:, 0]) > grip * (1.0 + 1e-6)).astype(np.int32)
+
+    centre_stations = [n // 2] if n % 2 else [n // 2 - 1, n // 2]
+    centre_members = np.flatnonzero(np.isin(station, centre_stations)).astype(np.int32)
+    return BarGeometry(positions, station, station_x, is_driven, driven_velocity, damage_allowed, centre_members)
+
+
+def build_model(setup: BarSetup, geometry: BarGeometry, device) -> Model:
+    volumes = np.full(geometry.positions.shape[0], setup.spacing**3)
+    return Model.from_particles(geometry.positions, volumes, geometry.is_driven, geometry.driven_velocity,
+                                geometry.damage_allowed, setup.spacing, setup.material, setup.numerics, device)
+
+
+def section_average(values: np.ndarray, station: np.ndarray, stations: int) -> np.ndarray:
+    """Mean of a per-particle quantity over each x station's cross-section."""
+    return np.bincount(station, weights=values, minlength=stations) / np.bincount(station, minlength=stations)
+
+
+def profile_columns(geometry: BarGeometry, damage, displacement, velocity, strain_xx, stress_xx) -> list[np.ndarray]:
+    """Columns of profile.csv in PROFILE_HEADER order."""
+    stations = geometry.station_x.shape[0]
+    avg = lambda q: section_average(np.asarray(q, np.float64), geometry.station, stations)  # noqa: E731
+    return [geometry.station_x, avg(damage), avg(displacement[:, 0]), avg(velocity[:, 0]), avg(strain_xx),
+            avg(stress_xx)]
+
+
+def zone_width(x: np.ndarray, damage: np.ndarray, threshold: float) -> float:
+    """Length of bar [m] where the section damage exceeds threshold: stations count dx each."""
+    if x.shape[0] < 2:
+        return 0.0
+    dx = float(x[1] - x[0])
+    return float(np.count_nonzero(damage > threshold) * dx)
+
+
+def damage_summary(x: np.ndarray, damage: np.ndarray) -> dict:
+    peak = float(damage.max())
+    return {
+        "peak_damage": peak,
+        "peak_x": float(x[int(np.argmax(damage))]),
+        "width_half_peak": zone_width(x, damage, WIDTH_FRACTION * peak) if peak > 0.0 else 0.0,
+        "width_above_1e-3": zone_width(x, damage, WIDTH_THRESHOLD),
+    }
+
+
+def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=print) -> dict:
+    """Run the bar, writing bar.pvd + frames, profile.csv, centre.csv and run.json into out_dir.
+
+    Returns the run record (the content of run.json). A run that goes unstable stops, keeps its
+    frames, records the failure in run.json and raises :class:`warpsph.solver.InstabilityError`.
+    """
+    import platform
+    import time as wallclock
+
+    import warp as wp
+
+    from warpsph import __version__
+    from warpsph.output import PvdSeries, write_csv, write_json
+    from warpsph.runner import run, time_step
+
+    started = wallclock.perf_counter()
+    out_dir = Path(out_dir)
+    geometry = build_geometry(setup)
+    model = build_model(setup, geometry, device)
+    dt_cfl, c = time_step(model)
+    end_time = setup.resolved_end_time
+    particles = geometry.positions.shape[0]
+    log(f"bar: {setup.particles} x {setup.resolved_layers} x {setup.resolved_layers} = {particles} particles, "
+        f"dx = {setup.spacing * 1e3:.4g} mm, support = {setup.numerics.support_radius * 1e3:.4g} mm "
+        f"(h = {setup.numerics.smoothing_length * 1e3:.4g} mm, convention {setup.numerics.kernel_support}), "
+        f"v = {setup.resolved_velocity:.4g} m/s, t_end = {end_time * 1e6:.4g} us, device {model.device}")
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    series = PvdSeries(out_dir, "bar")
+    result = run(model, end_time, setup.frames, series, geometry.centre_members, progress=progress)
+
+    record = {
+        "warpsph_version": __version__,
+        "scenario": "bar",
+        "status": "completed" if result.failure is None else "unstable",
+        "parameters": setup.to_dict(),
+        "derived": {
+            "particles_total": particles,
+            "spacing": setup.spacing,
+            "support_radius": setup.numerics.support_radius,
+            "support_over_spacing": setup.numerics.support_radius / setup.spacing,
+            "wave_speed": c,
+            "wave_strain": setup.wave_strain,
+            "time_step": result.dt,
+            "time_step_cfl": dt_cfl,
+            "steps_planned": int(round(end_time / result.dt)),
+            "steps": result.steps,
+            "driven_layers_each_end": setup.driven_layers,
+            "damage_free_particles": int(particles - geometry.damage_allowed.sum()),
+            "neighbours_min": int(result.fields.neighbour_count.numpy().min()),
+            "neighbours_max": int(result.fields.neighbour_count.numpy().max()),
+            "neighbours_mean": float(result.fields.neighbour_count.numpy().mean()),
+            "load_warning": setup.load_warning(),
+        },
+        "device": str(model.device),
+        "device_name": model.device.name,
+        "host": platform.processor() or platform.machine(),
+        "warp_version": wp.config.version,
+        "frames": [{"time": t, "file": f} for t, f in result.frames],
+        "loop_wall_time_s": result.wall_time,
+        "particle_steps_per_s": particles * result.steps / result.wall_time if result.wall_time > 0 else None,
+    }
+    if result.failure is not None:
+        record["failure"] = {"step": result.failure.step, "time": result.failure.time,
+                             "particle": result.failure.particle, "quantity": result.failure.quantity,
+                             "message": str(result.failure)}
+    else:
+        state, fields = result.state, result.fields
+        columns = profile_columns(geometry, state.damage.numpy(), state.displacements.numpy(),
+                                  state.velocities.numpy(), fields.strain.numpy()[:, 0, 0],
+                                  fields.stress_pk1.numpy()[:, 0, 0])
+        write_csv(out_dir / "profile.csv", PROFILE_HEADER, columns)
+        record["damage"] = damage_summary(columns[0], columns[1])
+        centre_d = result.history[:, 2]
+        reached = np.flatnonzero(centre_d >= 0.28)
+        record["damage"]["centre_final"] = float(centre_d[-1])
+        record["damage"]["centre_time_to_0.28"] = float(result.history_time[reached[0]]) if reached.size else None
+    write_csv(out_dir / "centre.csv", CENTRE_HEADER,
+              [result.history_time, result.history[:, 0], result.history[:, 1], result.history[:, 2]])
+    record["total_wall_time_s"] = wallclock.perf_counter() - started
+    write_json(out_dir / "run.json", record)
+    if result.failure is not None:
+        raise result.failure
+    return record

@@ -1,0 +1,194 @@
+"""Command line: ``warpsph scenario bar ...``, ``warpsph list``, ``warpsph --version``.
+
+Exit codes: 0 success, 2 bad input (one line naming the value and what is allowed, nothing
+written), 3 the run went unstable (frames written so far stay valid, run.json says where).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from pathlib import Path
+
+from warpsph import __version__
+from warpsph.params import DAMAGE_MODELS, KERNEL_SUPPORTS, MOMENTUM_FORMS, BarSetup, Material, Numerics, ParameterError
+
+EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE = 0, 2, 3
+OUTPUT_NAMES = ("run.json", "profile.csv", "centre.csv", "bar.pvd")
+
+
+class UsageError(Exception):
+    """Bad input detected by the CLI; the message is printed as one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump) and exit code 2."""
+
+    def error(self, message):
+        raise UsageError(message)
+
+
+def _number(kind, name, low=None, low_open=True, integer=False):
+    def parse(text):
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be {'an integer' if integer else 'a number'} (got {text!r})")
+        if not integer and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{name} must be finite (got {text!r})")
+        if low is not None and (value <= low if low_open else value < low):
+            raise argparse.ArgumentTypeError(f"{name} must be {'>' if low_open else '>='} {low} (got {text!r})")
+        return value
+
+    parse.__name__ = kind
+    return parse
+
+
+def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("bar")
+    g.add_argument("--particles", type=_number("int", "--particles", 0, integer=True), default=151,
+                   help="particles along x (the paper: 101, 151, 201)")
+    g.add_argument("--layers", type=_number("int", "--layers", 0, integer=True), default=None,
+                   help="layers across y and z (default: 5/9/11 for 101/151/201, else ~10 mm)")
+    g.add_argument("--velocity", type=_number("float", "--velocity", 0.0, low_open=False), default=None,
+                   help="end velocity [m/s] (default: 0.75 eps_t0 c = 111.5 m/s; Table 1's 7 m/s stays elastic)")
+    g.add_argument("--end-time", type=_number("float", "--end-time", 0.0), default=None,
+                   help="simulated time [s] (default: 1.5 L/c = 22.2 us)")
+    g.add_argument("--frames", type=_number("int", "--frames", 0, integer=True), default=20,
+                   help="VTU frames after t = 0")
+    n = p.add_argument_group("numerics")
+    n.add_argument("--h", type=_number("float", "--h", 0.0), default=2.5e-3, help="smoothing length h of eq. (4) [m]")
+    n.add_argument("--kernel-support", choices=KERNEL_SUPPORTS, default="h",
+                   help="support radius: h (eq. 4 as written) or 2h (the reference study's convention)")
+    n.add_argument("--damage-model", choices=DAMAGE_MODELS, default="1",
+                   help="1: eq. (12a), 2: eq. (12b), none: elastic")
+    n.add_argument("--courant", type=_number("float", "--courant", 0.0), default=0.2, help="dt = C dx / c")
+    n.add_argument("--viscosity", type=_number("float", "--viscosity", 0.0, low_open=False), default=0.5,
+                   help="linear artificial viscosity alpha (0: off)")
+    n.add_argument("--xsph", type=_number("float", "--xsph", 0.0, low_open=False), default=0.5,
+                   help="XSPH coefficient (0: off)")
+    n.add_argument("--momentum-form", choices=MOMENTUM_FORMS, default="variational", help="momentum balance form")
+    r = p.add_argument_group("run")
+    r.add_argument("--device", default=None, help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
+    r.add_argument("--out", type=Path, default=Path("out/bar"), help="output directory")
+    r.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run in --out")
+    r.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    parser = _Parser(prog="warpsph", description="SPH with energy-based damage, on NVIDIA Warp (CPU and CUDA).",
+                     formatter_class=fmt)
+    parser.add_argument("--version", action="version", version=f"warpsph {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    commands.add_parser("list", help="list the scenarios", formatter_class=fmt)
+    scenario = commands.add_parser("scenario", help="run a scenario", formatter_class=fmt)
+    scenarios = scenario.add_subparsers(dest="scenario", metavar="SCENARIO", parser_class=_Parser)
+    bar = scenarios.add_parser("bar", help="the dynamically pulled strain-softening bar", formatter_class=fmt)
+    _add_bar_arguments(bar)
+    return parser
+
+
+def resolve_device(name: str | None) -> str:
+    """The Warp device to run on; raises UsageError naming what is available."""
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_ERROR  # no greeting or per-module compile lines on the CLI
+    wp.init()
+    if name is None:
+        return "cuda:0" if wp.is_cuda_available() else "cpu"
+    available = [str(d) for d in wp.get_devices()]
+    if name == "cuda" and wp.is_cuda_available():
+        return "cuda:0"
+    if name not in available:
+        raise UsageError(f"--device must be one of {', '.join(available)} (got {name!r})")
+    return name
+
+
+def check_output_dir(out: Path, overwrite: bool) -> None:
+    """Refuse a directory holding another run unless --overwrite; refuse one that can't be written."""
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out must be a directory (got {str(out)!r}, an existing file)")
+    existing = [name for name in OUTPUT_NAMES if (out / name).exists()]
+    if existing and not overwrite:
+        raise UsageError(f"--out {str(out)!r} already holds a run ({existing[0]}); pass --overwrite to replace it")
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {str(out)!r} cannot be written ({str(parent)!r} is not a writable directory)")
+
+
+def _clear_old_run(out: Path) -> None:
+    for path in list(out.glob("bar_*.vtu")) + [out / name for name in OUTPUT_NAMES]:
+        if path.exists():
+            path.unlink()
+
+
+def _bar_setup(args) -> BarSetup:
+    numerics = Numerics(smoothing_length=args.h, kernel_support=args.kernel_support, damage_model=args.damage_model,
+                        courant=args.courant, viscosity_alpha=args.viscosity, xsph=args.xsph,
+                        momentum_form=args.momentum_form)
+    setup = BarSetup(particles=args.particles, layers=args.layers, velocity=args.velocity, end_time=args.end_time,
+                     frames=args.frames, material=Material(), numerics=numerics)
+    setup.validate()
+    return setup
+
+
+def _run_bar(args) -> int:
+    from warpsph.scenarios.bar import run_bar
+    from warpsph.solver import InstabilityError
+
+    setup = _bar_setup(args)
+    check_output_dir(args.out, args.overwrite)
+    device = resolve_device(args.device)
+    log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
+    warning = setup.load_warning()
+    if warning:
+        print(f"warpsph: note: {warning}", file=sys.stderr)
+    if args.overwrite and args.out.is_dir():
+        _clear_old_run(args.out)
+    try:
+        record = run_bar(setup, args.out, device, progress=not args.quiet, log=log)
+    except InstabilityError as error:
+        print(f"warpsph: error: {error}; frames written so far are in {args.out / 'bar.pvd'}", file=sys.stderr)
+        return EXIT_UNSTABLE
+    d = record["derived"]
+    if not args.quiet:
+        summary = record["damage"]
+        print(f"done: {d['steps']} steps of {d['particles_total']} particles in {record['loop_wall_time_s']:.2f} s "
+              f"({record['particle_steps_per_s']:.3g} particle-steps/s) on {record['device']}; "
+              f"peak damage {summary['peak_damage']:.3f} at x = {summary['peak_x'] * 1e3:.2f} mm, "
+              f"width (D > 0.5 peak) {summary['width_half_peak'] * 1e3:.2f} mm; output in {args.out}",
+              file=sys.stderr)
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command == "list":
+            from warpsph.scenarios import SCENARIOS
+
+            for name, description in SCENARIOS.items():
+                print(f"{name:10s} {description}")
+            return EXIT_OK
+        if args.command == "scenario" and args.scenario == "bar":
+            return _run_bar(args)
+        if args.command == "scenario":
+            raise UsageError("scenario must be one of: bar (see 'warpsph list')")
+        parser.print_help()
+        return EXIT_USAGE
+    except (UsageError, ParameterError) as error:
+        print(f"warpsph: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("warpsph: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""The time loop: steps, the instability guard, output frames, a station history, progress."""
+
+from __future__ import annotations
+
+import math
+import time as wallclock
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+import warpsph.kernels.diagnostics as diagnostics
+from warpsph.model import Fields, Model, State
+from warpsph.output import PvdSeries
+from warpsph.solver import InstabilityError, Solver, load_kernels
+
+CHECK_EVERY_STEPS = 25
+"""Steps between two instability checks (each costs one device-to-host copy of one int)."""
+
+
+def time_step(model: Model) -> tuple[float, float]:
+    """CFL time step dt = C dx / c [s], and the wave speed c [m/s]."""
+    c = model.material.wave_speed
+    return model.numerics.courant * model.spacing / c, c
+
+
+def frame_data(model: Model, state: State, fields: Fields) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Points [m] and point data of one VTU frame (SI units, float32 as computed)."""
+    strain = fields.strain.numpy().reshape(-1, 9)
+    stress = fields.stress_pk1.numpy().reshape(-1, 9)
+    data = {
+        "displacement": state.displacements.numpy(),
+        "velocity": state.velocities.numpy(),
+        "damage": state.damage.numpy(),
+        "strain_xx": strain[:, 0].copy(),
+        "stress_xx": stress[:, 0].copy(),
+        "density": state.densities.numpy(),
+        "shepard_sum": fields.shepard_sum.numpy(),
+        "neighbour_count": fields.neighbour_count.numpy(),
+        "nonlocal_strain": fields.nonlocal_strain.numpy(),
+        "strain": strain,
+        "stress": stress,
+        "cauchy_stress": fields.stress_cauchy.numpy().reshape(-1, 9),
+        "driven": model.is_driven.numpy(),
+    }
+    return state.positions.numpy(), data
+
+
+@dataclass
+class RunResult:
+    """What a finished (or stopped) run leaves behind."""
+
+    state: State
+    fields: Fields
+    steps: int
+    dt: float
+    history_time: np.ndarray
+    history: np.ndarray
+    """(steps + 1, 3): strain_xx, P_xx [Pa], D of the recorded station at each step."""
+    wall_time: float
+    """Seconds in the time loop, output included, compilation excluded."""
+    frames: list = field(default_factory=list)
+    failure: InstabilityError | None = None
+
+
+def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
+        history_members: np.ndarray, progress: bool = False) -> RunResult:
+    """Integrate from rest to end_time [s], writing frames + 1 VTU frames (t = 0 included)."""
+    load_kernels(model.device)
+    solver = Solver(model)
+    state, spare = model.state(), model.state()
+    solver.initialise(state)
+
+    dt_cfl, _ = time_step(model)
+    steps = max(1, math.ceil(end_time / dt_cfl - 1e-9))
+    dt = end_time / steps
+    frame_steps = {round(k * steps / frames) for k in range(frames + 1)}
+    members = wp.array(np.asarray(history_members, np.int32), dtype=wp.int32, device=model.device)
+    history = wp.zeros(steps + 1, dtype=wp.vec3, device=model.device)
+
+    def record(slot: int) -> None:
+        wp.launch(diagnostics.record_station_history, dim=1, device=model.device,
+                  inputs=[members, solver.fields.strain, solver.fields.stress_pk1, state.damage, slot],
+                  outputs=[history])
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=steps, unit="step", desc="warpsph", leave=True, dynamic_ncols=True)
+
+    failure = None
+    start = wallclock.perf_counter()
+    done = 0
+    record(0)
+    if series is not None:
+        series.add(0.0, *frame_data(model, state, solver.fields))
+    try:
+        for n in range(1, steps + 1):
+            solver.step(state, spare, dt)
+            state, spare = spare, state
+            record(n)
+            done = n
+            if n % CHECK_EVERY_STEPS == 0 or n in frame_steps:
+                solver.check(state, n)
+                if series is not None and n in frame_steps:
+                    series.add(state.time, *frame_data(model, state, solver.fields))
+            if bar is not None:
+                bar.update(1)
+    except InstabilityError as error:
+        failure = error
+    finally:
+        if bar is not None:
+            bar.close()
+    wp.synchronize_device(model.device)
+    wall = wallclock.perf_counter() - start
+    times = np.arange(done + 1) * dt
+    return RunResult(state=state, fields=solver.fields, steps=done, dt=dt, history_time=times,
+                     history=history.numpy()[: done + 1], wall_time=wall,
+                     frames=list(series.frames) if series is not None else [], failure=failure)

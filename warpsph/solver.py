@@ -1,0 +1,131 @@
+"""The explicit SPH solver: one time step as a fixed sequence of kernel launches.
+
+Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are already evaluated):
+
+1. momentum: accelerations from the stress of state_in (kernels.momentum)
+2. integration: v, x, u of state_out, driven layers prescribed (kernels.integration)
+3. neighbours: hash grid rebuilt on the new positions
+4. Shepard sum and correction matrix (kernels.correction)
+5. deformation gradient, strain, density, XSPH velocity (kernels.kinematics)
+6. non-local damage and stress (kernels.damage)
+
+so every state handed back carries fields consistent with its positions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+import warpsph.kernels.correction as correction
+import warpsph.kernels.damage as damage
+import warpsph.kernels.diagnostics as diagnostics
+import warpsph.kernels.integration as integration
+import warpsph.kernels.kinematics as kinematics
+import warpsph.kernels.momentum as momentum
+from warpsph.model import Fields, Model, State
+
+KERNEL_MODULES = (correction, kinematics, damage, momentum, integration, diagnostics)
+
+SPEED_LIMIT_IN_WAVE_SPEEDS = 0.5
+"""A particle faster than this fraction of c is taken as flying apart (the bar's largest
+physical speed is 2v, under 0.05 c for any load that does not damage at once)."""
+
+
+class InstabilityError(RuntimeError):
+    """The state went non-finite or particles flew apart; carries where and when."""
+
+    def __init__(self, step: int, time: float, particle: int, quantity: str):
+        self.step, self.time, self.particle, self.quantity = step, time, particle, quantity
+        super().__init__(f"run went unstable at step {step} (t = {time:.6g} s): particle {particle} has {quantity}")
+
+
+def _grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
+    """Hash-grid resolution covering the body with margin, capped to bound memory."""
+    extent = positions.max(axis=0) - positions.min(axis=0)
+    return tuple(int(min(512, max(4, math.ceil(1.5 * e / cell) + 3))) for e in extent)
+
+
+def load_kernels(device) -> None:
+    """Compile (or load from Warp's cache) every kernel module used by a step."""
+    for module in KERNEL_MODULES:
+        wp.load_module(module, device=device)
+
+
+class Solver:
+    """Runs the pipeline of BAR.md section 3 on a :class:`Model`."""
+
+    def __init__(self, model: Model):
+        self.model = model
+        self.device = model.device
+        self.fields = Fields(model.particle_count, model.device)
+        dims = _grid_dims(model.reference_positions.numpy(), model.numerics.support_radius)
+        self.grid = wp.HashGrid(*dims, device=model.device)
+        self._guard_status = wp.zeros(1, dtype=wp.int32, device=model.device)
+        self._guard_offender = wp.zeros(1, dtype=wp.int32, device=model.device)
+
+    # ---- the passes ---------------------------------------------------------------------
+    def evaluate(self, state: State, previous_densities: wp.array, previous_damage: wp.array) -> None:
+        """Neighbours and every derived field of ``state``; writes state.densities and state.damage.
+
+        Volumes V_j = m_j / rho_j come from the previous densities (one step behind, as the
+        new ones are what this pass computes); damage grows from ``previous_damage``.
+        """
+        model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
+        self.grid.build(state.positions, model.numerics.support_radius)
+        wp.launch(correction.compute_shepard_and_correction, dim=n, device=dev,
+                  inputs=[self.grid.id, state.positions, model.masses, previous_densities, model.kernel],
+                  outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count])
+        wp.launch(kinematics.compute_deformation, dim=n, device=dev,
+                  inputs=[self.grid.id, state.positions, state.displacements, state.velocities, model.masses,
+                          previous_densities, fields.correction, model.material.density, model.kernel,
+                          model.numerics.xsph],
+                  outputs=[fields.deformation_gradient, fields.strain, fields.equivalent_strain,
+                           state.densities, fields.xsph_velocity])
+        wp.launch(damage.update_damage_and_stress, dim=n, device=dev,
+                  inputs=[self.grid.id, state.positions, model.masses, state.densities, fields.shepard_sum,
+                          fields.equivalent_strain, fields.strain, fields.deformation_gradient, previous_damage,
+                          model.damage_allowed, model.kernel, model.material_constants, model.damage_constants],
+                  outputs=[fields.nonlocal_strain, state.damage, fields.stress_pk1, fields.stress_cauchy])
+
+    def initialise(self, state: State) -> None:
+        """Evaluate the fields of the initial state (densities and damage are their own previous)."""
+        self.evaluate(state, wp.clone(state.densities), wp.clone(state.damage))
+
+    def step(self, state_in: State, state_out: State, dt: float) -> None:
+        """Advance state_in by dt [s] into state_out, and evaluate state_out's fields."""
+        model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
+        wp.launch(momentum.compute_acceleration, dim=n, device=dev,
+                  inputs=[self.grid.id, state_in.positions, model.reference_positions, state_in.velocities,
+                          model.masses, state_in.densities, fields.correction, fields.deformation_gradient,
+                          fields.stress_cauchy, state_in.damage, model.kernel,
+                          model.momentum_constants],
+                  outputs=[fields.acceleration])
+        wp.launch(integration.integrate_particles, dim=n, device=dev,
+                  inputs=[state_in.positions, state_in.displacements, state_in.velocities, fields.acceleration,
+                          fields.xsph_velocity, model.is_driven, model.driven_velocity, dt],
+                  outputs=[state_out.positions, state_out.displacements, state_out.velocities])
+        state_out.time = state_in.time + dt
+        self.evaluate(state_out, state_in.densities, state_in.damage)
+
+    # ---- guard --------------------------------------------------------------------------
+    def check(self, state: State, step: int) -> None:
+        """Raise :class:`InstabilityError` if any particle is non-finite or too fast (one sync)."""
+        self._guard_status.zero_()
+        self._guard_offender.zero_()
+        limit = SPEED_LIMIT_IN_WAVE_SPEEDS * self.model.material.wave_speed
+        wp.launch(diagnostics.check_particles, dim=self.model.particle_count, device=self.device,
+                  inputs=[state.positions, state.velocities, limit],
+                  outputs=[self._guard_status, self._guard_offender])
+        status = int(self._guard_status.numpy()[0])
+        if status == 0:
+            return
+        particle = int(self._guard_offender.numpy()[0])
+        if status == 1:
+            quantity = "a non-finite position or velocity"
+        else:
+            speed = float(np.linalg.norm(state.velocities.numpy()[particle]))
+            quantity = f"speed {speed:.4g} m/s > {limit:.4g} m/s ({SPEED_LIMIT_IN_WAVE_SPEEDS} c): flying apart"
+        raise InstabilityError(step, state.time, particle, quantity)
