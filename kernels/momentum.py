@@ -14,7 +14,8 @@ Two forms of ``rho dv/dt = div sigma``, with ``grad^W_ij = L_i grad W_ij``:
 
 Artificial viscosity (Monaghan's linear term), acting on approaching *and* separating pairs so
 that it also damps the odd-even mode at a tensile front (BAR.md 7):
-``Pi_ij = -alpha c h mu_ij / rho_ij``, ``mu_ij = h v_ij.x_ij / (r^2 + 0.01 h^2)``, added as
+``Pi_ij = -alpha c l mu_ij / rho_ij``, ``mu_ij = l v_ij.x_ij / (r^2 + 0.01 l^2)`` with l half the
+support radius (Monaghan's smoothing length for this spline, so alpha keeps its usual scale), added as
 ``-sum_j m_j Pi_ij grad W_ij`` with the uncorrected, antisymmetric gradient so it conserves
 momentum. It is scaled by ``1 - max(D_i, D_j)``: an open crack transmits no viscous tension.
 
@@ -102,7 +103,8 @@ def compute_acceleration(
             else:
                 total += m_j * ((sigma_i / (rho_i * rho_i) + stress_cauchy[j] / (rho_j * rho_j)) * corrected)
             if momentum.viscosity_alpha > 0.0:
-                mu_ij = h * wp.dot(v_i - velocities[j], x_ij) / (r * r + 0.01 * h * h)
+                length = 0.5 * h
+                mu_ij = length * wp.dot(v_i - velocities[j], x_ij) / (r * r + 0.01 * length * length)
                 intact = 1.0 - wp.max(d_i, damage[j])
                 pi_ij = -momentum.viscosity_alpha * momentum.wave_speed * mu_ij / (0.5 * (rho_i + rho_j))
                 total -= (intact * m_j * pi_ij) * grad_w

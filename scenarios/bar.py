@@ -105,6 +105,18 @@ def damage_summary(x: np.ndarray, damage: np.ndarray) -> dict:
     }
 
 
+def simulate_bar(setup: BarSetup, device, frames: int | None = None, on_frame=None):
+    """Run the bar without writing files: (geometry, RunResult). For tests and studies."""
+    from warpsph.runner import run
+
+    setup.validate()
+    geometry = build_geometry(setup)
+    model = build_model(setup, geometry, device)
+    result = run(model, setup.resolved_end_time, frames or setup.frames, None, geometry.centre_members,
+                 on_frame=on_frame)
+    return geometry, result
+
+
 def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=print) -> dict:
     """Run the bar, writing bar.pvd + frames, profile.csv, centre.csv and run.json into out_dir.
 

@@ -64,8 +64,12 @@ class RunResult:
 
 
 def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
-        history_members: np.ndarray, progress: bool = False) -> RunResult:
-    """Integrate from rest to end_time [s], writing frames + 1 VTU frames (t = 0 included)."""
+        history_members: np.ndarray, progress: bool = False, on_frame=None) -> RunResult:
+    """Integrate from rest to end_time [s] with frames + 1 output frames (t = 0 included).
+
+    At each frame the state is written to ``series`` (if given) and passed to
+    ``on_frame(state, fields)`` (if given), after the instability check.
+    """
     load_kernels(model.device)
     solver = Solver(model)
     state, spare = model.state(), model.state()
@@ -91,9 +95,14 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     failure = None
     start = wallclock.perf_counter()
     done = 0
+    def frame() -> None:
+        if series is not None:
+            series.add(state.time, *frame_data(model, state, solver.fields))
+        if on_frame is not None:
+            on_frame(state, solver.fields)
+
     record(0)
-    if series is not None:
-        series.add(0.0, *frame_data(model, state, solver.fields))
+    frame()
     try:
         for n in range(1, steps + 1):
             solver.step(state, spare, dt)
@@ -102,8 +111,8 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
             done = n
             if n % CHECK_EVERY_STEPS == 0 or n in frame_steps:
                 solver.check(state, n)
-                if series is not None and n in frame_steps:
-                    series.add(state.time, *frame_data(model, state, solver.fields))
+                if n in frame_steps:
+                    frame()
             if bar is not None:
                 bar.update(1)
     except InstabilityError as error:

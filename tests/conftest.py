@@ -1,0 +1,28 @@
+"""Shared fixtures: every kernel test runs on the CPU, and on cuda:0 when one is present."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+wp.config.log_level = wp.LOG_WARNING
+wp.init()
+
+DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
+
+
+@pytest.fixture(params=DEVICES)
+def device(request):
+    return request.param
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261212)
+
+
+def jittered_lattice(rng, shape=(6, 5, 4), spacing=1.0e-3, jitter=0.15):
+    """A block of particles on a cubic lattice, each moved by up to jitter*spacing: edges, faces
+    and corners included, and no symmetry that could hide an index error."""
+    grid = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), axis=-1).reshape(-1, 3)
+    positions = grid * spacing + rng.uniform(-jitter, jitter, grid.shape) * spacing
+    return positions.astype(np.float64)

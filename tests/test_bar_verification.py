@@ -1,0 +1,142 @@
+"""The 3D bar against the exact solution of BAR.md section 6, and the damaged bar's shape.
+
+Small bars (101 x 3 x 3 particles, support 5 mm = 2.5 dx, the reference study's 2h convention
+with h = 2.5 mm) keep each run to a few seconds on the CPU; every test runs on each device."""
+
+import numpy as np
+import pytest
+
+from warpsph.params import BarSetup, Numerics
+from warpsph.scenarios.bar import profile_columns, simulate_bar
+
+L = 0.1  # half length [m]
+
+
+def elastic_setup(**numerics):
+    return BarSetup(particles=101, layers=3, velocity=7.0, frames=6,
+                    numerics=Numerics(kernel_support="2h", damage_model="none", **numerics))
+
+
+def profiles(geometry, state, fields):
+    x, d, ux, vx, exx, sxx = profile_columns(geometry, state.damage.numpy(), state.displacements.numpy(),
+                                             state.velocities.numpy(), fields.strain.numpy()[:, 0, 0],
+                                             fields.stress_pk1.numpy()[:, 0, 0])
+    return dict(time=state.time, x=x, damage=d, u=ux, v=vx, strain=exx, stress=sxx)
+
+
+def run_with_snapshots(setup, device):
+    snapshots = []
+    geometry, result = simulate_bar(setup, device,
+                                    on_frame=lambda s, f: snapshots.append(profiles(geometry_box[0], s, f)))
+    return geometry, result, snapshots
+
+
+geometry_box = [None]
+
+
+@pytest.fixture(scope="module", params=[pytest.param(d, id=d) for d in __import__("conftest").DEVICES])
+def elastic_run(request):
+    setup = elastic_setup()
+    from warpsph.scenarios.bar import build_geometry
+
+    geometry_box[0] = build_geometry(setup)
+    geometry, result, snapshots = run_with_snapshots(setup, request.param)
+    assert result.failure is None
+    return setup, geometry, result, snapshots
+
+
+def left_front(snapshot, level):
+    """x [m] where the left wave's strain, read from the left end inward, first falls below level."""
+    x, e = snapshot["x"], snapshot["strain"]
+    left = x < 0
+    xs, es = x[left], e[left]
+    below = np.flatnonzero(es[2:] < level) + 2  # skip the driven grip
+    k = below[0]
+    # linear interpolation between stations k-1 (above) and k (below)
+    return xs[k - 1] + (es[k - 1] - level) / (es[k - 1] - es[k]) * (xs[k] - xs[k - 1])
+
+
+def test_wave_front_moves_at_the_wave_speed(elastic_run):
+    setup, _, _, snaps = elastic_run
+    eps0, c = setup.wave_strain, setup.material.wave_speed
+    # frames at t = k/6 * 1.5 L/c: k = 1, 2, 3 are before the fronts meet (t < L/c)
+    t = np.array([snaps[k]["time"] for k in (1, 2, 3)])
+    fronts = np.array([left_front(snaps[k], 0.5 * eps0) for k in (1, 2, 3)])
+    speed = np.polyfit(t, fronts, 1)[0]
+    assert speed == pytest.approx(c, rel=0.02)  # the issue's 2%: the front is smeared over a few h
+
+
+def test_plateau_strain_behind_the_front_is_v_over_c(elastic_run):
+    setup, _, _, snaps = elastic_run
+    eps0, c = setup.wave_strain, setup.material.wave_speed
+    snap = snaps[3]  # t = 0.75 L/c: the front is at |x| = 0.25 L
+    behind = (np.abs(snap["x"]) > 0.45 * L) & (np.abs(snap["x"]) < 0.85 * L)
+    assert snap["strain"][behind].mean() == pytest.approx(eps0, rel=0.03)  # the issue's 3%
+    # the particle velocity behind the front is the end velocity (BAR.md 6)
+    assert np.abs(snap["v"][behind]).mean() == pytest.approx(setup.resolved_velocity, rel=0.03)  # same bound
+    ahead = np.abs(snap["x"]) < 0.05 * L
+    # the front has not reached the centre: only its precursor, smeared over ~3 supports (15 mm)
+    assert np.abs(snap["strain"][ahead]).max() < 0.1 * eps0
+
+
+def test_centre_strain_doubles_after_the_waves_meet(elastic_run):
+    setup, _, result, snaps = elastic_run
+    eps0 = setup.wave_strain
+    final = snaps[-1]  # t = 1.5 L/c
+    inner = np.abs(final["x"]) < 0.3 * L
+    np.testing.assert_allclose(final["strain"][inner], 2 * eps0, rtol=0.05)  # the issue's 5%, every station
+    np.testing.assert_allclose(final["v"][inner], 0.0, atol=0.05 * setup.resolved_velocity)  # at rest, same 5%
+    # the centre history: ~0 well before the fronts meet, 2 eps0 at the end
+    t_meet = L / setup.material.wave_speed
+    early = result.history_time < 0.7 * t_meet
+    assert np.abs(result.history[early, 0]).max() < 0.1 * eps0  # only the smeared precursor, as above
+    assert result.history[-1, 0] == pytest.approx(2 * eps0, rel=0.05)
+
+
+def test_strain_integral_equals_end_separation(elastic_run):
+    """Always: int eps dx = 2 v t (the ends moved apart by 2 v t); here over the stations."""
+    setup, _, _, snaps = elastic_run
+    for snap in snaps[1:]:
+        integral = snap["strain"].sum() * setup.spacing
+        assert integral == pytest.approx(2 * setup.resolved_velocity * snap["time"], rel=0.02)  # grip stations' share
+
+
+@pytest.fixture(scope="module", params=[pytest.param(d, id=d) for d in __import__("conftest").DEVICES])
+def damaged_run(request):
+    setup = BarSetup(particles=101, layers=3, frames=2, numerics=Numerics(kernel_support="2h"))
+    geometry, result = simulate_bar(setup, request.param)
+    assert result.failure is None
+    return setup, geometry, result
+
+
+def test_damage_localises_symmetrically_at_the_centre(damaged_run):
+    setup, geometry, result = damaged_run
+    final = profiles(geometry, result.state, result.fields)
+    x, d = final["x"], final["damage"]
+    assert d.max() > 0.5  # the doubled wave (1.5 eps_t0) damages the centre
+    assert d[np.argmin(np.abs(x))] == d.max()  # peak at the centre station
+    assert abs((x * d).sum() / d.sum()) < 0.5 * setup.spacing  # and the zone centred on it
+    assert np.all(d[np.abs(x) > 0.25 * L] == 0.0)  # no damage away from the centre, ends included
+    np.testing.assert_allclose(d, d[::-1], atol=1e-4)  # mirror symmetry x -> -x up to float32 sums
+
+
+def test_damage_never_decreases_and_stays_in_bounds(damaged_run):
+    _, _, result = damaged_run
+    centre = result.history[:, 2]
+    assert np.all(np.diff(centre) >= 0.0)
+    assert np.all((centre >= 0.0) & (centre <= 1.0))
+    assert centre[0] == 0.0 and centre[-1] > 0.5
+
+
+def test_exact_solution_outside_the_damaged_zone(damaged_run):
+    """Softening bar at 1.5 L/c (BAR.md 6): beyond L/2 the single wave (eps0, v); inside, the
+    unloaded bar moves at 2v with nearly zero stress, away from the damaged zone and the fronts."""
+    setup, geometry, result = damaged_run
+    final = profiles(geometry, result.state, result.fields)
+    x, v = final["x"], setup.resolved_velocity
+    sigma0 = setup.material.density * setup.material.wave_speed * v
+    outer = (np.abs(x) > 0.75 * L) & (np.abs(x) < 0.9 * L)  # 3 supports beyond the unloading front
+    inner = (np.abs(x) > 0.15 * L) & (np.abs(x) < 0.3 * L)  # 3 supports from the crack and from the front
+    assert final["strain"][outer].mean() == pytest.approx(setup.wave_strain, rel=0.03)  # as the elastic plateau
+    assert np.abs(final["v"][inner]).mean() == pytest.approx(2 * v, rel=0.1)  # the front's ringing, see README
+    assert np.abs(final["stress"][inner]).max() < 0.1 * sigma0  # unloaded: the front's ringing stays below 10%

@@ -1,0 +1,347 @@
+"""The command line, in process: one tiny bar run checked file by file, bad input, --version/list/--help."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import io
+import json
+import math
+import re
+import shutil
+import xml.etree.ElementTree as ET
+from contextlib import redirect_stderr, redirect_stdout
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+import pyvista as pv
+import warp as wp
+
+import warpsph
+from warpsph.cli import main
+
+# Validation accepts these (its floor is 11 particles, 2 layers, support > dx); they are the values the
+# brief asks for: 21 x 2 x 2 = 84 particles, support/dx = 2.625, 79 steps, well under a second
+# once the kernels are compiled.
+PARTICLES, LAYERS, H, FRAMES = 21, 2, 0.025, 3
+LENGTH = 0.2  # BarSetup default [m]
+E0, RHO0 = 70.8e9, 1550.0  # Table 1
+
+# The .pvd and the CSVs store values with "%.9g": relative rounding of at most 5e-9 per value.
+NINE_DIGITS_RTOL = 6e-9
+
+RUN_FILES = ["bar.pvd", "bar_0000.vtu", "bar_0001.vtu", "bar_0002.vtu", "bar_0003.vtu",
+             "centre.csv", "profile.csv", "run.json"]
+SCALARS = ["damage", "strain_xx", "stress_xx", "density", "shepard_sum", "neighbour_count"]
+VECTORS = ["displacement", "velocity"]
+TENSORS = ["strain", "stress"]
+
+
+def bar_argv(out, **overrides) -> list[str]:
+    """argv of the tiny bar; overrides replace flags (underscores for dashes), None drops one."""
+    flags = {"particles": str(PARTICLES), "layers": str(LAYERS), "h": str(H), "frames": str(FRAMES),
+             "device": "cpu", "out": str(out)}
+    flags.update(overrides)
+    argv = ["scenario", "bar"]
+    for name, value in flags.items():
+        if value is not None:
+            argv += [f"--{name.replace('_', '-')}", value]
+    return argv + ["--quiet"]
+
+
+@dataclass
+class Run:
+    out: Path
+    code: int
+    stdout: str
+    stderr: str
+    record: dict
+
+
+def _run_quietly(argv) -> tuple[int, str, str]:
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with redirect_stdout(stdout), redirect_stderr(stderr):
+        code = main(argv)
+    return code, stdout.getvalue(), stderr.getvalue()
+
+
+@pytest.fixture(scope="module")
+def bar_run(tmp_path_factory) -> Run:
+    """ONE tiny bar for the whole module, into a directory that does not exist yet (nested)."""
+    out = tmp_path_factory.mktemp("cli") / "runs" / "bar"
+    code, stdout, stderr = _run_quietly(bar_argv(out))
+    record = json.loads((out / "run.json").read_text()) if (out / "run.json").exists() else {}
+    return Run(out, code, stdout, stderr, record)
+
+
+def _csv(path: Path) -> tuple[str, np.ndarray]:
+    lines = path.read_text().split("\n")
+    assert lines[-1] == ""  # ends with a newline
+    header, rows = lines[0], lines[1:-1]
+    return header, np.array([[float(v) for v in row.split(",")] for row in rows])
+
+
+def _snapshot(directory: Path) -> dict:
+    return {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in sorted(directory.iterdir())}
+
+
+# ---- the one run ---------------------------------------------------------------------------------
+
+def test_run_succeeds_quietly(bar_run):
+    assert bar_run.code == 0
+    assert bar_run.stdout == ""
+    assert bar_run.stderr == ""  # --quiet, and the default load has no note
+
+
+def test_run_writes_exactly_its_files(bar_run):
+    # exact listing: no temporary files, no stray outputs
+    assert sorted(p.name for p in bar_run.out.iterdir()) == RUN_FILES
+
+
+def test_pvd_series_times(bar_run):
+    record = bar_run.record
+    end_time = record["parameters"]["end_time"]
+    reader = pv.get_reader(bar_run.out / "bar.pvd")
+    assert isinstance(reader, pv.PVDReader)
+    times = np.asarray(reader.time_values)
+    assert times.shape == (FRAMES + 1,)
+    assert times[0] == 0.0
+    assert np.all(np.diff(times) > 0.0)
+    assert times[-1] == pytest.approx(end_time, rel=1e-6, abs=0.0)  # pvd stores 9 significant digits
+
+    files = [d.get("file") for d in ET.parse(bar_run.out / "bar.pvd").getroot().iter("DataSet")]
+    assert files == [f"bar_{k:04d}.vtu" for k in range(FRAMES + 1)]
+    # run.json lists the same frames, at the same times
+    assert [f["file"] for f in record["frames"]] == files
+    np.testing.assert_allclose(times, [f["time"] for f in record["frames"]],
+                               rtol=NINE_DIGITS_RTOL, atol=0.0)  # pvd stores 9 significant digits
+    # frame k is written at step round(k * steps / frames)
+    d = record["derived"]
+    planned = [round(k * d["steps"] / FRAMES) * d["time_step"] for k in range(FRAMES + 1)]
+    # state.time is a float sum of dt over the steps (~1e-15 relative), then 9 digits in the pvd
+    np.testing.assert_allclose(times, planned, rtol=1e-8, atol=0.0)
+
+
+def test_end_time_default_and_derived_values(bar_run):
+    p, d = bar_run.record["parameters"], bar_run.record["derived"]
+    c = math.sqrt(E0 / RHO0)
+    assert d["wave_speed"] == pytest.approx(c, rel=1e-12)  # float64 sqrt of the same numbers
+    assert p["end_time"] == pytest.approx(1.5 * (LENGTH / 2) / c, rel=1e-12)  # float64 arithmetic
+    dx = LENGTH / PARTICLES
+    assert d["support_over_spacing"] == pytest.approx(H / dx, rel=1e-12)  # float64 arithmetic
+    # the step is the CFL step shrunk just enough to land on end_time
+    assert 0.0 < d["time_step"] <= d["time_step_cfl"]
+    assert d["time_step_cfl"] == pytest.approx(0.2 * dx / c, rel=1e-12)  # default courant 0.2, float64
+    assert d["steps"] == math.ceil(p["end_time"] / d["time_step_cfl"] - 1e-9)
+    assert d["steps"] * d["time_step"] == pytest.approx(p["end_time"], rel=1e-12)  # float64 product
+    assert d["particles_total"] == PARTICLES * LAYERS * LAYERS
+    assert 1 <= d["neighbours_min"] <= d["neighbours_max"]
+    assert d["load_warning"] is None  # the default load localises at the centre
+
+
+def test_run_json_record(bar_run):
+    r = bar_run.record
+    assert r["status"] == "completed"
+    p = r["parameters"]
+    assert (p["particles"], p["layers"], p["frames"]) == (PARTICLES, LAYERS, FRAMES)
+    assert p["numerics"]["smoothing_length"] == H
+    assert p["velocity"] > 0.0
+    for key in ("wave_speed", "time_step", "steps", "support_over_spacing", "neighbours_min", "neighbours_max"):
+        assert key in r["derived"], key
+    assert isinstance(r["derived"]["steps"], int)
+    assert r["device"] == "cpu"
+    assert r["warp_version"] == wp.config.version
+    assert r["loop_wall_time_s"] > 0.0
+    steps, n = r["derived"]["steps"], r["derived"]["particles_total"]
+    # same float64 division, serialised by json with repr precision
+    assert r["particle_steps_per_s"] == pytest.approx(n * steps / r["loop_wall_time_s"], rel=1e-12)
+
+
+def test_vtu_point_data(bar_run):
+    n = PARTICLES * LAYERS * LAYERS
+    for k in range(FRAMES + 1):
+        mesh = pv.read(bar_run.out / f"bar_{k:04d}.vtu")
+        assert mesh.n_points == n and mesh.n_cells == n
+        pd = mesh.point_data
+        for name in VECTORS:
+            assert pd[name].shape == (n, 3), name
+        for name in SCALARS:
+            assert pd[name].shape == (n,), name
+        for name in TENSORS:
+            assert pd[name].shape == (n, 9), name
+        for name in VECTORS + SCALARS + TENSORS:
+            assert np.all(np.isfinite(pd[name])), name
+        # the xx scalars are component 0 of the row-major flattened tensors
+        np.testing.assert_array_equal(pd["strain_xx"], pd["strain"][:, 0])
+        np.testing.assert_array_equal(pd["stress_xx"], pd["stress"][:, 0])
+        assert np.all((pd["damage"] >= 0.0) & (pd["damage"] <= 1.0))
+        assert np.all(pd["density"] > 0.0)
+        assert np.all(pd["shepard_sum"] > 0.0)
+    first = pv.read(bar_run.out / "bar_0000.vtu").point_data
+    assert np.all(first["displacement"] == 0.0)
+    assert np.all(first["damage"] == 0.0)
+    # the last frame is the final state that run.json's neighbour statistics describe
+    last = pv.read(bar_run.out / f"bar_{FRAMES:04d}.vtu").point_data
+    assert int(last["neighbour_count"].min()) == bar_run.record["derived"]["neighbours_min"]
+    assert int(last["neighbour_count"].max()) == bar_run.record["derived"]["neighbours_max"]
+
+
+def test_profile_csv(bar_run):
+    header, rows = _csv(bar_run.out / "profile.csv")
+    assert header == "x,damage,u_x,v_x,strain_xx,stress_xx"
+    assert rows.shape == (PARTICLES, 6)
+    dx = LENGTH / PARTICLES
+    stations = -LENGTH / 2 + (np.arange(PARTICLES) + 0.5) * dx
+    np.testing.assert_allclose(rows[:, 0], stations, rtol=0.0, atol=1e-10)  # 9 digits of |x| <= 0.1 m
+    v = bar_run.record["parameters"]["velocity"]
+    # the driven ends move at -v and +v: float32 velocities, then 9 digits
+    assert rows[0, 3] == pytest.approx(-v, rel=1e-6)
+    assert rows[-1, 3] == pytest.approx(v, rel=1e-6)
+
+    # each row is the cross-section average of the final frame (reference x from frame 0)
+    x0 = pv.read(bar_run.out / "bar_0000.vtu").points[:, 0]
+    station = np.rint((x0 + LENGTH / 2) / dx - 0.5).astype(int)
+    assert np.array_equal(np.bincount(station, minlength=PARTICLES), np.full(PARTICLES, LAYERS * LAYERS))
+    last = pv.read(bar_run.out / f"bar_{FRAMES:04d}.vtu").point_data
+    averages = {"damage": last["damage"], "u_x": last["displacement"][:, 0], "v_x": last["velocity"][:, 0],
+                "strain_xx": last["strain_xx"], "stress_xx": last["stress_xx"]}
+    for j, (name, values) in enumerate(averages.items(), start=1):
+        mean = np.bincount(station, weights=values.astype(np.float64)) / (LAYERS * LAYERS)
+        # float32 fields averaged in float64, then 9 significant digits; atol for stations near 0
+        np.testing.assert_allclose(rows[:, j], mean, rtol=1e-7, atol=1e-7 * np.abs(mean).max(), err_msg=name)
+    assert bar_run.record["damage"]["peak_damage"] == pytest.approx(rows[:, 1].max(), rel=1e-8)  # 9 digits
+
+
+def test_centre_csv(bar_run):
+    header, rows = _csv(bar_run.out / "centre.csv")
+    assert header == "t,strain_xx,stress_xx,damage"
+    d = bar_run.record["derived"]
+    assert rows.shape == (d["steps"] + 1, 4)
+    # t_n = n dt, then 9 significant digits
+    np.testing.assert_allclose(rows[:, 0], np.arange(d["steps"] + 1) * d["time_step"], rtol=NINE_DIGITS_RTOL)
+    assert rows[-1, 0] == pytest.approx(bar_run.record["parameters"]["end_time"], rel=1e-8)  # 9 digits
+    assert np.all(rows[0, 1:] == 0.0)  # at rest at t = 0
+    assert rows[-1, 3] == pytest.approx(bar_run.record["damage"]["centre_final"], rel=1e-8)  # 9 digits
+
+
+# ---- bad input -----------------------------------------------------------------------------------
+
+BAD_INPUT = [
+    pytest.param({"particles": "-5"}, ["--particles", "-5"], id="particles-negative"),
+    pytest.param({"velocity": "abc"}, ["--velocity", "abc"], id="velocity-not-a-number"),
+    pytest.param({"particles": "3"}, ["particles", "3"], id="particles-too-few"),
+    pytest.param({"h": "0.0001"}, ["h must", "0.0001", "neighbours"], id="h-below-spacing"),
+    pytest.param({"h": "1.0"}, ["h must", "1.0", "driven layers"], id="h-too-large"),
+    pytest.param({"device": "tpu"}, ["--device", "tpu"], id="device-unknown"),
+    pytest.param({"frames": "0"}, ["--frames", "0"], id="frames-zero"),
+    pytest.param({"end_time": "-1"}, ["--end-time", "-1"], id="end-time-negative"),
+    pytest.param({"damage_model": "3"}, ["--damage-model", "'3'"], id="damage-model-unknown"),
+    pytest.param({"velocity": "nan"}, ["--velocity", "nan"], id="velocity-nan"),
+]
+
+
+def _assert_one_error_line(capsys, *expected):
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert "Traceback" not in captured.err
+    lines = captured.err.splitlines()
+    assert len(lines) == 1, captured.err
+    assert captured.err == lines[0] + "\n"
+    assert lines[0].startswith("warpsph: error: ")
+    for text in expected:
+        assert text in lines[0], (text, lines[0])
+
+
+@pytest.mark.parametrize("overrides, expected", BAD_INPUT)
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, overrides, expected):
+    out = tmp_path / "fresh"
+    assert main(bar_argv(out, **overrides)) == 2
+    _assert_one_error_line(capsys, *expected)
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_out_under_a_regular_file(tmp_path, capsys):
+    blocker = tmp_path / "afile"
+    blocker.write_text("not a directory\n")
+    out = blocker / "sub"
+    assert main(bar_argv(out)) == 2
+    _assert_one_error_line(capsys, "--out", str(out), "cannot be written")
+    assert not out.exists()
+    assert blocker.read_text() == "not a directory\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["afile"]
+
+
+def test_out_is_a_regular_file(tmp_path, capsys):
+    blocker = tmp_path / "afile"
+    blocker.write_text("keep\n")
+    assert main(bar_argv(blocker)) == 2
+    _assert_one_error_line(capsys, "--out", str(blocker))
+    assert blocker.read_text() == "keep\n"
+
+
+def test_out_holding_a_run_needs_overwrite(bar_run, capsys):
+    before = _snapshot(bar_run.out)
+    assert main(bar_argv(bar_run.out)) == 2
+    _assert_one_error_line(capsys, "--out", str(bar_run.out), "already holds a run", "--overwrite")
+    assert _snapshot(bar_run.out) == before  # same names, bytes and modification times
+
+
+def test_overwrite_replaces_the_old_run(bar_run, tmp_path, capsys):
+    out = tmp_path / "copy"
+    shutil.copytree(bar_run.out, out)
+    # fewer frames than the old run: its bar_0003.vtu must not survive as a stale frame
+    assert main(bar_argv(out, frames="2") + ["--overwrite"]) == 0
+    assert capsys.readouterr().err == ""
+    assert sorted(p.name for p in out.iterdir()) == sorted(set(RUN_FILES) - {"bar_0003.vtu"})
+    assert len(pv.get_reader(out / "bar.pvd").time_values) == 3
+    assert json.loads((out / "run.json").read_text())["parameters"]["frames"] == 2
+
+
+# ---- other commands ------------------------------------------------------------------------------
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out == "warpsph 0.1.0\n"
+    # the package and its installed metadata agree on the version
+    assert warpsph.__version__ == importlib.metadata.version("warpsph") == "0.1.0"
+
+
+def test_list(capsys):
+    assert main(["list"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    assert any(re.match(r"bar\s+\S", line) for line in captured.out.splitlines()), captured.out
+
+
+def test_bar_help_shows_defaults(capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")  # no wrapping in the middle of "(default: 151)"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["scenario", "bar", "--help"])
+    assert exit_info.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--particles" in text
+    assert "(default: 151)" in text
+    assert "(default: 0.0025)" in text  # --h
+
+
+# ---- the literal Table 1 load --------------------------------------------------------------------
+
+def test_table1_velocity_stays_elastic_with_a_note(tmp_path, capsys):
+    out = tmp_path / "v7"
+    assert main(bar_argv(out, velocity="7")) == 0
+    err = capsys.readouterr().err
+    notes = [line for line in err.splitlines() if line.startswith("warpsph: note:")]
+    assert len(notes) == 1, err  # printed even with --quiet
+    assert "cannot reach the damage threshold" in notes[0]
+    record = json.loads((out / "run.json").read_text())
+    assert record["parameters"]["velocity"] == 7.0
+    assert "cannot reach the damage threshold" in record["derived"]["load_warning"]
+    _, profile = _csv(out / "profile.csv")
+    assert profile.shape[0] == PARTICLES
+    assert np.all(profile[:, 1] == 0.0)
+    _, centre = _csv(out / "centre.csv")
+    assert np.all(centre[:, 3] == 0.0)

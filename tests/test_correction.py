@@ -1,0 +1,88 @@
+"""Shepard sum and corrected gradient against brute-force float64 references (BAR.md 3.2-3.4)."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from conftest import jittered_lattice
+from reference import corrected_gradient, shepard_and_correction
+from warpsph.kernels.correction import compute_shepard_and_correction
+from warpsph.kernels.kinematics import compute_deformation
+from warpsph.model import kernel_params
+
+SPACING = 1.0e-3
+SUPPORT = 2.1 * SPACING
+DENSITY = 1550.0
+
+
+def launch_correction(device, x):
+    n = x.shape[0]
+    positions = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
+    masses = wp.full(n, DENSITY * SPACING**3, dtype=wp.float32, device=device)
+    densities = wp.full(n, DENSITY, dtype=wp.float32, device=device)
+    grid = wp.HashGrid(16, 16, 16, device=device)
+    grid.build(positions, SUPPORT)
+    shepard = wp.zeros(n, dtype=wp.float32, device=device)
+    correction = wp.zeros(n, dtype=wp.mat33, device=device)
+    count = wp.zeros(n, dtype=wp.int32, device=device)
+    wp.launch(compute_shepard_and_correction, dim=n, device=device,
+              inputs=[grid.id, positions, masses, densities, kernel_params(SUPPORT)],
+              outputs=[shepard, correction, count])
+    return grid, positions, masses, densities, shepard, correction, count
+
+
+def test_shepard_and_correction_match_reference(device, rng):
+    x = jittered_lattice(rng, spacing=SPACING)
+    volumes = np.full(x.shape[0], SPACING**3)
+    _, _, _, _, shepard, correction, count = launch_correction(device, x)
+    ref_shepard, ref_correction, ref_count = shepard_and_correction(x, volumes, SUPPORT)
+    np.testing.assert_array_equal(count.numpy(), ref_count)
+    np.testing.assert_allclose(shepard.numpy(), ref_shepard, rtol=2e-5)  # float32 sums of ~30 terms
+    # L has entries of O(1); corner particles have cond(L) ~ 10, hence a few ulp times that
+    np.testing.assert_allclose(correction.numpy(), ref_correction, rtol=0, atol=5e-5 * np.abs(ref_correction).max())
+
+
+def test_corrected_gradient_reproduces_identity_and_linear_fields(device, rng):
+    """sum_j V_j (x_j - x_i) (x) L_i gradW_ij = I, and grad(A x + b) = A exactly, at every particle."""
+    x = jittered_lattice(rng, spacing=SPACING)
+    n = x.shape[0]
+    a = rng.normal(size=(3, 3)) * 1e-2
+    b = rng.normal(size=3) * 1e-4
+    u = x @ a.T + b
+    grid, positions, masses, densities, shepard, correction, count = launch_correction(device, x)
+
+    deformation = wp.zeros(n, dtype=wp.mat33, device=device)
+    strain = wp.zeros(n, dtype=wp.mat33, device=device)
+    equivalent = wp.zeros(n, dtype=wp.float32, device=device)
+    new_density = wp.zeros(n, dtype=wp.float32, device=device)
+    xsph = wp.zeros(n, dtype=wp.vec3, device=device)
+
+    def displacement_gradient(field):
+        displacements = wp.array(field.astype(np.float32), dtype=wp.vec3, device=device)
+        velocities = wp.zeros(n, dtype=wp.vec3, device=device)
+        wp.launch(compute_deformation, dim=n, device=device,
+                  inputs=[grid.id, positions, displacements, velocities, masses, densities, correction, DENSITY,
+                          kernel_params(SUPPORT), 0.0],
+                  outputs=[deformation, strain, equivalent, new_density, xsph])
+        # F = (I - H)^-1, so H = I - F^-1
+        return np.eye(3) - np.linalg.inv(deformation.numpy().astype(np.float64))
+
+    # the reference operator reproduces I exactly (u = x); the device's L matches it (test above)
+    ref_identity = corrected_gradient(x, np.full(n, SPACING**3), SUPPORT, x)
+    np.testing.assert_allclose(ref_identity, np.broadcast_to(np.eye(3), (n, 3, 3)), atol=1e-12)  # float64 exact
+
+    gradient = displacement_gradient(u)
+    # every particle, corners included: float32 positions carry ~1e-7 relative error per offset
+    np.testing.assert_allclose(gradient, np.broadcast_to(a, (n, 3, 3)), rtol=0, atol=2e-4 * np.abs(a).max())
+    np.testing.assert_allclose(new_density.numpy(), DENSITY / np.linalg.det(np.linalg.inv(np.eye(3) - a)),
+                               rtol=1e-5)  # rho0/det F for the affine field, float32
+
+
+def test_uniform_lattice_interior_is_symmetric(device):
+    """On a perfect lattice an interior particle's correction matrix is isotropic (c I)."""
+    g = np.stack(np.meshgrid(*[np.arange(7)] * 3, indexing="ij"), axis=-1).reshape(-1, 3) * SPACING
+    _, _, _, _, shepard, correction, count = launch_correction(device, g.astype(np.float64))
+    centre = 3 * 49 + 3 * 7 + 3
+    l_centre = correction.numpy()[centre]
+    assert count.numpy()[centre] == 32  # 6 faces, 12 edges, 8 corners, 6 at distance 2 dx < 2.1 dx
+    np.testing.assert_allclose(l_centre, l_centre[0, 0] * np.eye(3), atol=1e-6 * l_centre[0, 0])  # round-off

@@ -1,0 +1,61 @@
+"""Cubic spline of eq. (4): normalisation, moments, compact support, derivative."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+from reference import cubic_spline, cubic_spline_derivative
+from warpsph.kernels.spline import evaluate_spline
+from warpsph.model import kernel_params
+
+H = 2.5e-3
+
+
+def evaluate(device, r):
+    r_dev = wp.array(np.asarray(r, np.float32), dtype=wp.float32, device=device)
+    values = wp.zeros_like(r_dev)
+    derivatives = wp.zeros_like(r_dev)
+    wp.launch(evaluate_spline, dim=len(r), inputs=[r_dev, kernel_params(H)], outputs=[values, derivatives],
+              device=device)
+    return values.numpy().astype(np.float64), derivatives.numpy().astype(np.float64)
+
+
+def test_device_spline_matches_float64_reference(device):
+    r = np.linspace(0.0, 1.2 * H, 241)
+    w, dw = evaluate(device, r)
+    scale = 16.0 / (math.pi * H**3)
+    np.testing.assert_allclose(w, cubic_spline(r, H), rtol=0, atol=2e-6 * scale)  # float32 round-off of O(1) terms
+    np.testing.assert_allclose(dw, cubic_spline_derivative(r, H), rtol=0, atol=2e-6 * scale / H)  # same, for dW/dr
+
+
+def test_spline_is_zero_on_and_beyond_the_support(device):
+    w, dw = evaluate(device, [H, 1.0001 * H, 2 * H, 10 * H])
+    assert np.all(w == 0.0) and np.all(dw == 0.0)
+
+
+def test_spline_integrates_to_one_with_zero_first_moments():
+    # 3D quadrature on a fine lattice of cell centres: the discrete sum converges as (dx/h)^2
+    n = 80
+    s = (np.arange(n) + 0.5) / n * 2 * H - H
+    x, y, z = np.meshgrid(s, s, s, indexing="ij")
+    r = np.sqrt(x**2 + y**2 + z**2)
+    w = cubic_spline(r, H) * (2 * H / n) ** 3
+    assert w.sum() == pytest.approx(1.0, abs=2e-3)  # midpoint rule at h/dx = 40
+    for coordinate in (x, y, z):
+        assert abs((w * coordinate).sum()) < 1e-12 * H  # odd integrand on a symmetric lattice
+
+
+def test_derivative_equals_finite_difference(device):
+    r = np.linspace(0.02 * H, 0.98 * H, 97)
+    step = 1e-4 * H
+    w_plus, _ = evaluate(device, r + step)
+    w_minus, _ = evaluate(device, r - step)
+    _, dw = evaluate(device, r)
+    # centred difference in float64 of the reference, and the device's derivative against it
+    fd = (cubic_spline(r + step, H) - cubic_spline(r - step, H)) / (2 * step)
+    scale = 16.0 / (math.pi * H**4)
+    np.testing.assert_allclose(dw, fd, rtol=0, atol=1e-4 * scale)  # O(step^2) error and float32 round-off
+    # the device values themselves differentiate to the device derivative (float32 noise / step)
+    np.testing.assert_allclose((w_plus - w_minus) / (2 * step), dw, rtol=0, atol=2e-2 * scale)
