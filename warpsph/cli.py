@@ -30,16 +30,24 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _number(kind, name, low=None, low_open=True, integer=False):
+# parameter names of warpsph.params -> the flags that set them, for error messages
+FLAGS = {"particles": "--particles", "layers": "--layers", "velocity": "--velocity", "end_time": "--end-time",
+         "frames": "--frames", "h": "--h", "kernel_support": "--kernel-support", "damage_model": "--damage-model",
+         "courant": "--courant", "viscosity_alpha": "--viscosity", "hourglass": "--hourglass", "xsph": "--xsph",
+         "momentum_form": "--momentum-form"}
+
+
+def _number(kind, low=None, low_open=True, integer=False):
+    """An argparse type: a number (finite, optionally bounded below); argparse names the flag."""
     def parse(text):
         try:
             value = int(text) if integer else float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be {'an integer' if integer else 'a number'} (got {text!r})")
+            raise argparse.ArgumentTypeError(f"must be {'an integer' if integer else 'a number'} (got {text!r})")
         if not integer and not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{name} must be finite (got {text!r})")
+            raise argparse.ArgumentTypeError(f"must be finite (got {text!r})")
         if low is not None and (value <= low if low_open else value < low):
-            raise argparse.ArgumentTypeError(f"{name} must be {'>' if low_open else '>='} {low} (got {text!r})")
+            raise argparse.ArgumentTypeError(f"must be {'>' if low_open else '>='} {low} (got {text!r})")
         return value
 
     parse.__name__ = kind
@@ -48,26 +56,28 @@ def _number(kind, name, low=None, low_open=True, integer=False):
 
 def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("bar")
-    g.add_argument("--particles", type=_number("int", "--particles", 0, integer=True), default=151,
+    g.add_argument("--particles", type=_number("int", 0, integer=True), default=151,
                    help="particles along x (the paper: 101, 151, 201)")
-    g.add_argument("--layers", type=_number("int", "--layers", 0, integer=True), default=None,
+    g.add_argument("--layers", type=_number("int", 0, integer=True), default=None,
                    help="layers across y and z (default: 5/9/11 for 101/151/201, else ~10 mm)")
-    g.add_argument("--velocity", type=_number("float", "--velocity", 0.0, low_open=False), default=None,
+    g.add_argument("--velocity", type=_number("float", 0.0, low_open=False), default=None,
                    help="end velocity [m/s] (default: 0.75 eps_t0 c = 111.5 m/s; Table 1's 7 m/s stays elastic)")
-    g.add_argument("--end-time", type=_number("float", "--end-time", 0.0), default=None,
+    g.add_argument("--end-time", type=_number("float", 0.0), default=None,
                    help="simulated time [s] (default: 1.5 L/c = 22.2 us)")
-    g.add_argument("--frames", type=_number("int", "--frames", 0, integer=True), default=20,
+    g.add_argument("--frames", type=_number("int", 0, integer=True), default=20,
                    help="VTU frames after t = 0")
     n = p.add_argument_group("numerics")
-    n.add_argument("--h", type=_number("float", "--h", 0.0), default=2.5e-3, help="smoothing length h of eq. (4) [m]")
+    n.add_argument("--h", type=_number("float", 0.0), default=2.5e-3, help="smoothing length h of eq. (4) [m]")
     n.add_argument("--kernel-support", choices=KERNEL_SUPPORTS, default="h",
                    help="support radius: h (eq. 4 as written) or 2h (the reference study's convention)")
     n.add_argument("--damage-model", choices=DAMAGE_MODELS, default="1",
                    help="1: eq. (12a), 2: eq. (12b), none: elastic")
-    n.add_argument("--courant", type=_number("float", "--courant", 0.0), default=0.2, help="dt = C dx / c")
-    n.add_argument("--viscosity", type=_number("float", "--viscosity", 0.0, low_open=False), default=0.5,
+    n.add_argument("--courant", type=_number("float", 0.0), default=0.2, help="dt = C dx / c")
+    n.add_argument("--viscosity", type=_number("float", 0.0, low_open=False), default=0.5,
                    help="linear artificial viscosity alpha (0: off)")
-    n.add_argument("--xsph", type=_number("float", "--xsph", 0.0, low_open=False), default=0.5,
+    n.add_argument("--hourglass", type=_number("float", 0.0, low_open=False), default=1.0,
+                   help="hourglass-control strength gamma (0: off)")
+    n.add_argument("--xsph", type=_number("float", 0.0, low_open=False), default=0.5,
                    help="XSPH coefficient (0: off)")
     n.add_argument("--momentum-form", choices=MOMENTUM_FORMS, default="variational", help="momentum balance form")
     r = p.add_argument_group("run")
@@ -91,12 +101,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def init_warp_quietly() -> None:
+    """wp.init() without Warp's greeting, compile lines, or the native 'no CUDA driver' warning
+    (printed from C to file descriptor 2, which a machine without a GPU always shows)."""
+    import tempfile
+
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_ERROR
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+") as captured:
+        os.dup2(captured.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        captured.seek(0)
+        for line in captured.read().splitlines():
+            if line.strip() and "CUDA driver" not in line:
+                print(line, file=sys.stderr)
+
+
 def resolve_device(name: str | None) -> str:
     """The Warp device to run on; raises UsageError naming what is available."""
     import warp as wp
 
-    wp.config.log_level = wp.LOG_ERROR  # no greeting or per-module compile lines on the CLI
-    wp.init()
+    init_warp_quietly()
     if name is None:
         return "cuda:0" if wp.is_cuda_available() else "cpu"
     available = [str(d) for d in wp.get_devices()]
@@ -129,7 +161,7 @@ def _clear_old_run(out: Path) -> None:
 
 def _bar_setup(args) -> BarSetup:
     numerics = Numerics(smoothing_length=args.h, kernel_support=args.kernel_support, damage_model=args.damage_model,
-                        courant=args.courant, viscosity_alpha=args.viscosity, xsph=args.xsph,
+                        courant=args.courant, viscosity_alpha=args.viscosity, hourglass=args.hourglass, xsph=args.xsph,
                         momentum_form=args.momentum_form)
     setup = BarSetup(particles=args.particles, layers=args.layers, velocity=args.velocity, end_time=args.end_time,
                      frames=args.frames, material=Material(), numerics=numerics)
@@ -182,7 +214,11 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError("scenario must be one of: bar (see 'warpsph list')")
         parser.print_help()
         return EXIT_USAGE
-    except (UsageError, ParameterError) as error:
+    except ParameterError as error:
+        print(f"warpsph: error: {FLAGS.get(error.name, error.name)} must be {error.allowed} (got {error.value!r})",
+              file=sys.stderr)
+        return EXIT_USAGE
+    except UsageError as error:
         print(f"warpsph: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

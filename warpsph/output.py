@@ -20,6 +20,13 @@ import meshio
 import numpy as np
 
 
+def _file_mode() -> int:
+    """The mode a plain open() would give a new file under the current umask."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def _atomic_write(path: Path, write) -> None:
     """Call write(tmp_path) on a temporary file beside path, then rename it onto path."""
     path = Path(path)
@@ -27,6 +34,7 @@ def _atomic_write(path: Path, write) -> None:
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, _file_mode())  # mkstemp makes 0600 files; others must be able to read results
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

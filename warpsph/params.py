@@ -170,6 +170,8 @@ class BarSetup:
             _finite_positive("end_time", self.end_time)
         if not isinstance(self.frames, int) or not 1 <= self.frames <= self.MAX_FRAMES:
             raise ParameterError("frames", self.frames, f"an integer in [1, {self.MAX_FRAMES}]")
+        if self.frames > self.steps:
+            raise ParameterError("frames", self.frames, f"an integer in [1, {self.steps}] (the run has {self.steps} steps)")
         support = self.numerics.support_radius
         if support <= self.spacing:
             raise ParameterError("h", self.numerics.smoothing_length,
@@ -218,6 +220,16 @@ class BarSetup:
     def driven_layers(self) -> int:
         """Layers driven at each end: as many as the kernel support spans, ceil(support/dx)."""
         return max(1, math.ceil(self.numerics.support_radius / self.spacing - 1e-9))
+
+    @property
+    def time_step_cfl(self) -> float:
+        """Largest time step allowed, courant * dx / c [s]."""
+        return self.numerics.courant * self.spacing / self.material.wave_speed
+
+    @property
+    def steps(self) -> int:
+        """Time steps of the run: the CFL step shortened so that a whole number reaches end_time."""
+        return max(1, math.ceil(self.resolved_end_time / self.time_step_cfl - 1e-9))
 
     @property
     def wave_strain(self) -> float:
