@@ -97,9 +97,10 @@ def zone_width(x: np.ndarray, damage: np.ndarray, threshold: float) -> float:
 
 def damage_summary(x: np.ndarray, damage: np.ndarray) -> dict:
     peak = float(damage.max())
+    at_peak = damage >= peak * (1.0 - 1e-6)  # D saturates at 1 over several stations: take their middle
     return {
         "peak_damage": peak,
-        "peak_x": float(x[int(np.argmax(damage))]),
+        "peak_x": float(x[at_peak].mean()),
         "width_half_peak": zone_width(x, damage, WIDTH_FRACTION * peak) if peak > 0.0 else 0.0,
         "width_above_1e-3": zone_width(x, damage, WIDTH_THRESHOLD),
     }
@@ -170,6 +171,7 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
             "neighbours_max": int(result.fields.neighbour_count.numpy().max()),
             "neighbours_mean": float(result.fields.neighbour_count.numpy().mean()),
             "load_warning": setup.load_warning(),
+            "resolution_warning": setup.resolution_warning(),
         },
         "device": str(model.device),
         "device_name": model.device.name,

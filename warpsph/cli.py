@@ -94,6 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"warpsph {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands.add_parser("list", help="list the scenarios", formatter_class=fmt)
+    plot = commands.add_parser("plot", help="PNG of a bar run's profiles and centre stress-strain curve",
+                               formatter_class=fmt)
+    plot.add_argument("run_dir", type=Path, help="output directory of a bar run")
+    plot.add_argument("--output", type=Path, default=None, help="PNG to write (default: RUN_DIR/profiles.png)")
     scenario = commands.add_parser("scenario", help="run a scenario", formatter_class=fmt)
     scenarios = scenario.add_subparsers(dest="scenario", metavar="SCENARIO", parser_class=_Parser)
     bar = scenarios.add_parser("bar", help="the dynamically pulled strain-softening bar", formatter_class=fmt)
@@ -177,9 +181,9 @@ def _run_bar(args) -> int:
     check_output_dir(args.out, args.overwrite)
     device = resolve_device(args.device)
     log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
-    warning = setup.load_warning()
-    if warning:
-        print(f"warpsph: note: {warning}", file=sys.stderr)
+    for warning in (setup.load_warning(), setup.resolution_warning()):
+        if warning:
+            print(f"warpsph: note: {warning}", file=sys.stderr)
     if args.overwrite and args.out.is_dir():
         _clear_old_run(args.out)
     try:
@@ -207,6 +211,14 @@ def main(argv: list[str] | None = None) -> int:
 
             for name, description in SCENARIOS.items():
                 print(f"{name:10s} {description}")
+            return EXIT_OK
+        if args.command == "plot":
+            missing = [n for n in ("run.json", "profile.csv", "centre.csv") if not (args.run_dir / n).is_file()]
+            if missing:
+                raise UsageError(f"run_dir {str(args.run_dir)!r} must hold a finished bar run (no {missing[0]})")
+            from warpsph.plotting import plot_bar_run
+
+            print(plot_bar_run(args.run_dir, args.output or args.run_dir / "profiles.png"))
             return EXIT_OK
         if args.command == "scenario" and args.scenario == "bar":
             return _run_bar(args)
