@@ -25,8 +25,11 @@ tension the geometric stiffness of updated-Lagrangian SPH makes such a mode grow
 instability). For each pair the separation that F predicts is compared with the actual one,
 ``delta_ij = ((F_i + F_j) X_ji / 2 - x_ji) . x_ji / |x_ji|`` with ``X_ji = X_j - X_i``,
 ``x_ji = x_j - x_i``, and a central pair force
-``f_i = -gamma E0 sum_j V_i V_j W_ij delta_ij / |X_ji|^2 * x_ji / |x_ji|`` restores the affine
-motion. It vanishes for any linear displacement field (so it keeps first-order consistency),
+``f_i = -gamma E0 sum_j V_i V_j w_ij delta_ij / |X_ji|^2 * x_ji / |x_ji|`` restores the affine
+motion. The weight ``w_ij = 2 W_ij / (N_i + N_j)`` is the kernel normalised by the neighbours'
+share of the Shepard sum, ``N_i = S_i - V_i W(0)``, so that gamma means the same stiffness
+whether the support holds 6 neighbours (support/dx = 1.26, where sum_j V_j W_ij is 0.14) or 60
+(0.84). It vanishes for any linear displacement field (so it keeps first-order consistency),
 is pairwise antisymmetric (momentum is conserved) and is scaled by ``1 - max(D_i, D_j)``.
 """
 
@@ -64,6 +67,7 @@ def compute_acceleration(
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
     correction: wp.array(dtype=wp.mat33),
+    shepard_sum: wp.array(dtype=wp.float32),
     deformation_gradient: wp.array(dtype=wp.mat33),
     stress_cauchy: wp.array(dtype=wp.mat33),
     damage: wp.array(dtype=wp.float32),
@@ -83,6 +87,8 @@ def compute_acceleration(
     l_i = correction[i]
     d_i = damage[i]
     h = kernel.support_radius
+    self_weight = cubic_spline(0.0, kernel)
+    neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
     total = wp.vec3(0.0)
 
     query = wp.hash_grid_query(grid, x_i, h)
@@ -115,7 +121,9 @@ def compute_acceleration(
                 predicted = 0.5 * ((f_i + deformation_gradient[j]) * ref_ji)
                 delta = wp.dot(predicted - x_ji, bond)
                 intact = 1.0 - wp.max(d_i, damage[j])
+                neighbour_share_j = shepard_sum[j] - m_j / rho_j * self_weight
+                weight = 2.0 * cubic_spline(r, kernel) / (neighbour_share_i + neighbour_share_j)
                 stiffness = momentum.hourglass_coefficient * momentum.youngs_modulus / wp.dot(ref_ji, ref_ji)
-                total -= (intact * stiffness * (m_j / (rho_j * rho_i)) * cubic_spline(r, kernel) * delta) * bond
+                total -= (intact * stiffness * (m_j / (rho_j * rho_i)) * weight * delta) * bond
 
     acceleration[i] = total

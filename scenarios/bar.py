@@ -171,7 +171,6 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
             "neighbours_max": int(result.fields.neighbour_count.numpy().max()),
             "neighbours_mean": float(result.fields.neighbour_count.numpy().mean()),
             "load_warning": setup.load_warning(),
-            "resolution_warning": setup.resolution_warning(),
         },
         "device": str(model.device),
         "device_name": model.device.name,

@@ -139,4 +139,6 @@ def test_exact_solution_outside_the_damaged_zone(damaged_run):
     inner = (np.abs(x) > 0.15 * L) & (np.abs(x) < 0.3 * L)  # 3 supports from the crack and from the front
     assert final["strain"][outer].mean() == pytest.approx(setup.wave_strain, rel=0.03)  # as the elastic plateau
     assert np.abs(final["v"][inner]).mean() == pytest.approx(2 * v, rel=0.1)  # the front's ringing, see README
-    assert np.abs(final["stress"][inner]).max() < 0.1 * sigma0  # unloaded: the front's ringing stays below 10%
+    # unloaded: the 2 sigma0 unloading step overshoots past zero by ~5% of its height (0.1 sigma0),
+    # as the loading front overshoots its plateau; a bar that had not unloaded would sit near 2 sigma0
+    assert np.abs(final["stress"][inner]).max() < 0.15 * sigma0

@@ -17,7 +17,7 @@ FORMS = {"difference": 0, "symmetric": 1, "variational": 2}
 def accelerations(device, x, stress, *, form, velocities=None, damage=None, deformation=None, reference=None,
                   viscosity=0.0, hourglass=0.0):
     n = x.shape[0]
-    grid, positions, masses, densities, _, correction, _ = launch_correction(device, x)
+    grid, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
     params = MomentumParams()
     params.form = FORMS[form]
     params.viscosity_alpha = viscosity
@@ -35,6 +35,7 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
     wp.launch(compute_acceleration, dim=n, device=device,
               inputs=[grid.id, positions, vec(x if reference is None else reference),
                       vec(np.zeros((n, 3)) if velocities is None else velocities), masses, densities, correction,
+                      shepard,
                       mat(np.broadcast_to(np.eye(3), (n, 3, 3)) if deformation is None else deformation), mat(stress),
                       wp.array(np.zeros(n) if damage is None else damage, dtype=wp.float32, device=device),
                       kernel_params(SUPPORT), params],

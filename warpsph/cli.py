@@ -181,9 +181,9 @@ def _run_bar(args) -> int:
     check_output_dir(args.out, args.overwrite)
     device = resolve_device(args.device)
     log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
-    for warning in (setup.load_warning(), setup.resolution_warning()):
-        if warning:
-            print(f"warpsph: note: {warning}", file=sys.stderr)
+    warning = setup.load_warning()
+    if warning:
+        print(f"warpsph: note: {warning}", file=sys.stderr)
     if args.overwrite and args.out.is_dir():
         _clear_old_run(args.out)
     try:

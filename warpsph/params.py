@@ -252,16 +252,6 @@ class BarSetup:
                     f"starts at the driven ends, not at the centre")
         return None
 
-    def resolution_warning(self) -> str | None:
-        """A sentence for the user when the support holds only the six face neighbours."""
-        ratio = self.numerics.support_radius / self.spacing
-        if ratio < math.sqrt(2.0):
-            return (f"support/dx = {ratio:.3g} < 1.41: only the six face neighbours lie inside the kernel support, "
-                    f"the corrected gradient is ill-conditioned and at loads near the damage threshold the bar "
-                    f"can separate from its driven ends (README, 'Known limitations'); a larger --h or "
-                    f"--kernel-support 2h is better conditioned")
-        return None
-
     def to_dict(self) -> dict:
         """Every parameter as used, defaults resolved, for run.json."""
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("material", "numerics")}

@@ -99,7 +99,8 @@ class Solver:
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
         wp.launch(momentum.compute_acceleration, dim=n, device=dev,
                   inputs=[self.grid.id, state_in.positions, model.reference_positions, state_in.velocities,
-                          model.masses, state_in.densities, fields.correction, fields.deformation_gradient,
+                          model.masses, state_in.densities, fields.correction, fields.shepard_sum,
+                          fields.deformation_gradient,
                           fields.stress_cauchy, state_in.damage, model.kernel,
                           model.momentum_constants],
                   outputs=[fields.acceleration])
