@@ -124,14 +124,14 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
     Returns the run record (the content of run.json). A run that goes unstable stops, keeps its
     frames, records the failure in run.json and raises :class:`warpsph.solver.InstabilityError`.
     """
-    import platform
+    import os
     import time as wallclock
 
     import warp as wp
 
     from warpsph import __version__
     from warpsph.output import PvdSeries, write_csv, write_json
-    from warpsph.runner import run, time_step
+    from warpsph.runner import host_cpu, run, time_step
 
     started = wallclock.perf_counter()
     out_dir = Path(out_dir)
@@ -174,7 +174,8 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
         },
         "device": str(model.device),
         "device_name": model.device.name,
-        "host": platform.processor() or platform.machine(),
+        "host_cpu": host_cpu(),
+        "host_cores": os.cpu_count(),
         "warp_version": wp.config.version,
         "frames": [{"time": t, "file": f} for t, f in result.frames],
         "loop_wall_time_s": result.wall_time,

@@ -15,6 +15,12 @@ from dataclasses import dataclass, field, fields
 PAPER_LAYERS = {101: 5, 151: 9, 201: 11}
 
 
+def plan_steps(end_time: float, max_time_step: float) -> tuple[int, float]:
+    """Steps and time step [s]: the CFL step shortened so that a whole number reaches end_time."""
+    steps = max(1, math.ceil(end_time / max_time_step - 1e-9))
+    return steps, end_time / steps
+
+
 class ParameterError(ValueError):
     """A parameter outside its allowed range; the message is meant for the user as it is."""
 
@@ -229,7 +235,7 @@ class BarSetup:
     @property
     def steps(self) -> int:
         """Time steps of the run: the CFL step shortened so that a whole number reaches end_time."""
-        return max(1, math.ceil(self.resolved_end_time / self.time_step_cfl - 1e-9))
+        return plan_steps(self.resolved_end_time, self.time_step_cfl)[0]
 
     @property
     def wave_strain(self) -> float:

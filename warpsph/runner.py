@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time as wallclock
 from dataclasses import dataclass, field
 
@@ -12,10 +11,25 @@ import warp as wp
 import warpsph.kernels.diagnostics as diagnostics
 from warpsph.model import Fields, Model, State
 from warpsph.output import PvdSeries
+from warpsph.params import plan_steps
 from warpsph.solver import InstabilityError, Solver, load_kernels
 
 CHECK_EVERY_STEPS = 25
 """Steps between two instability checks (each costs one device-to-host copy of one int)."""
+
+
+def host_cpu() -> str:
+    """The CPU model name (Linux /proc/cpuinfo), else what the platform module knows."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def time_step(model: Model) -> tuple[float, float]:
@@ -76,8 +90,7 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     solver.initialise(state)
 
     dt_cfl, _ = time_step(model)
-    steps = max(1, math.ceil(end_time / dt_cfl - 1e-9))
-    dt = end_time / steps
+    steps, dt = plan_steps(end_time, dt_cfl)
     frame_steps = {round(k * steps / frames) for k in range(frames + 1)}
     members = wp.array(np.asarray(history_members, np.int32), dtype=wp.int32, device=model.device)
     history = wp.zeros(steps + 1, dtype=wp.vec3, device=model.device)
