@@ -55,3 +55,25 @@ def record_station_history(
         p = members[k]
         total += wp.vec3(strain[p][0, 0], stress_pk1[p][0, 0], damage[p])
     history[slot] = total / float(members.shape[0])
+
+
+@wp.kernel
+def accumulate_boundary_work(
+    members: wp.array(dtype=wp.int32),
+    masses: wp.array(dtype=wp.float32),
+    acceleration: wp.array(dtype=wp.vec3),
+    driven_velocity: wp.array(dtype=wp.vec3),
+    dt: wp.float32,
+    # outputs
+    work: wp.array(dtype=wp.float64),
+):
+    """work[0] += dt * sum_k (-m_k a_k) . v_k over the driven particles [J].
+
+    a_k is the acceleration the body's forces would give a driven particle; holding it at its
+    prescribed constant velocity takes the opposite force, whose power is the work input.
+    One thread, float64, a fixed order: the same sum on every device."""
+    total = wp.float64(0.0)
+    for k in range(members.shape[0]):
+        p = members[k]
+        total += wp.float64(-masses[p] * wp.dot(acceleration[p], driven_velocity[p]))
+    work[0] = work[0] + total * wp.float64(dt)

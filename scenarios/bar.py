@@ -13,18 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
+from warpsph.analysis import PAPER_PEAK_DAMAGE, crossing_time, damage_summary
 from warpsph.model import Model
 from warpsph.params import BarSetup
 
 PROFILE_HEADER = ["x", "damage", "u_x", "v_x", "strain_xx", "stress_xx"]
 CENTRE_HEADER = ["t", "strain_xx", "stress_xx", "damage"]
-WIDTH_FRACTION = 0.5
-"""The damaged zone's width is the length of bar where the section damage exceeds this
-fraction of its peak (BAR.md 7 uses the same measure)."""
-WIDTH_THRESHOLD = 1.0e-3
-"""Second width measure: the length of bar where the section damage exceeds this value."""
-
-
+ENERGY_HEADER = ["t", "external_work", "kinetic", "elastic", "dissipated"]
 @dataclass
 class BarGeometry:
     """Host-side lattice of the bar."""
@@ -85,25 +80,6 @@ def profile_columns(geometry: BarGeometry, damage, displacement, velocity, strai
     avg = lambda q: section_average(np.asarray(q, np.float64), geometry.station, stations)  # noqa: E731
     return [geometry.station_x, avg(damage), avg(displacement[:, 0]), avg(velocity[:, 0]), avg(strain_xx),
             avg(stress_xx)]
-
-
-def zone_width(x: np.ndarray, damage: np.ndarray, threshold: float) -> float:
-    """Length of bar [m] where the section damage exceeds threshold: stations count dx each."""
-    if x.shape[0] < 2:
-        return 0.0
-    dx = float(x[1] - x[0])
-    return float(np.count_nonzero(damage > threshold) * dx)
-
-
-def damage_summary(x: np.ndarray, damage: np.ndarray) -> dict:
-    peak = float(damage.max())
-    at_peak = damage >= peak * (1.0 - 1e-6)  # D saturates at 1 over several stations: take their middle
-    return {
-        "peak_damage": peak,
-        "peak_x": float(x[at_peak].mean()),
-        "width_half_peak": zone_width(x, damage, WIDTH_FRACTION * peak) if peak > 0.0 else 0.0,
-        "width_above_1e-3": zone_width(x, damage, WIDTH_THRESHOLD),
-    }
 
 
 def simulate_bar(setup: BarSetup, device, frames: int | None = None, on_frame=None):
@@ -193,9 +169,9 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
         write_csv(out_dir / "profile.csv", PROFILE_HEADER, columns)
         record["damage"] = damage_summary(columns[0], columns[1])
         centre_d = result.history[:, 2]
-        reached = np.flatnonzero(centre_d >= 0.28)
         record["damage"]["centre_final"] = float(centre_d[-1])
-        record["damage"]["centre_time_to_0.28"] = float(result.history_time[reached[0]]) if reached.size else None
+        record["damage"]["centre_time_to_0.28"] = crossing_time(result.history_time, centre_d, PAPER_PEAK_DAMAGE)
+    write_csv(out_dir / "energy.csv", ENERGY_HEADER, list(result.energy.T))
     write_csv(out_dir / "centre.csv", CENTRE_HEADER,
               [result.history_time, result.history[:, 0], result.history[:, 1], result.history[:, 2]])
     record["total_wall_time_s"] = wallclock.perf_counter() - started

@@ -142,3 +142,18 @@ def test_exact_solution_outside_the_damaged_zone(damaged_run):
     # unloaded: the 2 sigma0 unloading step overshoots past zero by ~5% of its height (0.1 sigma0),
     # as the loading front overshoots its plateau; a bar that had not unloaded would sit near 2 sigma0
     assert np.abs(final["stress"][inner]).max() < 0.15 * sigma0
+
+
+@pytest.mark.parametrize("device", __import__("conftest").DEVICES)
+def test_variational_form_conserves_energy_without_viscosity(device):
+    """With viscosity and XSPH off, the variational momentum form is the exact negative gradient
+    of the discrete elastic energy: work in = kinetic + elastic energy, to the integrator's error."""
+    setup = elastic_setup(viscosity_alpha=0.0, xsph=0.0)
+    _, result = simulate_bar(setup, device)
+    t, work, kinetic, elastic, dissipated = result.energy.T
+    assert work[-1] > 0.0
+    # symplectic Euler at C = 0.2 and the one-step lag of the volumes: measured 0.12% of the work
+    assert np.abs(dissipated).max() < 5e-3 * work[-1]
+    # and with viscosity on, energy only leaves the bar (dissipated grows above round-off)
+    _, viscous = simulate_bar(elastic_setup(), device)
+    assert viscous.energy[-1, 4] > 5e-3 * viscous.energy[-1, 1]

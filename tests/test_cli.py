@@ -32,7 +32,7 @@ E0, RHO0 = 70.8e9, 1550.0  # Table 1
 NINE_DIGITS_RTOL = 6e-9
 
 RUN_FILES = ["bar.pvd", "bar_0000.vtu", "bar_0001.vtu", "bar_0002.vtu", "bar_0003.vtu",
-             "centre.csv", "profile.csv", "run.json"]
+             "centre.csv", "energy.csv", "profile.csv", "run.json"]
 SCALARS = ["damage", "strain_xx", "stress_xx", "density", "shepard_sum", "neighbour_count"]
 VECTORS = ["displacement", "velocity"]
 TENSORS = ["strain", "stress"]
@@ -223,6 +223,17 @@ def test_centre_csv(bar_run):
     assert rows[-1, 0] == pytest.approx(bar_run.record["parameters"]["end_time"], rel=1e-8)  # 9 digits
     assert np.all(rows[0, 1:] == 0.0)  # at rest at t = 0
     assert rows[-1, 3] == pytest.approx(bar_run.record["damage"]["centre_final"], rel=1e-8)  # 9 digits
+
+
+def test_energy_csv_balances(bar_run):
+    header, rows = _csv(bar_run.out / "energy.csv")
+    assert header == "t,external_work,kinetic,elastic,dissipated"
+    t, work, kinetic, elastic, dissipated = rows.T
+    assert t[0] == 0.0 and np.all(rows[0, 1:] == 0.0)  # at rest before the grip starts
+    assert t[-1] == pytest.approx(bar_run.record["parameters"]["end_time"], rel=1e-8)  # 9 digits
+    assert np.all(np.diff(work) > 0.0)  # the ends pull outward against a tensile bar: work only grows
+    assert np.all(kinetic >= 0.0)
+    np.testing.assert_allclose(dissipated, work - kinetic - elastic, atol=1e-8 * work.max())  # 9-digit columns
 
 
 # ---- bad input -----------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ from warpsph import __version__
 from warpsph.params import DAMAGE_MODELS, KERNEL_SUPPORTS, MOMENTUM_FORMS, BarSetup, Material, Numerics, ParameterError
 
 EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE = 0, 2, 3
-OUTPUT_NAMES = ("run.json", "profile.csv", "centre.csv", "bar.pvd")
+OUTPUT_NAMES = ("run.json", "profile.csv", "centre.csv", "energy.csv", "bar.pvd")
 
 
 class UsageError(Exception):

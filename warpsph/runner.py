@@ -75,6 +75,25 @@ class RunResult:
     """Seconds in the time loop, output included, compilation excluded."""
     frames: list = field(default_factory=list)
     failure: InstabilityError | None = None
+    energy: np.ndarray | None = None
+    """(samples, 5): t [s], work done by the driven ends (with the grip's impulsive start),
+    kinetic, elastic, dissipated = work - kinetic - elastic [J]."""
+
+
+def energies(model: Model, state: State, fields: Fields, rest_volumes: np.ndarray) -> tuple[float, float]:
+    """Kinetic sum m v^2 / 2 and stored elastic energy sum V0 P:eps / 2 [J], in float64 on the host
+    (P is the damaged secant stress, so this is the energy a secant unloading would return)."""
+    masses = model.masses.numpy().astype(np.float64)
+    v = state.velocities.numpy().astype(np.float64)
+    p = fields.stress_pk1.numpy().astype(np.float64)
+    e = fields.strain.numpy().astype(np.float64)
+    kinetic = 0.5 * float(np.sum(masses * np.einsum("ia,ia->i", v, v)))
+    elastic = 0.5 * float(np.sum(rest_volumes * np.einsum("iab,iab->i", p, e)))
+    return kinetic, elastic
+
+
+ENERGY_SAMPLES = 200
+"""Energy balance samples per run (each copies v, P and eps to the host)."""
 
 
 def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
@@ -82,7 +101,8 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     """Integrate from rest to end_time [s] with frames + 1 output frames (t = 0 included).
 
     At each frame the state is written to ``series`` (if given) and passed to
-    ``on_frame(state, fields)`` (if given), after the instability check.
+    ``on_frame(state, fields)`` (if given), after the instability check. The energy balance is
+    sampled about ENERGY_SAMPLES times.
     """
     load_kernels(model.device)
     solver = Solver(model)
@@ -94,6 +114,20 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     frame_steps = {round(k * steps / frames) for k in range(frames + 1)}
     members = wp.array(np.asarray(history_members, np.int32), dtype=wp.int32, device=model.device)
     history = wp.zeros(steps + 1, dtype=wp.vec3, device=model.device)
+
+    driven = wp.array(np.flatnonzero(model.is_driven.numpy()).astype(np.int32), dtype=wp.int32, device=model.device)
+    # the grip starts impulsively at t = 0: the kinetic energy it is given then counts as work input
+    drive = model.driven_velocity.numpy().astype(np.float64)
+    start_energy = 0.5 * float(np.sum(model.masses.numpy() * model.is_driven.numpy() * np.einsum("ia,ia->i", drive, drive)))
+    work = wp.zeros(1, dtype=wp.float64, device=model.device)
+    rest_volumes = model.masses.numpy().astype(np.float64) / model.material.density
+    energy_every = max(1, steps // ENERGY_SAMPLES)
+    energy_rows = []
+
+    def sample_energy() -> None:
+        kinetic, elastic = energies(model, state, solver.fields, rest_volumes)
+        w = float(work.numpy()[0]) + (start_energy if state.time > 0.0 else 0.0)
+        energy_rows.append((state.time, w, kinetic, elastic, w - kinetic - elastic))
 
     def record(slot: int) -> None:
         wp.launch(diagnostics.record_station_history, dim=1, device=model.device,
@@ -116,12 +150,18 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
 
     record(0)
     frame()
+    sample_energy()
     try:
         for n in range(1, steps + 1):
             solver.step(state, spare, dt)
+            wp.launch(diagnostics.accumulate_boundary_work, dim=1, device=model.device,
+                      inputs=[driven, model.masses, solver.fields.acceleration, model.driven_velocity, dt],
+                      outputs=[work])
             state, spare = spare, state
             record(n)
             done = n
+            if n % energy_every == 0 or n == steps:
+                sample_energy()
             if n % CHECK_EVERY_STEPS == 0 or n in frame_steps:
                 solver.check(state, n)
                 if n in frame_steps:
@@ -137,5 +177,5 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     wall = wallclock.perf_counter() - start
     times = np.arange(done + 1) * dt
     return RunResult(state=state, fields=solver.fields, steps=done, dt=dt, history_time=times,
-                     history=history.numpy()[: done + 1], wall_time=wall,
+                     history=history.numpy()[: done + 1], wall_time=wall, energy=np.array(energy_rows),
                      frames=list(series.frames) if series is not None else [], failure=failure)

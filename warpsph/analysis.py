@@ -1,0 +1,186 @@
+"""Measured quantities of a bar run, defined once for the studies, the report and the tests.
+
+Every function takes plain arrays (a run's profile, centre history, energy series and its
+parameters), so the same definitions serve a finished run on disk (:func:`load_run`) and an
+in-memory run in the test suite.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+WIDTH_FRACTION = 0.5
+"""The damaged zone's width is the length of bar where the section damage exceeds this fraction
+of its peak (BAR.md 7 uses the same measure)."""
+WIDTH_THRESHOLD = 1.0e-3
+"""Second width measure: the length of bar where the section damage exceeds this value."""
+PAPER_PEAK_DAMAGE = 0.28
+"""The peak damage the paper's Fig. 4 reports for its densest bar."""
+
+
+@dataclass
+class BarRun:
+    """One bar run as arrays, SI units."""
+
+    profile: dict[str, np.ndarray]
+    """x, damage, u_x, v_x, strain_xx, stress_xx per station at the end time."""
+    centre: dict[str, np.ndarray]
+    """t, strain_xx, stress_xx, damage of the centre station at every step."""
+    energy: dict[str, np.ndarray]
+    """t, external_work, kinetic, elastic, dissipated [J]."""
+    parameters: dict
+    """run.json's parameters (material, numerics, velocity, end_time, ...)."""
+    derived: dict
+    """run.json's derived values (wave_speed, support_radius, spacing, ...)."""
+
+    @property
+    def half_length(self) -> float:
+        return 0.5 * self.parameters["length"]
+
+    @property
+    def wave_speed(self) -> float:
+        return self.derived["wave_speed"]
+
+    @property
+    def velocity(self) -> float:
+        return self.parameters["velocity"]
+
+    @property
+    def material(self) -> dict:
+        return self.parameters["material"]
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray]:
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    return {name: np.atleast_1d(np.asarray(data[name], dtype=np.float64)) for name in data.dtype.names}
+
+
+def load_run(run_dir: Path) -> BarRun:
+    """A finished bar run from its output directory."""
+    run_dir = Path(run_dir)
+    record = json.loads((run_dir / "run.json").read_text())
+    return BarRun(profile=_read_csv(run_dir / "profile.csv"), centre=_read_csv(run_dir / "centre.csv"),
+                  energy=_read_csv(run_dir / "energy.csv"), parameters=record["parameters"],
+                  derived=record["derived"])
+
+
+def zone_width(x: np.ndarray, damage: np.ndarray, threshold: float) -> float:
+    """Length of bar [m] where the section damage exceeds threshold: each station counts dx."""
+    if x.shape[0] < 2 or threshold <= 0.0 and not np.any(damage > 0.0):
+        return 0.0
+    dx = float(x[1] - x[0])
+    return float(np.count_nonzero(damage > threshold) * dx)
+
+
+def damage_summary(x: np.ndarray, damage: np.ndarray) -> dict:
+    """Peak damage, its position (middle of the stations at the peak) and both zone widths [m]."""
+    peak = float(damage.max())
+    at_peak = damage >= peak * (1.0 - 1e-6)  # D saturates at 1 over several stations: take their middle
+    return {
+        "peak_damage": peak,
+        "peak_x": float(x[at_peak].mean()),
+        "width_half_peak": zone_width(x, damage, WIDTH_FRACTION * peak) if peak > 0.0 else 0.0,
+        "width_above_1e-3": zone_width(x, damage, WIDTH_THRESHOLD),
+    }
+
+
+def bilinear_stress(strain, youngs_modulus: float, eps_t0: float, eps_tu: float) -> np.ndarray:
+    """The stress-strain law both damage models give on monotonic loading (BAR.md 3.5) [Pa]."""
+    strain = np.asarray(strain, dtype=np.float64)
+    soft = youngs_modulus * eps_t0 * (eps_tu - strain) / (eps_tu - eps_t0)
+    return np.where(strain <= eps_t0, youngs_modulus * strain, np.clip(soft, 0.0, None))
+
+
+def softening_deviation(run: BarRun) -> float | None:
+    """Largest |P - bilinear(eps)| / (E0 eps_t0) of the centre station on the softening branch,
+    while it loads (strain at its running maximum); None if the branch is never reached."""
+    m = run.material
+    e0, eps_t0, eps_tu = m["youngs_modulus"], m["initial_failure_strain"], m["critical_failure_strain"]
+    strain, stress = run.centre["strain_xx"], run.centre["stress_xx"]
+    loading = strain >= np.maximum.accumulate(strain) * (1.0 - 1e-6)
+    branch = loading & (strain > eps_t0) & (strain < eps_tu)
+    if not branch.any():
+        return None
+    deviation = np.abs(stress[branch] - bilinear_stress(strain[branch], e0, eps_t0, eps_tu))
+    return float(deviation.max() / (e0 * eps_t0))
+
+
+def crossing_time(t: np.ndarray, values: np.ndarray, level: float) -> float | None:
+    """First time [s] the history reaches level, interpolated between samples; None if never."""
+    above = np.flatnonzero(values >= level)
+    if above.size == 0:
+        return None
+    k = int(above[0])
+    if k == 0:
+        return float(t[0])
+    return float(t[k - 1] + (level - values[k - 1]) / (values[k] - values[k - 1]) * (t[k] - t[k - 1]))
+
+
+def exact_solution_errors(run: BarRun) -> dict:
+    """Errors against the exact solution of BAR.md 6 at the end time, away from the fronts and
+    the damaged zone (3 support radii clear of each), for L/c < t < 2L/c.
+
+    Outer region (one wave passed): strain eps0, stress sigma0, speed v. Inner region (the two
+    waves met): an elastic bar has strain 2 eps0, stress 2 sigma0, speed 0; a broken bar has
+    stress 0 and speed 2v. Strain and stress errors are relative to eps0 and sigma0, speed
+    errors relative to v. NaN where a region is empty."""
+    x, t = run.profile["x"], run.parameters["end_time"]
+    big_l, c, v = run.half_length, run.wave_speed, run.velocity
+    m = run.material
+    eps0 = v / c
+    sigma0 = m["density"] * c * v
+    clear = 3.0 * run.derived["support_radius"]
+    grip = big_l - (run.derived["driven_layers_each_end"] * run.derived["spacing"] + clear)
+    front = c * (t - big_l / c)  # the reflected fronts (elastic) or unloading fronts (broken) run out from x = 0
+    ax = np.abs(x)
+    outer = (ax > front + clear) & (ax < grip)
+    damage = run.profile["damage"]
+    damaged = ax[damage > WIDTH_THRESHOLD]
+    zone_edge = float(damaged.max()) if damaged.size else 0.0
+    inner = (ax > zone_edge + clear) & (ax < front - clear)
+    broken = bool(damage.max() >= 1.0 - 1e-6)
+
+    def err(values, mask, target, scale):
+        return float(np.max(np.abs(values[mask] - target)) / scale) if mask.any() else float("nan")
+
+    speed = np.abs(run.profile["v_x"])
+    out = {
+        "outer_strain_error": err(run.profile["strain_xx"], outer, eps0, eps0),
+        "outer_stress_error": err(run.profile["stress_xx"], outer, sigma0, sigma0),
+        "outer_velocity_error": err(speed, outer, v, v),
+        "inner_stress_error": err(run.profile["stress_xx"], inner, 0.0 if broken else 2 * sigma0, sigma0),
+        "inner_velocity_error": err(speed, inner, 2 * v if broken else 0.0, v),
+        "inner_region": [float(zone_edge + clear), float(front - clear)],
+        "outer_region": [float(front + clear), float(grip)],
+        "broken": broken,
+    }
+    if not broken:
+        out["inner_strain_error"] = err(run.profile["strain_xx"], inner, 2 * eps0, eps0)
+    return out
+
+
+def strain_integral_ratio(run: BarRun) -> float:
+    """(sum of station strain * dx) / (2 v t): 1 for a bar whose elongation the strain field holds
+    (always true of the ends: they moved apart by 2 v t). A crack's opening is a jump the
+    corrected gradient sees only over the particles around it, so a broken bar reads lower."""
+    x, t = run.profile["x"], run.parameters["end_time"]
+    dx = float(x[1] - x[0])
+    return float(run.profile["strain_xx"].sum() * dx / (2.0 * run.velocity * t))
+
+
+def measure(run: BarRun) -> dict:
+    """Every quantity of the studies' summaries for one run."""
+    summary = damage_summary(run.profile["x"], run.profile["damage"])
+    summary["centre_final_damage"] = float(run.centre["damage"][-1])
+    summary["centre_time_to_0.28"] = crossing_time(run.centre["t"], run.centre["damage"], PAPER_PEAK_DAMAGE)
+    summary["softening_deviation"] = softening_deviation(run)
+    summary.update({k: v for k, v in exact_solution_errors(run).items() if not isinstance(v, list)})
+    summary["strain_integral_ratio"] = strain_integral_ratio(run)
+    e = run.energy
+    summary["external_work"] = float(e["external_work"][-1])
+    summary["dissipated_fraction"] = float(e["dissipated"][-1] / e["external_work"][-1]) if e["external_work"][-1] else 0.0
+    return summary
