@@ -17,7 +17,9 @@ that it also damps the odd-even mode at a tensile front (BAR.md 7):
 ``Pi_ij = -alpha c l mu_ij / rho_ij``, ``mu_ij = l v_ij.x_ij / (r^2 + 0.01 l^2)`` with l half the
 support radius (Monaghan's smoothing length for this spline, so alpha keeps its usual scale), added as
 ``-sum_j m_j Pi_ij grad W_ij`` with the uncorrected, antisymmetric gradient so it conserves
-momentum. It is scaled by ``1 - max(D_i, D_j)``: an open crack transmits no viscous tension.
+momentum. It is scaled by the pair's remaining stiffness ``min(E(D_i), E(D_j)) / E0`` (eq. 9): an
+open crack transmits no viscous tension, and the two damage models, whose E(D(eps)) are equal,
+get the same stabilisation.
 
 Hourglass control (Ganzenmueller, CMAME 286, 2015), adapted to the updated-Lagrangian form:
 the corrected gradient cannot see a non-affine (odd-even, zero-energy) displacement, and under
@@ -30,11 +32,12 @@ motion. The weight ``w_ij = 2 W_ij / (N_i + N_j)`` is the kernel normalised by t
 share of the Shepard sum, ``N_i = S_i - V_i W(0)``, so that gamma means the same stiffness
 whether the support holds 6 neighbours (support/dx = 1.26, where sum_j V_j W_ij is 0.14) or 60
 (0.84). It vanishes for any linear displacement field (so it keeps first-order consistency),
-is pairwise antisymmetric (momentum is conserved) and is scaled by ``1 - max(D_i, D_j)``.
+is pairwise antisymmetric (momentum is conserved) and scaled by the same remaining stiffness.
 """
 
 import warp as wp
 
+from warpsph.kernels.damage import DamageParams, stiffness_ratio
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
 
 MOMENTUM_DIFFERENCE = wp.constant(0)
@@ -73,6 +76,7 @@ def compute_acceleration(
     damage: wp.array(dtype=wp.float32),
     kernel: KernelParams,
     momentum: MomentumParams,
+    damage_law: DamageParams,
     # outputs
     acceleration: wp.array(dtype=wp.vec3),
 ):
@@ -85,7 +89,7 @@ def compute_acceleration(
     rho_i = densities[i]
     sigma_i = stress_cauchy[i]
     l_i = correction[i]
-    d_i = damage[i]
+    stiffness_i = stiffness_ratio(damage[i], damage_law)
     h = kernel.support_radius
     self_weight = cubic_spline(0.0, kernel)
     neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
@@ -101,6 +105,7 @@ def compute_acceleration(
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
             corrected = l_i * grad_w
+            intact = wp.min(stiffness_i, stiffness_ratio(damage[j], damage_law))
             if momentum.form == MOMENTUM_VARIATIONAL:
                 pair = sigma_i * corrected + stress_cauchy[j] * (correction[j] * grad_w)
                 total += (m_j / (rho_j * rho_i)) * pair
@@ -111,7 +116,6 @@ def compute_acceleration(
             if momentum.viscosity_alpha > 0.0:
                 length = 0.5 * h
                 mu_ij = length * wp.dot(v_i - velocities[j], x_ij) / (r * r + 0.01 * length * length)
-                intact = 1.0 - wp.max(d_i, damage[j])
                 pi_ij = -momentum.viscosity_alpha * momentum.wave_speed * mu_ij / (0.5 * (rho_i + rho_j))
                 total -= (intact * m_j * pi_ij) * grad_w
             if momentum.hourglass_coefficient > 0.0:
@@ -120,7 +124,6 @@ def compute_acceleration(
                 bond = x_ji / r
                 predicted = 0.5 * ((f_i + deformation_gradient[j]) * ref_ji)
                 delta = wp.dot(predicted - x_ji, bond)
-                intact = 1.0 - wp.max(d_i, damage[j])
                 neighbour_share_j = shepard_sum[j] - m_j / rho_j * self_weight
                 weight = 2.0 * cubic_spline(r, kernel) / (neighbour_share_i + neighbour_share_j)
                 stiffness = momentum.hourglass_coefficient * momentum.youngs_modulus / wp.dot(ref_ji, ref_ji)

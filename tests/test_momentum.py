@@ -8,7 +8,8 @@ import warp as wp
 from conftest import jittered_lattice
 from test_correction import DENSITY, SPACING, SUPPORT, launch_correction
 from warpsph.kernels.momentum import compute_acceleration
-from warpsph.model import kernel_params
+from warpsph.model import damage_params, kernel_params
+from warpsph.params import Material
 from warpsph.kernels.momentum import MomentumParams
 
 FORMS = {"difference": 0, "symmetric": 1, "variational": 2}
@@ -38,7 +39,7 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
                       shepard,
                       mat(np.broadcast_to(np.eye(3), (n, 3, 3)) if deformation is None else deformation), mat(stress),
                       wp.array(np.zeros(n) if damage is None else damage, dtype=wp.float32, device=device),
-                      kernel_params(SUPPORT), params],
+                      kernel_params(SUPPORT), params, damage_params(Material(), "1")],
               outputs=[out])
     return out.numpy().astype(np.float64), masses.numpy().astype(np.float64)
 

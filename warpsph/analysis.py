@@ -20,6 +20,10 @@ WIDTH_THRESHOLD = 1.0e-3
 """Second width measure: the length of bar where the section damage exceeds this value."""
 PAPER_PEAK_DAMAGE = 0.28
 """The peak damage the paper's Fig. 4 reports for its densest bar."""
+FRONT_CLEARANCE = 0.2
+"""Regions compared with the exact solution stay this fraction of L (20 mm) clear of a wave
+front: the viscosity and the dispersion of the scheme smear a step over about +-15 mm (the
+elastic bar at N = 151 is still 18% off its plateau 7 mm behind the nominal front)."""
 
 
 @dataclass
@@ -69,11 +73,19 @@ def load_run(run_dir: Path) -> BarRun:
 
 
 def zone_width(x: np.ndarray, damage: np.ndarray, threshold: float) -> float:
-    """Length of bar [m] where the section damage exceeds threshold: each station counts dx."""
-    if x.shape[0] < 2 or threshold <= 0.0 and not np.any(damage > 0.0):
+    """Length of bar [m] where the section damage exceeds threshold, with D linear between
+    stations (so the measure is not quantised by dx)."""
+    if x.shape[0] < 2 or not np.any(damage > threshold):
         return 0.0
-    dx = float(x[1] - x[0])
-    return float(np.count_nonzero(damage > threshold) * dx)
+    lo, hi = damage[:-1], damage[1:]
+    dx = np.diff(x)
+    above_lo, above_hi = lo > threshold, hi > threshold
+    length = np.where(above_lo & above_hi, dx, 0.0)
+    crossing = above_lo != above_hi
+    top, bottom = np.maximum(lo, hi), np.minimum(lo, hi)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        length = np.where(crossing, dx * (top - threshold) / (top - bottom), length)
+    return float(length.sum())
 
 
 def damage_summary(x: np.ndarray, damage: np.ndarray) -> dict:
@@ -121,8 +133,8 @@ def crossing_time(t: np.ndarray, values: np.ndarray, level: float) -> float | No
 
 
 def exact_solution_errors(run: BarRun) -> dict:
-    """Errors against the exact solution of BAR.md 6 at the end time, away from the fronts and
-    the damaged zone (3 support radii clear of each), for L/c < t < 2L/c.
+    """Errors against the exact solution of BAR.md 6 at the end time, away from the fronts
+    (FRONT_CLEARANCE), the damaged zone and the grip (3 support radii), for L/c < t < 2L/c.
 
     Outer region (one wave passed): strain eps0, stress sigma0, speed v. Inner region (the two
     waves met): an elastic bar has strain 2 eps0, stress 2 sigma0, speed 0; a broken bar has
@@ -137,11 +149,12 @@ def exact_solution_errors(run: BarRun) -> dict:
     grip = big_l - (run.derived["driven_layers_each_end"] * run.derived["spacing"] + clear)
     front = c * (t - big_l / c)  # the reflected fronts (elastic) or unloading fronts (broken) run out from x = 0
     ax = np.abs(x)
-    outer = (ax > front + clear) & (ax < grip)
+    front_clear = FRONT_CLEARANCE * big_l
+    outer = (ax > front + front_clear) & (ax < grip)
     damage = run.profile["damage"]
     damaged = ax[damage > WIDTH_THRESHOLD]
     zone_edge = float(damaged.max()) if damaged.size else 0.0
-    inner = (ax > zone_edge + clear) & (ax < front - clear)
+    inner = (ax > zone_edge + clear) & (ax < front - front_clear)
     broken = bool(damage.max() >= 1.0 - 1e-6)
 
     def err(values, mask, target, scale):
@@ -154,8 +167,8 @@ def exact_solution_errors(run: BarRun) -> dict:
         "outer_velocity_error": err(speed, outer, v, v),
         "inner_stress_error": err(run.profile["stress_xx"], inner, 0.0 if broken else 2 * sigma0, sigma0),
         "inner_velocity_error": err(speed, inner, 2 * v if broken else 0.0, v),
-        "inner_region": [float(zone_edge + clear), float(front - clear)],
-        "outer_region": [float(front + clear), float(grip)],
+        "inner_region": [float(zone_edge + clear), float(front - front_clear)],
+        "outer_region": [float(front + front_clear), float(grip)],
         "broken": broken,
     }
     if not broken:
@@ -184,3 +197,50 @@ def measure(run: BarRun) -> dict:
     summary["external_work"] = float(e["external_work"][-1])
     summary["dissipated_fraction"] = float(e["dissipated"][-1] / e["external_work"][-1]) if e["external_work"][-1] else 0.0
     return summary
+
+
+def relative_spread(values) -> float:
+    """Largest |value - mean| / mean: the mesh-independence measure of the studies."""
+    values = np.asarray(values, dtype=np.float64)
+    mean = values.mean()
+    return float(np.max(np.abs(values - mean)) / mean) if mean > 0 else float("inf")
+
+
+def linear_fit(h, widths) -> tuple[float, float]:
+    """Least-squares width = a + b h: returns (a [m], b [-])."""
+    b, a = np.polyfit(np.asarray(h, dtype=np.float64), np.asarray(widths, dtype=np.float64), 1)
+    return float(a), float(b)
+
+
+def compare_models(model1: BarRun, model2: BarRun) -> dict:
+    """Model 1 against model 2 on the same bar and load (the paper's Fig. 6 claims).
+
+    - centre stress histories: max |P1 - P2| / (E0 eps_t0) over every step;
+    - profiles outside the damaged zone (both models' D = 0, 3 supports clear of any damage):
+      max |u1 - u2| / max |u1| and max |P1 - P2| / sigma0;
+    - damage: the stations where 0 < D1 < 1, the number where D2 >= D1 there, and both widths
+      where D > 0.5 (the paper's 'lower peak')."""
+    m = model1.material
+    scale = m["youngs_modulus"] * m["initial_failure_strain"]
+    n = min(model1.centre["stress_xx"].shape[0], model2.centre["stress_xx"].shape[0])
+    stress_gap = np.abs(model1.centre["stress_xx"][:n] - model2.centre["stress_xx"][:n]).max() / scale
+    x = model1.profile["x"]
+    d1, d2 = model1.profile["damage"], model2.profile["damage"]
+    damaged = np.abs(x[(d1 > 0) | (d2 > 0)])
+    edge = float(damaged.max()) if damaged.size else 0.0
+    outside = np.abs(x) > edge + 3.0 * model1.derived["support_radius"]
+    sigma0 = m["density"] * model1.wave_speed * model1.velocity
+    u1, u2 = model1.profile["u_x"], model2.profile["u_x"]
+    between = (d1 > 1e-6) & (d1 < 1.0 - 1e-6)
+    return {
+        "centre_stress_gap": float(stress_gap),
+        "outside_displacement_gap": float(np.abs(u1 - u2)[outside].max() / np.abs(u1).max()) if outside.any() else float("nan"),
+        "outside_stress_gap": float(np.abs(model1.profile["stress_xx"] - model2.profile["stress_xx"])[outside].max()
+                                    / sigma0) if outside.any() else float("nan"),
+        "partially_damaged_stations": int(between.sum()),
+        "stations_where_model2_not_lower": int(np.count_nonzero(d2[between] >= d1[between])),
+        "peak_model1": float(d1.max()),
+        "peak_model2": float(d2.max()),
+        "width_above_half_model1": zone_width(x, d1, 0.5),
+        "width_above_half_model2": zone_width(x, d2, 0.5),
+    }

@@ -102,6 +102,23 @@ def build_parser() -> argparse.ArgumentParser:
     scenarios = scenario.add_subparsers(dest="scenario", metavar="SCENARIO", parser_class=_Parser)
     bar = scenarios.add_parser("bar", help="the dynamically pulled strain-softening bar", formatter_class=fmt)
     _add_bar_arguments(bar)
+    from warpsph.study import STUDIES
+
+    study = commands.add_parser("study", help="the paper's studies: runs, summary.csv and figures",
+                                formatter_class=fmt)
+    study.add_argument("name", choices=list(STUDIES) + ["all"],
+                       help="; ".join(f"{k}: {v}" for k, v in STUDIES.items()) + "; all: every study")
+    study.add_argument("--out", type=Path, default=Path("out/study"), help="studies' root directory")
+    study.add_argument("--device", default=None, help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
+    study.add_argument("--jobs", type=_number("int", 0, integer=True), default=None,
+                       help="parallel cases on the CPU (default: one per core; on a GPU always 1)")
+    study.add_argument("--rerun", action="store_true", help="rerun cases that already finished")
+    study.add_argument("--size", choices=("paper", "short"), default="paper",
+                       help="paper: the paper's bars; short: 3 x 3 layers, N = 67-134 (the test suite's form)")
+    report = commands.add_parser("report", help="regenerate docs/validation.md from finished studies",
+                                 formatter_class=fmt)
+    report.add_argument("--studies", type=Path, default=Path("out/study"), help="studies' root directory")
+    report.add_argument("--output", type=Path, default=Path("docs/validation.md"), help="report to write")
     return parser
 
 
@@ -219,6 +236,24 @@ def main(argv: list[str] | None = None) -> int:
             from warpsph.plotting import plot_bar_run
 
             print(plot_bar_run(args.run_dir, args.output or args.run_dir / "profiles.png"))
+            return EXIT_OK
+        if args.command == "study":
+            from warpsph.study import STUDIES, run_study
+
+            device = resolve_device(args.device)
+            names = list(STUDIES) if args.name == "all" else [args.name]
+            try:
+                for name in names:
+                    run_study(name, args.out, device, rerun=args.rerun, jobs=args.jobs,
+                              log=lambda msg: print(msg, file=sys.stderr), size=args.size)
+            except RuntimeError as error:
+                print(f"warpsph: error: {error}", file=sys.stderr)
+                return EXIT_UNSTABLE
+            return EXIT_OK
+        if args.command == "report":
+            from warpsph.report import write_report
+
+            print(write_report(args.studies, args.output))
             return EXIT_OK
         if args.command == "scenario" and args.scenario == "bar":
             return _run_bar(args)

@@ -102,7 +102,7 @@ class Solver:
                           model.masses, state_in.densities, fields.correction, fields.shepard_sum,
                           fields.deformation_gradient,
                           fields.stress_cauchy, state_in.damage, model.kernel,
-                          model.momentum_constants],
+                          model.momentum_constants, model.damage_constants],
                   outputs=[fields.acceleration])
         wp.launch(integration.integrate_particles, dim=n, device=dev,
                   inputs=[state_in.positions, state_in.displacements, state_in.velocities, fields.acceleration,

@@ -1,0 +1,221 @@
+"""The paper's studies (Figs. 4, 5, 6) as sets of bar runs, their summaries and figures.
+
+A study is a list of :class:`Case` objects, each one ``warpsph scenario bar`` run with its own
+output directory under ``out/study/<study>/<case>/``. Cases run as separate processes: as many
+at once as there are CPU cores on the CPU device (Warp's CPU backend uses one thread per
+process), one after another on a GPU. A case whose directory already holds a completed run with
+the same arguments is reused unless ``rerun`` is set.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from warpsph.analysis import PAPER_PEAK_DAMAGE, crossing_time, load_run, measure
+from warpsph.output import write_json
+
+PAPER_BARS = (101, 151, 201)
+H_STUDY_VALUES = (1.25e-3, 2.25e-3, 3.25e-3)
+"""The paper's Fig. 5 smoothing lengths [m] (N = 201)."""
+CONTROL_SUPPORT_OVER_DX = 1.8875
+"""Support/dx of the N = 151 bar at h = 2.5 mm, held fixed over N in the mesh study's control."""
+STUDY_FRAMES = 10
+"""VTU frames per case: enough for ParaView, small enough to keep a study's disk use modest."""
+
+
+@dataclass
+class Case:
+    """One bar run of a study."""
+
+    name: str
+    args: list[str]
+    """Flags of ``warpsph scenario bar`` (without --out, --device, --frames, --quiet)."""
+    labels: dict = field(default_factory=dict)
+    """What distinguishes the case in tables and legends (N, convention, h, model, ...)."""
+
+
+@dataclass(frozen=True)
+class StudySize:
+    """The bars a study runs: the paper's, or a short form small enough for the test suite."""
+
+    bars: tuple[int, ...]
+    """Particles along x of the mesh and models studies."""
+    h_bar: int
+    """Particles along x of the h study."""
+    h_values: tuple[float, ...]
+    """Smoothing lengths of the h study [m]."""
+    fixed_h: float
+    """The mesh and models studies' h [m]."""
+    control_ratio: float
+    """Support/dx held fixed by the mesh study's control."""
+    extra: tuple[str, ...] = ()
+    """Flags added to every case (layers, for the short form)."""
+
+
+SIZES = {
+    "paper": StudySize(bars=PAPER_BARS, h_bar=201, h_values=H_STUDY_VALUES, fixed_h=2.5e-3,
+                       control_ratio=CONTROL_SUPPORT_OVER_DX),
+    # 3 x 3 layers, h/dx from 2 to 4: every relation of the paper study at a few hundred steps
+    "short": StudySize(bars=(67, 101, 134), h_bar=101, h_values=(4e-3, 6e-3, 8e-3), fixed_h=6e-3,
+                       control_ratio=2.0, extra=("--layers", "3")),
+}
+
+
+def study_cases(name: str, size: str = "paper") -> list[Case]:
+    """The cases of one study (the models study adds its time-matched runs in a second phase)."""
+    z = SIZES[size]
+    extra = list(z.extra)
+
+    def case(case_name, flags, **labels):
+        return Case(case_name, flags + extra, labels)
+
+    if name == "mesh":
+        cases = []
+        for convention, h in (("h", z.fixed_h), ("2h", z.fixed_h)):
+            for n in z.bars:
+                cases.append(case(f"N{n}_support-{convention}",
+                                  ["--particles", str(n), "--h", f"{h:.9g}", "--kernel-support", convention],
+                                  N=n, convention=convention, h=h, model="1", group=f"fixed h, support {convention}"))
+        for n in z.bars:
+            h = z.control_ratio * 0.2 / n
+            cases.append(case(f"N{n}_fixed-ratio", ["--particles", str(n), "--h", f"{h:.9g}"], N=n, convention="h",
+                              h=h, model="1", group=f"control: support/dx = {z.control_ratio:g} fixed"))
+        return cases
+    if name == "h":
+        return [case(f"h{h * 1e3:g}mm_support-{convention}",
+                     ["--particles", str(z.h_bar), "--h", f"{h:.9g}", "--kernel-support", convention],
+                     N=z.h_bar, convention=convention, h=h, model="1", group=f"N = {z.h_bar}, support {convention}")
+                for convention in ("h", "2h") for h in z.h_values]
+    if name == "models":
+        return [case(f"N{n}_model{m}", ["--particles", str(n), "--h", f"{z.fixed_h:.9g}", "--damage-model", m],
+                     N=n, convention="h", h=z.fixed_h, model=m, group=f"model {m}")
+                for m in ("1", "2") for n in z.bars]
+    if name == "table1":
+        n = z.bars[len(z.bars) // 2]
+        return [case(f"N{n}_v7", ["--particles", str(n), "--h", f"{z.fixed_h:.9g}", "--velocity", "7"],
+                     N=n, convention="h", h=z.fixed_h, model="1", group="Table 1 load, 7 m/s")]
+    raise ValueError(f"unknown study {name!r}")
+
+
+STUDIES = {
+    "mesh": "Fig. 4: model 1, h = 2.5 mm, N = 101/151/201, both support conventions, and a fixed-h/dx control",
+    "h": "Fig. 5: model 1, N = 201, h = 1.25/2.25/3.25 mm, both support conventions",
+    "models": "Fig. 6: models 1 and 2, N = 101/151/201, compared at the end and when model 1's centre D = 0.28",
+    "table1": "Table 1's literal 7 m/s load: an elastic bar",
+}
+
+
+def _completed(case_dir: Path, args: list[str]) -> bool:
+    try:
+        record = json.loads((case_dir / "run.json").read_text())
+        stored = json.loads((case_dir / "case.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return record.get("status") == "completed" and stored.get("args") == args
+
+
+def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Case, str]:
+    """Run one case in its own process (or reuse it); returns (case, 'ran'|'reused'|error text)."""
+    case_dir = directory / case.name
+    args = case.args + ["--device", device, "--frames", str(STUDY_FRAMES)]
+    if not rerun and _completed(case_dir, args):
+        return case, "reused"
+    command = [sys.executable, "-m", "warpsph", "scenario", "bar", *args, "--out", str(case_dir), "--quiet",
+               "--overwrite"]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    done = subprocess.run(command, capture_output=True, text=True, env=env)
+    if done.returncode != 0:
+        return case, f"failed (exit {done.returncode}): {done.stderr.strip().splitlines()[-1:] or ''}"
+    write_json(case_dir / "case.json", {"name": case.name, "args": args, "labels": case.labels})
+    return case, "ran"
+
+
+def run_cases(cases: list[Case], directory: Path, device: str, rerun: bool, jobs: int | None, log) -> list[str]:
+    """Run cases in parallel processes on the CPU, one at a time on a GPU; returns failures."""
+    directory.mkdir(parents=True, exist_ok=True)
+    workers = 1 if device.startswith("cuda") else (jobs or os.cpu_count() or 1)
+    failures = []
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(run_case, case, directory, device, rerun) for case in cases]
+        for k, future in enumerate(as_completed(futures), 1):
+            case, status = future.result()
+            log(f"  [{k}/{len(cases)}] {case.name}: {status}")
+            if status not in ("ran", "reused"):
+                failures.append(f"{case.name}: {status}")
+    return failures
+
+
+def summarise(cases: list[Case], directory: Path) -> list[dict]:
+    """summary.csv of a study: one row per case, the labels then every measured quantity."""
+    rows = []
+    for case in cases:
+        run = load_run(directory / case.name)
+        row = {"case": case.name, **case.labels, "support": run.derived["support_radius"],
+               "support_over_dx": run.derived["support_over_spacing"], **measure(run)}
+        rows.append(row)
+    keys = list(rows[0].keys())
+    numeric = [k for k in keys if k not in ("case", "convention", "group", "model", "broken")]
+
+    def cell(value):
+        return np.nan if value is None else float(value)
+
+    header = ["case", "convention", "model"] + numeric
+    with open(directory / "summary.csv.tmp", "w", encoding="utf-8") as f:
+        f.write(",".join(header) + "\n")
+        for row in rows:
+            values = [row["case"], row["convention"], row["model"]] + [f"{cell(row[k]):.6g}" for k in numeric]
+            f.write(",".join(values) + "\n")
+    os.replace(directory / "summary.csv.tmp", directory / "summary.csv")
+    return rows
+
+
+def time_matched_cases(directory: Path, size: str = "paper") -> list[Case]:
+    """Models study, phase 2: both models run to the time model 1's centre first reaches the
+    paper's D = 0.28 (the same time for both: their stress histories are identical)."""
+    cases = []
+    for base in study_cases("models", size):
+        if base.labels["model"] != "1":
+            continue
+        run = load_run(directory / base.name)
+        t = crossing_time(run.centre["t"], run.centre["damage"], PAPER_PEAK_DAMAGE)
+        if t is None:
+            continue
+        for m in ("1", "2"):
+            flags = [("--damage-model" if a == "--damage-model" else a) for a in base.args]
+            flags[flags.index("--damage-model") + 1] = m
+            n = base.labels["N"]
+            cases.append(Case(f"N{n}_model{m}_at-0.28", flags + ["--end-time", f"{t:.9g}"],
+                              {**base.labels, "model": m, "group": f"model {m} at t(D_centre = 0.28)"}))
+    return cases
+
+
+def run_study(name: str, out: Path, device: str, rerun: bool = False, jobs: int | None = None, log=print,
+              size: str = "paper") -> dict:
+    """Run (or reuse) a study's cases, then write its summary.csv and figures; returns the rows."""
+    from warpsph.study_figures import study_figures
+
+    directory = Path(out) / name
+    cases = study_cases(name, size)
+    log(f"study {name}: {len(cases)} cases on {device} -> {directory}")
+    failures = run_cases(cases, directory, device, rerun, jobs, log)
+    if name == "models" and not failures:
+        extra = time_matched_cases(directory, size)
+        log(f"study {name}: {len(extra)} time-matched cases")
+        failures += run_cases(extra, directory, device, rerun, jobs, log)
+        cases = cases + extra
+    if failures:
+        raise RuntimeError(f"study {name}: {len(failures)} case(s) failed: " + "; ".join(failures))
+    rows = summarise(cases, directory)
+    write_json(directory / "study.json", {"study": name, "size": size, "device": device,
+                                          "cases": [case.name for case in cases]})
+    figures = study_figures(name, cases, directory)
+    log(f"study {name}: summary.csv and {len(figures)} figure(s) in {directory}")
+    return {"rows": rows, "figures": figures}

@@ -1,0 +1,125 @@
+"""PNG figures of the studies, with the paper's panels: damage, strain, displacement and stress
+profiles along the bar at the end time; the centre's stress against strain over the analytical
+bilinear law; the centre's damage history; and the energy balance."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from warpsph.analysis import PAPER_PEAK_DAMAGE, BarRun, bilinear_stress, load_run
+
+COLOURS = {101: "tab:blue", 151: "tab:orange", 201: "tab:green"}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _colour(labels: dict, k: int) -> str:
+    if labels.get("group", "").startswith("N = 201"):
+        return f"C{k}"
+    return COLOURS.get(labels.get("N"), f"C{k}")
+
+
+def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path) -> Path:
+    """2 x 3 panels for runs given as (legend label, run, line style keywords)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8), constrained_layout=True)
+    (a_d, a_u, a_e), (a_s, a_ss, a_dt) = axes
+    first = runs[0][1]
+    m = first.material
+    e0, eps_t0, eps_tu = m["youngs_modulus"], m["initial_failure_strain"], m["critical_failure_strain"]
+    for label, run, style in runs:
+        x = run.profile["x"] * 1e3
+        a_d.plot(x, run.profile["damage"], label=label, **style)
+        a_e.plot(x, run.profile["strain_xx"], label=label, **style)
+        a_u.plot(x, run.profile["u_x"] * 1e3, label=label, **style)
+        a_s.plot(x, run.profile["stress_xx"] / 1e6, label=label, **style)
+        a_ss.plot(run.centre["strain_xx"], run.centre["stress_xx"] / 1e6, label=label, **style)
+        a_dt.plot(run.centre["t"] * 1e6, run.centre["damage"], label=label, **style)
+    a_d.set(xlabel="x [mm]", ylabel="damage D [-]", title="(a) damage", xlim=(-40, 40))
+    eps0 = first.velocity / first.wave_speed
+    a_e.axhline(eps_t0, color="tab:red", ls="-.", lw=0.8, label="eps_t0")
+    a_e.set(xlabel="x [mm]", ylabel="strain eps_xx [-]", title="(c) strain", ylim=(-1.0 * eps0, 2.5 * eps0))
+    a_u.set(xlabel="x [mm]", ylabel="displacement u_x [mm]", title="(b) displacement")
+    a_s.set(xlabel="x [mm]", ylabel="P_xx [MPa]", title="(d) 1st Piola-Kirchhoff stress")
+    grid = np.linspace(0.0, 1.3 * eps_tu, 300)
+    a_ss.plot(grid, bilinear_stress(grid, e0, eps_t0, eps_tu) / 1e6, color="0.6", lw=4, alpha=0.5, zorder=0,
+              label="bilinear law")
+    a_ss.set(xlabel="centre strain [-]", ylabel="centre P_xx [MPa]", title="(e) centre: stress against strain",
+             xlim=(0.0, 1.3 * eps_tu))
+    a_dt.axhline(PAPER_PEAK_DAMAGE, color="0.5", ls=":", lw=1, label="the paper's 0.28")
+    a_dt.set(xlabel="t [us]", ylabel="centre damage [-]", title="(f) centre: damage history")
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+    a_d.legend(fontsize=8)
+    a_ss.legend(fontsize=8)
+    fig.suptitle(f"{title}  (profiles at t = {first.parameters['end_time'] * 1e6:.3g} us)", fontsize=11)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def energy_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path) -> Path:
+    """Work done by the ends, kinetic, elastic and dissipated energy against time, per case."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 4, figsize=(16, 4), constrained_layout=True, sharex=True)
+    names = ("external_work", "kinetic", "elastic", "dissipated")
+    for label, run, style in runs:
+        for ax, name in zip(axes, names):
+            ax.plot(run.energy["t"] * 1e6, run.energy[name], label=label, **style)
+    for ax, name in zip(axes, names):
+        ax.set(xlabel="t [us]", ylabel=f"{name.replace('_', ' ')} [J]", title=name.replace("_", " "))
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{title}: energy balance (dissipated = work - kinetic - elastic)", fontsize=11)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def study_figures(name: str, cases, directory: Path) -> list[Path]:
+    """Every figure of one study, written into its directory."""
+    directory = Path(directory)
+    runs = {case.name: (case, load_run(directory / case.name)) for case in cases}
+    groups: dict[str, list] = {}
+    for case, run in runs.values():
+        groups.setdefault(case.labels["group"], []).append((case, run))
+    figures = []
+    for k, (group, members) in enumerate(groups.items()):
+        lines = []
+        for j, (case, run) in enumerate(members):
+            labels = case.labels
+            if name == "h":
+                label = f"h = {labels['h'] * 1e3:g} mm (support {run.derived['support_radius'] * 1e3:g} mm)"
+            else:
+                label = f"N = {labels['N']}"
+            dashed = name == "models" and labels["model"] == "2"
+            lines.append((label, run, {"color": _colour(labels, j), "lw": 1.3, "ls": "--" if dashed else "-"}))
+        if name == "models":
+            continue
+        slug = group.split(":")[0].replace(" ", "-").replace(",", "").replace("=", "").replace("/", "")
+        figures.append(profile_figure(lines, f"study {name}: {group}", directory / f"{name}_{slug}_profiles.png"))
+        figures.append(energy_figure(lines, f"study {name}: {group}", directory / f"{name}_{slug}_energy.png"))
+    if name == "models":
+        for suffix, title in (("", "end time"), ("_at-0.28", "when model 1's centre D first reaches 0.28")):
+            lines = []
+            for n in (101, 151, 201):
+                for model, ls in (("1", "-"), ("2", "--")):
+                    key = f"N{n}_model{model}{suffix}"
+                    if key in runs:
+                        lines.append((f"N = {n}, model {model}", runs[key][1],
+                                      {"color": COLOURS[n], "lw": 1.3, "ls": ls}))
+            if lines:
+                tag = "end" if not suffix else "at-0.28"
+                figures.append(profile_figure(lines, f"study models ({title}): model 1 solid, model 2 dashed",
+                                              directory / f"models_{tag}_profiles.png"))
+                figures.append(energy_figure(lines, f"study models ({title})", directory / f"models_{tag}_energy.png"))
+    return figures
