@@ -14,8 +14,11 @@ import warp as wp
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
 
 CORRECTION_MIN_DETERMINANT = wp.constant(1.0e-4)
-"""Below this |det| of the moment matrix (about 1 inside the body, 1/8 at a corner), the
-neighbourhood is too one-sided to invert: the particle keeps the uncorrected gradient."""
+"""Below this |det| of the moment matrix the neighbourhood is too one-sided to invert and the
+particle keeps the uncorrected gradient. On the bar's lattice the determinant is 0.14 inside
+and 0.018 at a corner at support/dx = 1.26, near 1 inside at 2.5; the validated minimum
+support/dx of 1.2 keeps every particle of the initial lattice above it. It matters once a crack
+opens and a particle's neighbours leave its support."""
 
 
 @wp.kernel

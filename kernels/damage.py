@@ -47,7 +47,7 @@ class MaterialParams:
     reference_density: wp.float32
     """rho0 [kg/m^3]."""
     wave_speed: wp.float32
-    """Longitudinal wave speed of the undamaged material [m/s]."""
+    """Dilatational wave speed of the undamaged material [m/s]."""
 
 
 @wp.func

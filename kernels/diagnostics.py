@@ -1,7 +1,9 @@
 """Diagnostics read by the host: the instability guard and the centre-station history.
 
-Not physics: the guard reduces one flag per run with an atomic maximum of small integers, which
-is order independent, so CPU and CUDA still agree bit for bit on the physics fields.
+Not physics: the guard reduces one flag with an atomic maximum of small integers, which is order
+independent, and the sums here run in one thread in a fixed order, so no diagnostic adds a
+device-dependent rounding to the physics fields (which themselves agree between CPU and CUDA to
+float32 round-off: neighbour order and fused multiply-adds differ).
 """
 
 import warp as wp

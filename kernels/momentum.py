@@ -2,7 +2,7 @@
 
 Two forms of ``rho dv/dt = div sigma``, with ``grad^W_ij = L_i grad W_ij``:
 
-- difference form (default): ``dv_i/dt = (1/rho_i) sum_j V_j (sigma_j - sigma_i) grad^W_ij``,
+- difference form: ``dv_i/dt = (1/rho_i) sum_j V_j (sigma_j - sigma_i) grad^W_ij``,
   first-order consistent (exact for a linear stress field), not pairwise antisymmetric.
 - symmetric form: ``dv_i/dt = sum_j m_j (sigma_i/rho_i^2 + sigma_j/rho_j^2) grad^W_ij``.
 - variational form (default): ``dv_i/dt = (1/rho_i) sum_j V_j (sigma_i L_i + sigma_j L_j) grad W_ij``,

@@ -90,12 +90,14 @@ def simulate_bar(setup: BarSetup, device, frames: int | None = None, on_frame=No
     geometry = build_geometry(setup)
     model = build_model(setup, geometry, device)
     result = run(model, setup.resolved_end_time, frames or setup.frames, None, geometry.centre_members,
-                 on_frame=on_frame)
+                 on_frame=on_frame, speed_limit=setup.speed_limit)
     return geometry, result
 
 
 def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=print) -> dict:
-    """Run the bar, writing bar.pvd + frames, profile.csv, centre.csv and run.json into out_dir.
+    """Run the bar, writing bar.pvd + frames, profile.csv, centre.csv, energy.csv and run.json into
+    out_dir (an existing, writable directory). run.json is written first with status 'running';
+    the frames, the .pvd and centre.csv are rewritten as the run goes.
 
     Returns the run record (the content of run.json). A run that goes unstable stops, keeps its
     frames, records the failure in run.json and raises :class:`warpsph.solver.InstabilityError`.
@@ -113,7 +115,7 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
     out_dir = Path(out_dir)
     geometry = build_geometry(setup)
     model = build_model(setup, geometry, device)
-    dt_cfl, c = time_step(model)
+    dt_cfl, c_p = time_step(model)
     end_time = setup.resolved_end_time
     particles = geometry.positions.shape[0]
     log(f"bar: {setup.particles} x {setup.resolved_layers} x {setup.resolved_layers} = {particles} particles, "
@@ -121,42 +123,56 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
         f"(h = {setup.numerics.smoothing_length * 1e3:.4g} mm, convention {setup.numerics.kernel_support}), "
         f"v = {setup.resolved_velocity:.4g} m/s, t_end = {end_time * 1e6:.4g} us, device {model.device}")
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    series = PvdSeries(out_dir, "bar")
-    result = run(model, end_time, setup.frames, series, geometry.centre_members, progress=progress)
-
     record = {
         "warpsph_version": __version__,
         "scenario": "bar",
-        "status": "completed" if result.failure is None else "unstable",
+        "status": "running",
         "parameters": setup.to_dict(),
         "derived": {
             "particles_total": particles,
             "spacing": setup.spacing,
             "support_radius": setup.numerics.support_radius,
             "support_over_spacing": setup.numerics.support_radius / setup.spacing,
-            "wave_speed": c,
+            "wave_speed": setup.material.wave_speed,
+            "p_wave_speed": c_p,
             "wave_strain": setup.wave_strain,
-            "time_step": result.dt,
             "time_step_cfl": dt_cfl,
-            "steps_planned": int(round(end_time / result.dt)),
-            "steps": result.steps,
+            "steps_planned": setup.steps,
             "driven_layers_each_end": setup.driven_layers,
             "damage_free_particles": int(particles - geometry.damage_allowed.sum()),
-            "neighbours_min": int(result.fields.neighbour_count.numpy().min()),
-            "neighbours_max": int(result.fields.neighbour_count.numpy().max()),
-            "neighbours_mean": float(result.fields.neighbour_count.numpy().mean()),
+            "speed_limit": setup.speed_limit,
             "load_warning": setup.load_warning(),
+            "grip_warning": setup.grip_warning(),
         },
         "device": str(model.device),
         "device_name": model.device.name,
         "host_cpu": host_cpu(),
         "host_cores": os.cpu_count(),
         "warp_version": wp.config.version,
+    }
+    write_json(out_dir / "run.json", record)
+    series = PvdSeries(out_dir, "bar")
+
+    def write_history(times, rows):
+        write_csv(out_dir / "centre.csv", CENTRE_HEADER, [times, rows[:, 0], rows[:, 1], rows[:, 2]])
+
+    result = run(model, end_time, setup.frames, series, geometry.centre_members, progress=progress,
+                 on_history=write_history, speed_limit=setup.speed_limit)
+
+    counts = result.initial_neighbour_count
+    record["status"] = "completed" if result.failure is None else "unstable"
+    record["derived"].update({
+        "time_step": result.dt,
+        "steps": result.steps,
+        "neighbours_min": int(counts.min()),
+        "neighbours_max": int(counts.max()),
+        "neighbours_mean": float(counts.mean()),
+    })
+    record.update({
         "frames": [{"time": t, "file": f} for t, f in result.frames],
         "loop_wall_time_s": result.wall_time,
         "particle_steps_per_s": particles * result.steps / result.wall_time if result.wall_time > 0 else None,
-    }
+    })
     if result.failure is not None:
         record["failure"] = {"step": result.failure.step, "time": result.failure.time,
                              "particle": result.failure.particle, "quantity": result.failure.quantity,
@@ -172,8 +188,7 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
         record["damage"]["centre_final"] = float(centre_d[-1])
         record["damage"]["centre_time_to_0.28"] = crossing_time(result.history_time, centre_d, PAPER_PEAK_DAMAGE)
     write_csv(out_dir / "energy.csv", ENERGY_HEADER, list(result.energy.T))
-    write_csv(out_dir / "centre.csv", CENTRE_HEADER,
-              [result.history_time, result.history[:, 0], result.history[:, 1], result.history[:, 2]])
+    write_history(result.history_time, result.history)
     record["total_wall_time_s"] = wallclock.perf_counter() - started
     write_json(out_dir / "run.json", record)
     if result.failure is not None:

@@ -1,7 +1,9 @@
 """The 3D bar against the exact solution of BAR.md section 6, and the damaged bar's shape.
 
-Small bars (101 x 3 x 3 particles, support 5 mm = 2.5 dx, the reference study's 2h convention
-with h = 2.5 mm) keep each run to a few seconds on the CPU; every test runs on each device."""
+Small bars (101 x 3 x 3 particles) keep each run to a few seconds on the CPU, in both support
+conventions with h = 2.5 mm: eq. (4) as written (support 2.5 mm = 1.26 dx, the default, only the
+six face neighbours) and the reference study's 2h (support 5 mm = 2.5 dx). Every test runs on
+each device."""
 
 import numpy as np
 import pytest
@@ -12,9 +14,12 @@ from warpsph.scenarios.bar import profile_columns, simulate_bar
 L = 0.1  # half length [m]
 
 
-def elastic_setup(**numerics):
+CONVENTIONS = ("h", "2h")
+
+
+def elastic_setup(convention="2h", **numerics):
     return BarSetup(particles=101, layers=3, velocity=7.0, frames=6,
-                    numerics=Numerics(kernel_support="2h", damage_model="none", **numerics))
+                    numerics=Numerics(kernel_support=convention, damage_model="none", **numerics))
 
 
 def profiles(geometry, state, fields):
@@ -34,23 +39,29 @@ def run_with_snapshots(setup, device):
 geometry_box = [None]
 
 
-@pytest.fixture(scope="module", params=[pytest.param(d, id=d) for d in __import__("conftest").DEVICES])
+DEVICE_CONVENTIONS = [pytest.param((d, c), id=f"{d}-support-{c}") for d in __import__("conftest").DEVICES
+                      for c in CONVENTIONS]
+
+
+@pytest.fixture(scope="module", params=DEVICE_CONVENTIONS)
 def elastic_run(request):
-    setup = elastic_setup()
+    device, convention = request.param
+    setup = elastic_setup(convention)
     from warpsph.scenarios.bar import build_geometry
 
     geometry_box[0] = build_geometry(setup)
-    geometry, result, snapshots = run_with_snapshots(setup, request.param)
+    geometry, result, snapshots = run_with_snapshots(setup, device)
     assert result.failure is None
     return setup, geometry, result, snapshots
 
 
-def left_front(snapshot, level):
+def left_front(snapshot, level, driven_layers):
     """x [m] where the left wave's strain, read from the left end inward, first falls below level."""
     x, e = snapshot["x"], snapshot["strain"]
     left = x < 0
     xs, es = x[left], e[left]
-    below = np.flatnonzero(es[2:] < level) + 2  # skip the driven grip
+    skip = driven_layers + 1  # the grip and the first free layer, where the strain steps up
+    below = np.flatnonzero(es[skip:] < level) + skip
     k = below[0]
     # linear interpolation between stations k-1 (above) and k (below)
     return xs[k - 1] + (es[k - 1] - level) / (es[k - 1] - es[k]) * (xs[k] - xs[k - 1])
@@ -61,7 +72,7 @@ def test_wave_front_moves_at_the_wave_speed(elastic_run):
     eps0, c = setup.wave_strain, setup.material.wave_speed
     # frames at t = k/6 * 1.5 L/c: k = 1, 2, 3 are before the fronts meet (t < L/c)
     t = np.array([snaps[k]["time"] for k in (1, 2, 3)])
-    fronts = np.array([left_front(snaps[k], 0.5 * eps0) for k in (1, 2, 3)])
+    fronts = np.array([left_front(snaps[k], 0.5 * eps0, setup.driven_layers) for k in (1, 2, 3)])
     speed = np.polyfit(t, fronts, 1)[0]
     assert speed == pytest.approx(c, rel=0.02)  # the issue's 2%: the front is smeared over a few h
 
@@ -101,10 +112,11 @@ def test_strain_integral_equals_end_separation(elastic_run):
         assert integral == pytest.approx(2 * setup.resolved_velocity * snap["time"], rel=0.02)  # grip stations' share
 
 
-@pytest.fixture(scope="module", params=[pytest.param(d, id=d) for d in __import__("conftest").DEVICES])
+@pytest.fixture(scope="module", params=DEVICE_CONVENTIONS)
 def damaged_run(request):
-    setup = BarSetup(particles=101, layers=3, frames=2, numerics=Numerics(kernel_support="2h"))
-    geometry, result = simulate_bar(setup, request.param)
+    device, convention = request.param
+    setup = BarSetup(particles=101, layers=3, frames=2, numerics=Numerics(kernel_support=convention))
+    geometry, result = simulate_bar(setup, device)
     assert result.failure is None
     return setup, geometry, result
 
@@ -114,8 +126,10 @@ def test_damage_localises_symmetrically_at_the_centre(damaged_run):
     final = profiles(geometry, result.state, result.fields)
     x, d = final["x"], final["damage"]
     assert d.max() > 0.5  # the doubled wave (1.5 eps_t0) damages the centre
-    assert d[np.argmin(np.abs(x))] == d.max()  # peak at the centre station
-    assert abs((x * d).sum() / d.sum()) < 0.5 * setup.spacing  # and the zone centred on it
+    centre = int(np.argmin(np.abs(x)))
+    assert d[centre] == d.max()  # peak at the centre station
+    # and D falls off monotonically on each side (a peak off the centre would break this)
+    assert np.all(np.diff(d[: centre + 1]) >= 0) and np.all(np.diff(d[centre:]) <= 0)
     assert np.all(d[np.abs(x) > 0.25 * L] == 0.0)  # no damage away from the centre, ends included
     np.testing.assert_allclose(d, d[::-1], atol=1e-4)  # mirror symmetry x -> -x up to float32 sums
 
@@ -139,9 +153,11 @@ def test_exact_solution_outside_the_damaged_zone(damaged_run):
     inner = (np.abs(x) > 0.15 * L) & (np.abs(x) < 0.3 * L)  # 3 supports from the crack and from the front
     assert final["strain"][outer].mean() == pytest.approx(setup.wave_strain, rel=0.03)  # as the elastic plateau
     assert np.abs(final["v"][inner]).mean() == pytest.approx(2 * v, rel=0.1)  # the front's ringing, see README
-    # unloaded: the 2 sigma0 unloading step overshoots past zero by ~5% of its height (0.1 sigma0),
-    # as the loading front overshoots its plateau; a bar that had not unloaded would sit near 2 sigma0
-    assert np.abs(final["stress"][inner]).max() < 0.15 * sigma0
+    # unloaded: a bar that had not unloaded would sit near 2 sigma0. On average the stress is ~0;
+    # the 2 sigma0 unloading step rings around it (measured: 0.10 sigma0 at support 2.5 dx, 0.24
+    # sigma0 with the six-neighbour support of 1.26 dx)
+    assert abs(final["stress"][inner].mean()) < 0.1 * sigma0  # measured -0.065 sigma0 at 1.26 dx: rebound
+    assert np.abs(final["stress"][inner]).max() < 0.3 * sigma0
 
 
 @pytest.mark.parametrize("device", __import__("conftest").DEVICES)

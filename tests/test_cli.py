@@ -356,3 +356,27 @@ def test_table1_velocity_stays_elastic_with_a_note(tmp_path, capsys):
     assert np.all(profile[:, 1] == 0.0)
     _, centre = _csv(out / "centre.csv")
     assert np.all(centre[:, 3] == 0.0)
+
+
+def test_an_unstable_run_stops_with_exit_3_and_valid_frames(tmp_path, capsys):
+    """The difference momentum form is unstable beside the driven layers (README): the guard
+    stops the run, names step, time and particle, and leaves a valid series behind."""
+    out = tmp_path / "unstable"
+    code = main(["scenario", "bar", "--particles", "81", "--layers", "3", "--kernel-support", "2h", "--velocity", "7",
+                 "--damage-model", "none", "--momentum-form", "difference", "--frames", "40", "--device", "cpu", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 3
+    assert len(err) == 1 and "unstable at step" in err[0] and "particle" in err[0]
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "unstable" and record["failure"]["step"] > 0
+    listed = [f["file"] for f in record["frames"]]
+    assert 1 <= len(listed) < 41
+    reader = pv.PVDReader(str(out / "bar.pvd"))
+    assert len(reader.time_values) == len(listed)
+    for k in range(len(listed)):
+        reader.set_active_time_point(k)
+        mesh = reader.read()[0]
+        assert np.all(np.isfinite(mesh.points)) and np.all(np.isfinite(mesh.point_data["velocity"]))
+        assert np.abs(mesh.point_data["velocity"]).max() <= record["derived"]["speed_limit"]
+    assert not (out / "profile.csv").exists()  # no numbers from a broken state
+    assert (out / "centre.csv").exists()  # the history up to the last good frame

@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 
 from conftest import jittered_lattice
-from reference import corrected_gradient, shepard_and_correction
+from reference import shepard_and_correction
 from warpsph.kernels.correction import compute_shepard_and_correction
 from warpsph.kernels.kinematics import compute_deformation
 from warpsph.model import kernel_params
@@ -67,9 +67,13 @@ def test_corrected_gradient_reproduces_identity_and_linear_fields(device, rng):
         # F = (I - H)^-1, so H = I - F^-1
         return np.eye(3) - np.linalg.inv(deformation.numpy().astype(np.float64))
 
-    # the reference operator reproduces I exactly (u = x); the device's L matches it (test above)
-    ref_identity = corrected_gradient(x, np.full(n, SPACING**3), SUPPORT, x)
-    np.testing.assert_allclose(ref_identity, np.broadcast_to(np.eye(3), (n, 3, 3)), atol=1e-12)  # float64 exact
+    # the device's L applied to the float64 pair sums reproduces I at every particle
+    from reference import pair_geometry
+
+    x_ij, _, _, _, grad = pair_geometry(x, SUPPORT)
+    corrected = np.einsum("iab,ijb->ija", correction.numpy().astype(np.float64), grad)
+    identity = np.einsum("j,ija,ijb->iab", np.full(n, SPACING**3), -x_ij, corrected)
+    np.testing.assert_allclose(identity, np.broadcast_to(np.eye(3), (n, 3, 3)), atol=2e-5)  # float32 L entries
 
     gradient = displacement_gradient(u)
     # every particle, corners included: float32 positions carry ~1e-7 relative error per offset
@@ -86,3 +90,28 @@ def test_uniform_lattice_interior_is_symmetric(device):
     l_centre = correction.numpy()[centre]
     assert count.numpy()[centre] == 32  # 6 faces, 12 edges, 8 corners, 6 at distance 2 dx < 2.1 dx
     np.testing.assert_allclose(l_centre, l_centre[0, 0] * np.eye(3), atol=1e-6 * l_centre[0, 0])  # round-off
+
+
+def test_strain_and_tension_only_equivalent_strain(device, rng):
+    """For an affine motion the kinematics pass gives strain sym(F) - I and the Mazars equivalent
+    strain sqrt(sum <e_k>+^2) of its principal strains: zero under pure compression."""
+    x = jittered_lattice(rng, spacing=SPACING)
+    n = x.shape[0]
+    grid, positions0, masses, densities, _, _, _ = launch_correction(device, x)
+    for a in (np.diag([-0.01, -0.004, -0.002]), np.diag([0.012, -0.005, 0.003]), rng.normal(size=(3, 3)) * 5e-3):
+        f = np.eye(3) + a  # reference X = x, current positions F X
+        current = x @ f.T
+        grid, positions, masses, densities, _, correction, _ = launch_correction(device, current)
+        outputs = [wp.zeros(n, dtype=wp.mat33, device=device), wp.zeros(n, dtype=wp.mat33, device=device),
+                   wp.zeros(n, dtype=wp.float32, device=device), wp.zeros(n, dtype=wp.float32, device=device),
+                   wp.zeros(n, dtype=wp.vec3, device=device)]
+        wp.launch(compute_deformation, dim=n, device=device,
+                  inputs=[grid.id, positions, wp.array((current - x).astype(np.float32), dtype=wp.vec3, device=device),
+                          wp.zeros(n, dtype=wp.vec3, device=device), masses, densities, correction, DENSITY,
+                          kernel_params(SUPPORT), 0.0],
+                  outputs=outputs)
+        strain = 0.5 * (f + f.T) - np.eye(3)
+        principal = np.linalg.eigvalsh(strain)
+        expected = np.sqrt(np.sum(np.clip(principal, 0, None) ** 2))
+        np.testing.assert_allclose(outputs[1].numpy(), np.broadcast_to(strain, (n, 3, 3)), atol=2e-5)  # float32
+        np.testing.assert_allclose(outputs[2].numpy(), expected, atol=3e-5)  # float32 eigen-solve of O(1e-2)

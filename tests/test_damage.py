@@ -72,3 +72,79 @@ def test_both_models_give_the_same_bilinear_stress(device):
     bilinear = np.where(e <= EPS_T0, e, np.clip(EPS_T0 * (EPS_TU - e) / (EPS_TU - EPS_T0), 0, None))
     np.testing.assert_allclose(sigma1, bilinear, atol=1e-7)  # float32 products of O(eps) terms
     np.testing.assert_allclose(sigma2, sigma1, atol=1e-7)  # same
+
+
+def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, allowed, material, model):
+    from test_correction import SPACING, SUPPORT, launch_correction
+    from warpsph.kernels.damage import update_damage_and_stress
+    from warpsph.model import kernel_params, material_params
+
+    n = x.shape[0]
+    grid, positions, masses, densities, shepard, _, _ = launch_correction(device, x)
+    outputs = [wp.zeros(n, dtype=wp.float32, device=device), wp.zeros(n, dtype=wp.float32, device=device),
+               wp.zeros(n, dtype=wp.mat33, device=device), wp.zeros(n, dtype=wp.mat33, device=device)]
+
+    def arr(a, dtype):
+        return wp.array(np.asarray(a, np.float32 if dtype != wp.int32 else np.int32), dtype=dtype, device=device)
+
+    wp.launch(update_damage_and_stress, dim=n, device=device,
+              inputs=[grid.id, positions, masses, densities, shepard, arr(equivalent, wp.float32),
+                      arr(strain, wp.mat33), arr(deformation, wp.mat33), arr(old_damage, wp.float32),
+                      arr(allowed, wp.int32), kernel_params(SUPPORT), material_params(material),
+                      damage_params(material, model)],
+              outputs=outputs)
+    return [o.numpy().astype(np.float64) for o in outputs], SPACING, SUPPORT
+
+
+def test_damage_pass_against_float64_reference(device, rng):
+    """Non-local strain = Shepard average (eq. 8), D = max(D_old, D(avg)) where allowed, the
+    damaged stress of eq. (9) with the Lame terms (nu = 0.25 here), Cauchy = P F^T / J."""
+    from conftest import jittered_lattice
+    from reference import pair_geometry
+
+    material = Material(poisson_ratio=0.25)
+    x = jittered_lattice(rng, spacing=1.0e-3)
+    n = x.shape[0]
+    equivalent = rng.uniform(0.0, 0.07, n)
+    strain = rng.normal(size=(n, 3, 3)) * 1e-2
+    strain = 0.5 * (strain + strain.transpose(0, 2, 1))
+    deformation = np.eye(3) + rng.normal(size=(n, 3, 3)) * 1e-2
+    old = rng.uniform(0, 1, n) * (rng.uniform(size=n) < 0.3)
+    allowed = (rng.uniform(size=n) < 0.8).astype(int)
+    (average, new, pk1, cauchy), spacing, support = launch_damage_pass(device, x, equivalent, strain, deformation,
+                                                                       old, allowed, material, "1")
+    _, _, _, w, _ = pair_geometry(x, support)
+    volumes = np.full(n, spacing**3)
+    ref_average = (w * volumes * equivalent[None, :]).sum(1) / (w * volumes).sum(1)
+    np.testing.assert_allclose(average, ref_average, rtol=2e-5)  # float32 weighted sums
+    e = ref_average
+    closed = np.clip((1 / e - 1 / EPS_T0) / (1 / EPS_TU - 1 / EPS_T0), 0, 1)
+    closed = np.where(e <= EPS_T0, 0.0, np.where(e >= EPS_TU, 1.0, closed))
+    ref_d = np.where(allowed == 1, np.maximum(old, closed), old)
+    np.testing.assert_allclose(new, ref_d, atol=1e-4)  # float32 average fed to the closed form
+    lam, mu = material.lame_lambda, material.shear_modulus
+    elastic = lam * np.trace(strain, axis1=1, axis2=2)[:, None, None] * np.eye(3) + 2 * mu * strain
+    ref_pk1 = (1 - new)[:, None, None] * elastic  # model 1: E(D)/E0 = 1 - D
+    np.testing.assert_allclose(pk1, ref_pk1, rtol=0, atol=2e-6 * np.abs(elastic).max())  # float32
+    ref_cauchy = np.einsum("iab,icb->iac", pk1, deformation) / np.linalg.det(deformation)[:, None, None]
+    np.testing.assert_allclose(cauchy, ref_cauchy, rtol=0, atol=2e-6 * np.abs(elastic).max())  # float32
+
+
+def test_damage_is_irreversible_and_grip_particles_never_damage(device, rng):
+    from conftest import jittered_lattice
+
+    x = jittered_lattice(rng, spacing=1.0e-3)
+    n = x.shape[0]
+    zeros = np.zeros((n, 3, 3))
+    identity = np.broadcast_to(np.eye(3), (n, 3, 3))
+    loaded, *_ = launch_damage_pass(device, x, np.full(n, 0.04), zeros, identity, np.zeros(n), np.ones(n), MATERIAL, "2")
+    d_loaded = loaded[1]
+    np.testing.assert_allclose(d_loaded, (0.04 - EPS_T0) / (EPS_TU - EPS_T0), atol=1e-5)  # float32 closed form
+    # unloading to below the threshold keeps D; the grip (allowed = 0) keeps its D (here 0)
+    allowed = (np.arange(n) % 2).astype(int)
+    unloaded, *_ = launch_damage_pass(device, x, np.full(n, 0.001), zeros, identity, d_loaded * allowed, allowed,
+                                      MATERIAL, "2")
+    np.testing.assert_array_equal(unloaded[1], (d_loaded * allowed).astype(np.float32))
+    reloaded, *_ = launch_damage_pass(device, x, np.full(n, 0.05), zeros, identity, np.zeros(n), np.zeros(n),
+                                      MATERIAL, "2")
+    assert np.all(reloaded[1] == 0.0)

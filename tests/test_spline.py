@@ -35,16 +35,17 @@ def test_spline_is_zero_on_and_beyond_the_support(device):
     assert np.all(w == 0.0) and np.all(dw == 0.0)
 
 
-def test_spline_integrates_to_one_with_zero_first_moments():
-    # 3D quadrature on a fine lattice of cell centres: the discrete sum converges as (dx/h)^2
-    n = 80
+def test_device_spline_integrates_to_one_with_the_known_second_moment(device):
+    """int W dV = 1 and int r^2 W dV = 9 h^2 / 40 (eq. 4 integrated in closed form), evaluated by
+    the device function on a fine 3D lattice of cell centres (midpoint rule)."""
+    n = 64
     s = (np.arange(n) + 0.5) / n * 2 * H - H
     x, y, z = np.meshgrid(s, s, s, indexing="ij")
-    r = np.sqrt(x**2 + y**2 + z**2)
-    w = cubic_spline(r, H) * (2 * H / n) ** 3
-    assert w.sum() == pytest.approx(1.0, abs=2e-3)  # midpoint rule at h/dx = 40
-    for coordinate in (x, y, z):
-        assert abs((w * coordinate).sum()) < 1e-12 * H  # odd integrand on a symmetric lattice
+    r = np.sqrt(x**2 + y**2 + z**2).ravel()
+    w, _ = evaluate(device, r)
+    cell = (2 * H / n) ** 3
+    assert (w * cell).sum() == pytest.approx(1.0, rel=3e-3)  # midpoint rule at h/dx = 32
+    assert (w * r**2 * cell).sum() == pytest.approx(9.0 / 40.0 * H**2, rel=3e-3)  # same quadrature error
 
 
 def test_derivative_equals_finite_difference(device):

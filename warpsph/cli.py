@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
+import shutil
 import sys
 from pathlib import Path
 
@@ -24,10 +26,24 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (no usage dump) and exit code 2."""
+    """argparse with one-line errors (no usage dump) and exit code 2; '-1e-6' is read as a
+    (negative) value, not as an unknown flag, so that its range error can name it."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
     def error(self, message):
         raise UsageError(message)
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows '(default: ...)' except where the default is None (its help text says it)."""
+
+    def _get_help_string(self, action):
+        if action.default is None:
+            return action.help
+        return super()._get_help_string(action)
 
 
 # parameter names of warpsph.params -> the flags that set them, for error messages
@@ -54,20 +70,26 @@ def _number(kind, low=None, low_open=True, integer=False):
     return parse
 
 
+def _directory(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a directory (got an empty path)")
+    return Path(text)
+
+
 def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("bar")
-    g.add_argument("--particles", type=_number("int", 0, integer=True), default=151,
+    g.add_argument("--particles", metavar="N", type=_number("int", 0, integer=True), default=151,
                    help="particles along x (the paper: 101, 151, 201)")
-    g.add_argument("--layers", type=_number("int", 0, integer=True), default=None,
+    g.add_argument("--layers", metavar="M", type=_number("int", 0, integer=True), default=None,
                    help="layers across y and z (default: 5/9/11 for 101/151/201, else ~10 mm)")
-    g.add_argument("--velocity", type=_number("float", 0.0, low_open=False), default=None,
+    g.add_argument("--velocity", metavar="M_PER_S", type=_number("float", 0.0, low_open=False), default=None,
                    help="end velocity [m/s] (default: 0.75 eps_t0 c = 111.5 m/s; Table 1's 7 m/s stays elastic)")
-    g.add_argument("--end-time", type=_number("float", 0.0), default=None,
+    g.add_argument("--end-time", metavar="SECONDS", type=_number("float", 0.0), default=None,
                    help="simulated time [s] (default: 1.5 L/c = 22.2 us)")
-    g.add_argument("--frames", type=_number("int", 0, integer=True), default=20,
+    g.add_argument("--frames", metavar="K", type=_number("int", 0, integer=True), default=20,
                    help="VTU frames after t = 0")
     n = p.add_argument_group("numerics")
-    n.add_argument("--h", type=_number("float", 0.0), default=2.5e-3, help="smoothing length h of eq. (4) [m]")
+    n.add_argument("--h", metavar="METRES", type=_number("float", 0.0), default=2.5e-3, help="smoothing length h of eq. (4) [m]")
     n.add_argument("--kernel-support", choices=KERNEL_SUPPORTS, default="h",
                    help="support radius: h (eq. 4 as written) or 2h (the reference study's convention)")
     n.add_argument("--damage-model", choices=DAMAGE_MODELS, default="1",
@@ -81,14 +103,15 @@ def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
                    help="XSPH coefficient (0: off)")
     n.add_argument("--momentum-form", choices=MOMENTUM_FORMS, default="variational", help="momentum balance form")
     r = p.add_argument_group("run")
-    r.add_argument("--device", default=None, help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
-    r.add_argument("--out", type=Path, default=Path("out/bar"), help="output directory")
+    r.add_argument("--device", metavar="DEVICE", default=None,
+                   help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
+    r.add_argument("--out", metavar="DIR", type=_directory, default=Path("out/bar"), help="output directory")
     r.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run in --out")
     r.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fmt = _Formatter
     parser = _Parser(prog="warpsph", description="SPH with energy-based damage, on NVIDIA Warp (CPU and CUDA).",
                      formatter_class=fmt)
     parser.add_argument("--version", action="version", version=f"warpsph {__version__}")
@@ -160,24 +183,31 @@ def resolve_device(name: str | None) -> str:
     return name
 
 
-def check_output_dir(out: Path, overwrite: bool) -> None:
-    """Refuse a directory holding another run unless --overwrite; refuse one that can't be written."""
+def prepare_output_dir(out: Path, overwrite: bool) -> None:
+    """Create out (and parents) for a run and prove it writable; refuse one holding another run
+    unless overwrite (then remove that run's files). On any failure, remove what was created."""
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out must be a directory (got {str(out)!r}, an existing file)")
     existing = [name for name in OUTPUT_NAMES if (out / name).exists()]
     if existing and not overwrite:
         raise UsageError(f"--out {str(out)!r} already holds a run ({existing[0]}); pass --overwrite to replace it")
-    parent = out
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"--out {str(out)!r} cannot be written ({str(parent)!r} is not a writable directory)")
-
-
-def _clear_old_run(out: Path) -> None:
-    for path in list(out.glob("bar_*.vtu")) + [out / name for name in OUTPUT_NAMES]:
-        if path.exists():
-            path.unlink()
+    first_new = out
+    while not first_new.parent.exists() and first_new.parent != first_new:
+        first_new = first_new.parent
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".warpsph-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as error:
+        if created and first_new.exists():
+            shutil.rmtree(first_new, ignore_errors=True)
+        raise UsageError(f"--out {str(out)!r} cannot be written ({error.strerror or error})")
+    if existing:
+        for path in list(out.glob("bar_*.vtu")) + [out / name for name in OUTPUT_NAMES]:
+            if path.exists():
+                path.unlink()
 
 
 def _bar_setup(args) -> BarSetup:
@@ -195,14 +225,12 @@ def _run_bar(args) -> int:
     from warpsph.solver import InstabilityError
 
     setup = _bar_setup(args)
-    check_output_dir(args.out, args.overwrite)
     device = resolve_device(args.device)
+    prepare_output_dir(args.out, args.overwrite)
     log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
-    warning = setup.load_warning()
-    if warning:
-        print(f"warpsph: note: {warning}", file=sys.stderr)
-    if args.overwrite and args.out.is_dir():
-        _clear_old_run(args.out)
+    for warning in (setup.load_warning(), setup.grip_warning()):
+        if warning:
+            print(f"warpsph: note: {warning}", file=sys.stderr)
     try:
         record = run_bar(setup, args.out, device, progress=not args.quiet, log=log)
     except InstabilityError as error:
@@ -211,11 +239,12 @@ def _run_bar(args) -> int:
     d = record["derived"]
     if not args.quiet:
         summary = record["damage"]
+        damage = "no damage" if summary["peak_damage"] == 0.0 else (
+            f"peak damage {summary['peak_damage']:.3f} at x = {summary['peak_x'] * 1e3:.2f} mm, "
+            f"width (D > 0.5 peak) {summary['width_half_peak'] * 1e3:.2f} mm")
         print(f"done: {d['steps']} steps of {d['particles_total']} particles in {record['loop_wall_time_s']:.2f} s "
-              f"({record['particle_steps_per_s']:.3g} particle-steps/s) on {record['device']}; "
-              f"peak damage {summary['peak_damage']:.3f} at x = {summary['peak_x'] * 1e3:.2f} mm, "
-              f"width (D > 0.5 peak) {summary['width_half_peak'] * 1e3:.2f} mm; output in {args.out}",
-              file=sys.stderr)
+              f"({record['particle_steps_per_s']:.3g} particle-steps/s) on {record['device']}; {damage}; "
+              f"output in {args.out}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -235,7 +264,10 @@ def main(argv: list[str] | None = None) -> int:
                 raise UsageError(f"run_dir {str(args.run_dir)!r} must hold a finished bar run (no {missing[0]})")
             from warpsph.plotting import plot_bar_run
 
-            print(plot_bar_run(args.run_dir, args.output or args.run_dir / "profiles.png"))
+            try:
+                print(plot_bar_run(args.run_dir, args.output or args.run_dir / "profiles.png"))
+            except OSError as error:
+                raise UsageError(f"--output cannot be written ({error.strerror or error})")
             return EXIT_OK
         if args.command == "study":
             from warpsph.study import STUDIES, run_study

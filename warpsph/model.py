@@ -38,7 +38,7 @@ def material_params(material: Material) -> MaterialParams:
     params.lame_lambda = material.lame_lambda
     params.shear_modulus = material.shear_modulus
     params.reference_density = material.density
-    params.wave_speed = material.wave_speed
+    params.wave_speed = material.p_wave_speed
     return params
 
 
@@ -54,7 +54,7 @@ def momentum_params(material: Material, numerics: Numerics) -> MomentumParams:
     params = MomentumParams()
     params.form = _MOMENTUM_CODES[numerics.momentum_form]
     params.viscosity_alpha = numerics.viscosity_alpha
-    params.wave_speed = material.wave_speed
+    params.wave_speed = material.p_wave_speed
     params.hourglass_coefficient = numerics.hourglass
     params.youngs_modulus = material.youngs_modulus
     return params

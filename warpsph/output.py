@@ -27,7 +27,7 @@ def _file_mode() -> int:
     return 0o666 & ~umask
 
 
-def _atomic_write(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
     """Call write(tmp_path) on a temporary file beside path, then rename it onto path."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -47,7 +47,7 @@ def write_text(path: Path, text: str) -> None:
         with open(tmp, "w", encoding="utf-8", newline="") as f:
             f.write(text)
 
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -63,14 +63,14 @@ def write_csv(path: Path, header: list[str], columns: list[np.ndarray]) -> None:
             for row in zip(*columns):
                 writer.writerow([f"{float(value):.9g}" for value in row])
 
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def write_vtu(path: Path, points: np.ndarray, point_data: dict[str, np.ndarray]) -> None:
     """Particles as VTK vertex cells with the given point data."""
     cells = [("vertex", np.arange(points.shape[0], dtype=np.int64).reshape(-1, 1))]
     mesh = meshio.Mesh(points=np.asarray(points, dtype=np.float64), cells=cells, point_data=point_data)
-    _atomic_write(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
+    atomic_write(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
 
 
 class PvdSeries:

@@ -70,7 +70,13 @@ class Material:
 
     @property
     def wave_speed(self) -> float:
-        """Longitudinal wave speed sqrt(M/rho0) [m/s]."""
+        """Bar wave speed sqrt(E0/rho0) [m/s]: long waves in a bar with free sides (BAR.md 6)."""
+        return math.sqrt(self.youngs_modulus / self.density)
+
+    @property
+    def p_wave_speed(self) -> float:
+        """Dilatational wave speed sqrt(M/rho0) [m/s], the fastest signal: sets the time step.
+        Equal to the bar wave speed at nu = 0."""
         return math.sqrt(self.constrained_modulus / self.density)
 
     @property
@@ -158,6 +164,11 @@ class BarSetup:
     MIN_LAYERS = 2
     MAX_LAYERS = 401
     MAX_FRAMES = 10000
+    MAX_STEPS = 1_000_000
+    MIN_SUPPORT_OVER_DX = 1.2
+    """Below this the face neighbours sit at q > 0.83 of the support, where W and W' are under
+    0.5% of their peak: the correction matrix is near singular and the bar carries no clean wave
+    (measured: the plateau strain is 0.15 v/c at support/dx = 1.09, correct from 1.19)."""
 
     def validate(self) -> None:
         self.material.validate()
@@ -174,15 +185,21 @@ class BarSetup:
                                  f"a finite number in [0, c = {self.material.wave_speed:.1f}) m/s")
         if self.end_time is not None:
             _finite_positive("end_time", self.end_time)
+            longest = self.MAX_STEPS * self.time_step_cfl
+            if self.end_time > longest:
+                raise ParameterError("end_time", self.end_time,
+                                     f"in (0, {longest:.4g}] s (at most {self.MAX_STEPS} time steps of {self.time_step_cfl:.4g} s)")
         if not isinstance(self.frames, int) or not 1 <= self.frames <= self.MAX_FRAMES:
             raise ParameterError("frames", self.frames, f"an integer in [1, {self.MAX_FRAMES}]")
         if self.frames > self.steps:
             raise ParameterError("frames", self.frames, f"an integer in [1, {self.steps}] (the run has {self.steps} steps)")
         support = self.numerics.support_radius
-        if support <= self.spacing:
+        if support < self.MIN_SUPPORT_OVER_DX * self.spacing:
+            factor = 2.0 if self.numerics.kernel_support == "2h" else 1.0
             raise ParameterError("h", self.numerics.smoothing_length,
-                                 f"such that the support radius ({self.numerics.kernel_support}) exceeds the "
-                                 f"particle spacing dx = {self.spacing:.4g} m, else particles have no neighbours")
+                                 f">= {self.MIN_SUPPORT_OVER_DX * self.spacing / factor:.4g} m: the support radius "
+                                 f"({self.numerics.kernel_support}) must be at least {self.MIN_SUPPORT_OVER_DX} dx "
+                                 f"(dx = {self.spacing:.4g} m) for the corrected gradient to see its neighbours")
         if self.driven_layers * 2 + 3 > self.particles:
             raise ParameterError("h", self.numerics.smoothing_length,
                                  f"small enough that the {self.driven_layers} driven layers at each end leave free "
@@ -230,7 +247,7 @@ class BarSetup:
     @property
     def time_step_cfl(self) -> float:
         """Largest time step allowed, courant * dx / c [s]."""
-        return self.numerics.courant * self.spacing / self.material.wave_speed
+        return self.numerics.courant * self.spacing / self.material.p_wave_speed
 
     @property
     def steps(self) -> int:
@@ -238,9 +255,25 @@ class BarSetup:
         return plan_steps(self.resolved_end_time, self.time_step_cfl)[0]
 
     @property
+    def speed_limit(self) -> float:
+        """Particle speed [m/s] above which the run is taken as flying apart: ten times the end
+        velocity (the exact solution's fastest particles move at 2v), at least 1% of c, at most c/2."""
+        c = self.material.wave_speed
+        return min(0.5 * c, max(10.0 * self.resolved_velocity, 0.01 * c))
+
+    @property
     def wave_strain(self) -> float:
         """Strain of one incoming step wave, v/c [-]."""
         return self.resolved_velocity / self.material.wave_speed
+
+    def grip_warning(self) -> str | None:
+        """A sentence for the user when the damage-free grip zone leaves no room for damage."""
+        inner_driven = self.half_length - (self.driven_layers - 0.5) * self.spacing
+        free = inner_driven - (self.numerics.support_radius + self.spacing)
+        if self.numerics.damage_model != "none" and free <= 0.5 * self.spacing:
+            return ("the damage-free grip zone (the driven layers plus support + dx) covers the whole bar: "
+                    "no damage can form; use more particles or a smaller --h")
+        return None
 
     def load_warning(self) -> str | None:
         """A sentence for the user when the load cannot localise damage at the centre."""

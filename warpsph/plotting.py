@@ -11,16 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def read_csv(path: Path) -> dict[str, np.ndarray]:
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    return {name: np.asarray(data[name]) for name in data.dtype.names}
-
-
-def bilinear_stress(strain: np.ndarray, youngs_modulus: float, eps_t0: float, eps_tu: float) -> np.ndarray:
-    """The stress-strain law both damage models give (BAR.md 3.5), on monotonic loading [Pa]."""
-    soft = youngs_modulus * eps_t0 * (eps_tu - strain) / (eps_tu - eps_t0)
-    return np.where(strain <= eps_t0, youngs_modulus * strain, np.clip(soft, 0.0, None))
+from warpsph.analysis import bilinear_stress, load_run
 
 
 def plot_bar_run(run_dir: Path, output: Path) -> Path:
@@ -32,8 +23,8 @@ def plot_bar_run(run_dir: Path, output: Path) -> Path:
 
     run_dir = Path(run_dir)
     record = json.loads((run_dir / "run.json").read_text())
-    profile = read_csv(run_dir / "profile.csv")
-    centre = read_csv(run_dir / "centre.csv")
+    run = load_run(run_dir)
+    profile, centre = run.profile, run.centre
     params, derived = record["parameters"], record["derived"]
     material = params["material"]
     x_mm = profile["x"] * 1e3
@@ -80,6 +71,15 @@ def plot_bar_run(run_dir: Path, output: Path) -> Path:
                  fontsize=10)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(output, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, output, dpi=110)
+    finally:
+        plt.close(fig)
     return output
+
+
+def save_figure(fig, path: Path, dpi: int) -> None:
+    """Save a matplotlib figure as PNG whole or not at all (temporary name, then rename)."""
+    from warpsph.output import atomic_write
+
+    atomic_write(Path(path), lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))

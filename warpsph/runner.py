@@ -33,8 +33,8 @@ def host_cpu() -> str:
 
 
 def time_step(model: Model) -> tuple[float, float]:
-    """CFL time step dt = C dx / c [s], and the wave speed c [m/s]."""
-    c = model.material.wave_speed
+    """CFL time step dt = C dx / c_p [s] (c_p the dilatational wave speed), and c_p [m/s]."""
+    c = model.material.p_wave_speed
     return model.numerics.courant * model.spacing / c, c
 
 
@@ -75,6 +75,8 @@ class RunResult:
     """Seconds in the time loop, output included, compilation excluded."""
     frames: list = field(default_factory=list)
     failure: InstabilityError | None = None
+    initial_neighbour_count: np.ndarray | None = None
+    """Neighbours of each particle in the reference configuration."""
     energy: np.ndarray | None = None
     """(samples, 5): t [s], work done by the driven ends (with the grip's impulsive start),
     kinetic, elastic, dissipated = work - kinetic - elastic [J]."""
@@ -97,17 +99,21 @@ ENERGY_SAMPLES = 200
 
 
 def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
-        history_members: np.ndarray, progress: bool = False, on_frame=None) -> RunResult:
+        history_members: np.ndarray, progress: bool = False, on_frame=None, on_history=None,
+        speed_limit: float | None = None) -> RunResult:
     """Integrate from rest to end_time [s] with frames + 1 output frames (t = 0 included).
 
-    At each frame the state is written to ``series`` (if given) and passed to
-    ``on_frame(state, fields)`` (if given), after the instability check. The energy balance is
-    sampled about ENERGY_SAMPLES times.
+    At each frame, after the instability check (particles faster than ``speed_limit`` [m/s],
+    default c/2, or non-finite), the state is written to ``series`` and passed to
+    ``on_frame(state, fields)``, and the station history so far to ``on_history(times, rows)``,
+    each if given. The energy balance is sampled about ENERGY_SAMPLES times.
     """
     load_kernels(model.device)
     solver = Solver(model)
     state, spare = model.state(), model.state()
     solver.initialise(state)
+    initial_neighbours = solver.fields.neighbour_count.numpy().copy()
+    limit = speed_limit if speed_limit is not None else 0.5 * model.material.wave_speed
 
     dt_cfl, _ = time_step(model)
     steps, dt = plan_steps(end_time, dt_cfl)
@@ -142,14 +148,16 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     failure = None
     start = wallclock.perf_counter()
     done = 0
-    def frame() -> None:
+    def frame(n: int) -> None:
         if series is not None:
             series.add(state.time, *frame_data(model, state, solver.fields))
         if on_frame is not None:
             on_frame(state, solver.fields)
+        if on_history is not None:
+            on_history(np.arange(n + 1) * dt, history.numpy()[: n + 1])
 
     record(0)
-    frame()
+    frame(0)
     sample_energy()
     try:
         for n in range(1, steps + 1):
@@ -163,9 +171,9 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
             if n % energy_every == 0 or n == steps:
                 sample_energy()
             if n % CHECK_EVERY_STEPS == 0 or n in frame_steps:
-                solver.check(state, n)
+                solver.check(state, n, limit)
                 if n in frame_steps:
-                    frame()
+                    frame(n)
             if bar is not None:
                 bar.update(1)
     except InstabilityError as error:
@@ -178,4 +186,5 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     times = np.arange(done + 1) * dt
     return RunResult(state=state, fields=solver.fields, steps=done, dt=dt, history_time=times,
                      history=history.numpy()[: done + 1], wall_time=wall, energy=np.array(energy_rows),
+                     initial_neighbour_count=initial_neighbours,
                      frames=list(series.frames) if series is not None else [], failure=failure)

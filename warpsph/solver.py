@@ -15,6 +15,7 @@ so every state handed back carries fields consistent with its positions.
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 
 import numpy as np
 import warp as wp
@@ -28,10 +29,6 @@ import warpsph.kernels.momentum as momentum
 from warpsph.model import Fields, Model, State
 
 KERNEL_MODULES = (correction, kinematics, damage, momentum, integration, diagnostics)
-
-SPEED_LIMIT_IN_WAVE_SPEEDS = 0.5
-"""A particle faster than this fraction of c is taken as flying apart (the bar's largest
-physical speed is 2v, under 0.05 c for any load that does not damage at once)."""
 
 
 class InstabilityError(RuntimeError):
@@ -63,6 +60,8 @@ class Solver:
         self.fields = Fields(model.particle_count, model.device)
         dims = _grid_dims(model.reference_positions.numpy(), model.numerics.support_radius)
         self.grid = wp.HashGrid(*dims, device=model.device)
+        self.phase = lambda name: nullcontext()
+        """Context manager factory wrapped around each phase's launches (see warpsph.bench)."""
         self._guard_status = wp.zeros(1, dtype=wp.int32, device=model.device)
         self._guard_offender = wp.zeros(1, dtype=wp.int32, device=model.device)
 
@@ -74,21 +73,25 @@ class Solver:
         new ones are what this pass computes); damage grows from ``previous_damage``.
         """
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
-        self.grid.build(state.positions, model.numerics.support_radius)
-        wp.launch(correction.compute_shepard_and_correction, dim=n, device=dev,
-                  inputs=[self.grid.id, state.positions, model.masses, previous_densities, model.kernel],
-                  outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count])
-        wp.launch(kinematics.compute_deformation, dim=n, device=dev,
-                  inputs=[self.grid.id, state.positions, state.displacements, state.velocities, model.masses,
-                          previous_densities, fields.correction, model.material.density, model.kernel,
-                          model.numerics.xsph],
-                  outputs=[fields.deformation_gradient, fields.strain, fields.equivalent_strain,
-                           state.densities, fields.xsph_velocity])
-        wp.launch(damage.update_damage_and_stress, dim=n, device=dev,
-                  inputs=[self.grid.id, state.positions, model.masses, state.densities, fields.shepard_sum,
-                          fields.equivalent_strain, fields.strain, fields.deformation_gradient, previous_damage,
-                          model.damage_allowed, model.kernel, model.material_constants, model.damage_constants],
-                  outputs=[fields.nonlocal_strain, state.damage, fields.stress_pk1, fields.stress_cauchy])
+        with self.phase("neighbours"):
+            self.grid.build(state.positions, model.numerics.support_radius)
+        with self.phase("correction"):
+            wp.launch(correction.compute_shepard_and_correction, dim=n, device=dev,
+                      inputs=[self.grid.id, state.positions, model.masses, previous_densities, model.kernel],
+                      outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count])
+        with self.phase("kinematics"):
+            wp.launch(kinematics.compute_deformation, dim=n, device=dev,
+                      inputs=[self.grid.id, state.positions, state.displacements, state.velocities, model.masses,
+                              previous_densities, fields.correction, model.material.density, model.kernel,
+                              model.numerics.xsph],
+                      outputs=[fields.deformation_gradient, fields.strain, fields.equivalent_strain,
+                               state.densities, fields.xsph_velocity])
+        with self.phase("damage"):
+            wp.launch(damage.update_damage_and_stress, dim=n, device=dev,
+                      inputs=[self.grid.id, state.positions, model.masses, state.densities, fields.shepard_sum,
+                              fields.equivalent_strain, fields.strain, fields.deformation_gradient, previous_damage,
+                              model.damage_allowed, model.kernel, model.material_constants, model.damage_constants],
+                      outputs=[fields.nonlocal_strain, state.damage, fields.stress_pk1, fields.stress_cauchy])
 
     def initialise(self, state: State) -> None:
         """Evaluate the fields of the initial state (densities and damage are their own previous)."""
@@ -97,26 +100,28 @@ class Solver:
     def step(self, state_in: State, state_out: State, dt: float) -> None:
         """Advance state_in by dt [s] into state_out, and evaluate state_out's fields."""
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
-        wp.launch(momentum.compute_acceleration, dim=n, device=dev,
-                  inputs=[self.grid.id, state_in.positions, model.reference_positions, state_in.velocities,
-                          model.masses, state_in.densities, fields.correction, fields.shepard_sum,
-                          fields.deformation_gradient,
-                          fields.stress_cauchy, state_in.damage, model.kernel,
-                          model.momentum_constants, model.damage_constants],
-                  outputs=[fields.acceleration])
-        wp.launch(integration.integrate_particles, dim=n, device=dev,
-                  inputs=[state_in.positions, state_in.displacements, state_in.velocities, fields.acceleration,
-                          fields.xsph_velocity, model.is_driven, model.driven_velocity, dt],
-                  outputs=[state_out.positions, state_out.displacements, state_out.velocities])
+        with self.phase("momentum"):
+            wp.launch(momentum.compute_acceleration, dim=n, device=dev,
+                      inputs=[self.grid.id, state_in.positions, model.reference_positions, state_in.velocities,
+                              model.masses, state_in.densities, fields.correction, fields.shepard_sum,
+                              fields.deformation_gradient,
+                              fields.stress_cauchy, state_in.damage, model.kernel,
+                              model.momentum_constants, model.damage_constants],
+                      outputs=[fields.acceleration])
+        with self.phase("integration"):
+            wp.launch(integration.integrate_particles, dim=n, device=dev,
+                      inputs=[state_in.positions, state_in.displacements, state_in.velocities, fields.acceleration,
+                              fields.xsph_velocity, model.is_driven, model.driven_velocity, dt],
+                      outputs=[state_out.positions, state_out.displacements, state_out.velocities])
         state_out.time = state_in.time + dt
         self.evaluate(state_out, state_in.densities, state_in.damage)
 
     # ---- guard --------------------------------------------------------------------------
-    def check(self, state: State, step: int) -> None:
-        """Raise :class:`InstabilityError` if any particle is non-finite or too fast (one sync)."""
+    def check(self, state: State, step: int, limit: float) -> None:
+        """Raise :class:`InstabilityError` if any particle is non-finite or faster than limit
+        [m/s] (one device-to-host copy of an int)."""
         self._guard_status.zero_()
         self._guard_offender.zero_()
-        limit = SPEED_LIMIT_IN_WAVE_SPEEDS * self.model.material.wave_speed
         wp.launch(diagnostics.check_particles, dim=self.model.particle_count, device=self.device,
                   inputs=[state.positions, state.velocities, limit],
                   outputs=[self._guard_status, self._guard_offender])
@@ -128,5 +133,5 @@ class Solver:
             quantity = "a non-finite position or velocity"
         else:
             speed = float(np.linalg.norm(state.velocities.numpy()[particle]))
-            quantity = f"speed {speed:.4g} m/s > {limit:.4g} m/s ({SPEED_LIMIT_IN_WAVE_SPEEDS} c): flying apart"
+            quantity = f"speed {speed:.4g} m/s > the limit {limit:.4g} m/s: particles are flying apart"
         raise InstabilityError(step, state.time, particle, quantity)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from warpsph.analysis import PAPER_PEAK_DAMAGE, BarRun, bilinear_stress, load_run
+from warpsph.plotting import save_figure
 
 COLOURS = {101: "tab:blue", 151: "tab:orange", 201: "tab:green"}
 
@@ -62,8 +63,10 @@ def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path)
     a_d.legend(fontsize=8)
     a_ss.legend(fontsize=8)
     fig.suptitle(f"{title}  (profiles at t = {first.parameters['end_time'] * 1e6:.3g} us)", fontsize=11)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=100)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -80,8 +83,10 @@ def energy_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path) 
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(f"{title}: energy balance (dissipated = work - kinetic - elastic)", fontsize=11)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=100)
+    finally:
+        plt.close(fig)
     return path
 
 
