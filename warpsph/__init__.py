@@ -27,6 +27,7 @@ def _map_checkout_subpackages() -> None:
         spec = _util.spec_from_file_location(full, init, submodule_search_locations=[_os.path.dirname(init)])
         module = _util.module_from_spec(spec)
         _sys.modules[full] = module
+        globals()[name] = module  # as the import system binds a loaded submodule on its parent
         spec.loader.exec_module(module)
 
 
