@@ -138,6 +138,18 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--rerun", action="store_true", help="rerun cases that already finished")
     study.add_argument("--size", choices=("paper", "short"), default="paper",
                        help="paper: the paper's bars; short: 3 x 3 layers, N = 67-134 (the test suite's form)")
+    bench = commands.add_parser("bench", help="time the full step of the bar pipeline, per phase",
+                                formatter_class=fmt)
+    bench.add_argument("--device", metavar="DEVICE", default=None,
+                       help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
+    bench.add_argument("--particles-total", metavar="N", nargs="+", type=_number("int", 0, integer=True),
+                       default=None, help="bar sizes (default: 24k and 195k on a CPU, 24k to 100M on a GPU)")
+    bench.add_argument("--h-over-dx", metavar="R", nargs="+", type=_number("float", 1.2, low_open=False),
+                       default=[2.5], help="support radius over particle spacing")
+    bench.add_argument("--steps", metavar="S", type=_number("int", 0, integer=True), default=10,
+                       help="timed steps per repeat")
+    bench.add_argument("--repeats", type=_number("int", 0, integer=True), default=3, help="repeats (median)")
+    bench.add_argument("--json", metavar="FILE", type=Path, default=None, help="write the results as JSON")
     report = commands.add_parser("report", help="regenerate docs/validation.md from finished studies",
                                  formatter_class=fmt)
     report.add_argument("--studies", type=Path, default=Path("out/study"), help="studies' root directory")
@@ -281,6 +293,18 @@ def main(argv: list[str] | None = None) -> int:
             except RuntimeError as error:
                 print(f"warpsph: error: {error}", file=sys.stderr)
                 return EXIT_UNSTABLE
+            return EXIT_OK
+        if args.command == "bench":
+            import warp as wp
+
+            from warpsph.bench import default_sizes, run_bench, write_bench
+
+            device = resolve_device(args.device)
+            sizes = args.particles_total or default_sizes(wp.get_device(device))
+            document = run_bench(device, sizes, args.h_over_dx, args.steps, args.repeats,
+                                 log=lambda msg: print(msg, flush=True))
+            if args.json:
+                print(write_bench(document, args.json))
             return EXIT_OK
         if args.command == "report":
             from warpsph.report import write_report

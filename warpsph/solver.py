@@ -39,10 +39,19 @@ class InstabilityError(RuntimeError):
         super().__init__(f"run went unstable at step {step} (t = {time:.6g} s): particle {particle} has {quantity}")
 
 
+MAX_GRID_CELLS = 1 << 26
+"""Hash-grid cells at most (two int32 per cell: 512 MiB); beyond it cells alias (still correct,
+every query tests the distance, but slower)."""
+
+
 def _grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
-    """Hash-grid resolution covering the body with margin, capped to bound memory."""
+    """Hash-grid resolution covering the body with a margin for its stretching, shrunk evenly
+    if it would exceed MAX_GRID_CELLS."""
     extent = positions.max(axis=0) - positions.min(axis=0)
-    return tuple(int(min(512, max(4, math.ceil(1.5 * e / cell) + 3))) for e in extent)
+    dims = np.array([max(4, math.ceil(1.5 * e / cell) + 3) for e in extent], dtype=np.float64)
+    if dims.prod() > MAX_GRID_CELLS:
+        dims = np.maximum(4, np.floor(dims * (MAX_GRID_CELLS / dims.prod()) ** (1.0 / 3.0)))
+    return tuple(int(d) for d in dims)
 
 
 def load_kernels(device) -> None:

@@ -1,0 +1,35 @@
+"""`warpsph bench` on a tiny bar: the rows it reports are consistent with the bar it timed.
+(Speed itself is measured by the benchmark, never asserted here.)"""
+
+import json
+
+import pytest
+
+from warpsph.bench import PHASES, bar_for, bench_case
+from warpsph.cli import main
+
+
+def test_bar_for_scales_the_paper_bar():
+    setup = bar_for(8 * 201 * 11 * 11, 2.5)
+    assert (setup.particles, setup.resolved_layers) == (402, 22)  # twice as fine in every direction
+    assert setup.numerics.support_radius == pytest.approx(2.5 * setup.spacing)
+
+
+def test_bench_row_is_consistent(tmp_path):
+    row = bench_case(3000, 2.0, "cpu", steps=2, repeats=2, warmup=1)
+    setup = bar_for(3000, 2.0)
+    assert row["particles"] == setup.particles * setup.resolved_layers**2
+    assert set(row["phase_time_per_step_s"]) == set(PHASES)
+    assert all(t > 0 for t in row["phase_time_per_step_s"].values())
+    assert row["particle_steps_per_s"] == pytest.approx(row["particles"] / row["time_per_step_s"])
+    # support 2 dx on a cubic lattice: at most 32 neighbours (6 + 12 + 8 + 6), fewer at the surface
+    assert 10 < row["neighbours_per_particle"] <= 32
+    assert row["array_bytes_per_particle"] > 300  # state x2, fields, model: ~350 B of float32 data
+
+
+def test_bench_cli_writes_json(tmp_path):
+    path = tmp_path / "bench.json"
+    assert main(["bench", "--device", "cpu", "--particles-total", "2000", "--steps", "1", "--repeats", "1",
+                 "--json", str(path)]) == 0
+    document = json.loads(path.read_text())
+    assert document["device"] == "cpu" and len(document["rows"]) == 1 and document["warp_version"]
