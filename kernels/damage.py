@@ -117,6 +117,7 @@ def update_damage_and_stress(
     deformation_gradient: wp.array(dtype=wp.mat33),
     old_damage: wp.array(dtype=wp.float32),
     damage_allowed: wp.array(dtype=wp.int32),
+    correction: wp.array(dtype=wp.mat33),
     kernel: KernelParams,
     material: MaterialParams,
     damage: DamageParams,
@@ -125,9 +126,11 @@ def update_damage_and_stress(
     new_damage: wp.array(dtype=wp.float32),
     stress_pk1: wp.array(dtype=wp.mat33),
     stress_cauchy: wp.array(dtype=wp.mat33),
+    stress_correction: wp.array(dtype=wp.mat33),
 ):
     """Non-local strain ``sum_j V_j eps_j W_ij / S_i`` [-], D_i = max(D_i_old, D(eps_i_bar)),
-    the first Piola-Kirchhoff stress P_i (the paper's measure) and Cauchy sigma_i = P F^T / J [Pa].
+    the first Piola-Kirchhoff stress P_i (the paper's measure), Cauchy sigma_i = P F^T / J [Pa],
+    and sigma_i L_i [Pa], the per-particle factor of the variational momentum form.
     """
     i = wp.tid()
     x_i = positions[i]
@@ -148,5 +151,7 @@ def update_damage_and_stress(
     f = deformation_gradient[i]
     nonlocal_strain[i] = average
     new_damage[i] = d
+    sigma = p * wp.transpose(f) / wp.determinant(f)
     stress_pk1[i] = p
-    stress_cauchy[i] = p * wp.transpose(f) / wp.determinant(f)
+    stress_cauchy[i] = sigma
+    stress_correction[i] = sigma * correction[i]

@@ -8,6 +8,7 @@ Displacements are carried as their own field (not x - X) to keep float32 digits 
 
 import warp as wp
 
+from warpsph.kernels.correction import invert_moment
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
 
 MIN_JACOBIAN = wp.constant(1.0e-3)
@@ -22,13 +23,35 @@ def small_strain(deformation_gradient: wp.mat33):
 
 
 @wp.func
+def symmetric_eigenvalues(a: wp.mat33):
+    """Eigenvalues of a symmetric 3x3 matrix in closed form (the trigonometric solution of the
+    characteristic cubic, Smith 1961): no iteration, unlike a Jacobi sweep."""
+    p1 = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+    q = (a[0, 0] + a[1, 1] + a[2, 2]) / 3.0
+    d0 = a[0, 0] - q
+    d1 = a[1, 1] - q
+    d2 = a[2, 2] - q
+    p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1
+    result = wp.vec3(a[0, 0], a[1, 1], a[2, 2])
+    if p2 > 1.0e-30:
+        p = wp.sqrt(p2 / 6.0)
+        b = (a - q * wp.identity(n=3, dtype=wp.float32)) / p
+        r = wp.clamp(0.5 * wp.determinant(b), -1.0, 1.0)
+        phi = wp.acos(r) / 3.0
+        e0 = q + 2.0 * p * wp.cos(phi)
+        e2 = q + 2.0 * p * wp.cos(phi + 2.0943951023931953)
+        result = wp.vec3(e0, 3.0 * q - e0 - e2, e2)
+    return result
+
+
+@wp.func
 def tensile_equivalent_strain(strain: wp.mat33):
     """Mazars equivalent strain sqrt(sum <e_k>+^2) over the principal strains e_k [-].
 
     Only the tensile principal strains count, so compression never drives damage; in the
     uniaxial bar it is the axial strain when that is tensile.
     """
-    vectors, principal = wp.eig3(strain)
+    principal = symmetric_eigenvalues(strain)
     total = wp.float32(0.0)
     for k in range(3):
         e = wp.max(principal[k], 0.0)
@@ -44,26 +67,37 @@ def compute_deformation(
     velocities: wp.array(dtype=wp.vec3),
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
-    correction: wp.array(dtype=wp.mat33),
     reference_density: wp.float32,
     kernel: KernelParams,
     xsph_coefficient: wp.float32,
     # outputs
+    shepard_sum: wp.array(dtype=wp.float32),
+    correction: wp.array(dtype=wp.mat33),
+    neighbour_count: wp.array(dtype=wp.int32),
     deformation_gradient: wp.array(dtype=wp.mat33),
     strain: wp.array(dtype=wp.mat33),
     equivalent_strain: wp.array(dtype=wp.float32),
     new_densities: wp.array(dtype=wp.float32),
     xsph_velocity: wp.array(dtype=wp.vec3),
 ):
-    """F_i, strain_i, equivalent strain_i, density rho0/det F_i [kg/m^3] and the XSPH term
-    ``eps_X sum_j (m_j / rho_ij) (v_j - v_i) W_ij`` [m/s] with rho_ij the pair mean density."""
+    """One neighbour loop for the Shepard sum S_i, the correction matrix L_i and the
+    neighbour count (as :func:`~warpsph.kernels.correction.compute_shepard_and_correction`),
+    then F_i, strain_i, equivalent strain_i, density rho0/det F_i [kg/m^3] and the XSPH term
+    ``eps_X sum_j (m_j / rho_ij) (v_j - v_i) W_ij`` [m/s] with rho_ij the pair mean density.
+
+    The displacement gradient needs L_i, which needs the whole loop: but
+    ``(u_j - u_i) (x) (L_i gradW) = [(u_j - u_i) (x) gradW] L_i^T``, so the loop sums the raw
+    gradient and one matrix product per particle applies L_i afterwards."""
     i = wp.tid()
     x_i = positions[i]
     u_i = displacements[i]
     v_i = velocities[i]
     rho_i = densities[i]
+    total = wp.float32(0.0)
+    moment = wp.mat33(0.0)
     raw_gradient = wp.mat33(0.0)
     smoothing = wp.vec3(0.0)
+    count = int(0)
 
     query = wp.hash_grid_query(grid, x_i, kernel.support_radius)
     j = int(0)
@@ -72,11 +106,18 @@ def compute_deformation(
         r = wp.length(x_ij)
         if r < kernel.support_radius:
             rho_j = densities[j]
-            raw_gradient += (masses[j] / rho_j) * wp.outer(displacements[j] - u_i, cubic_spline_grad(x_ij, kernel))
-            smoothing += (2.0 * masses[j] / (rho_i + rho_j)) * cubic_spline(r, kernel) * (velocities[j] - v_i)
+            volume_j = masses[j] / rho_j
+            w = cubic_spline(r, kernel)
+            grad_w = cubic_spline_grad(x_ij, kernel)
+            total += volume_j * w
+            moment += volume_j * wp.outer(grad_w, -x_ij)  # grad W_ij (x) (x_j - x_i)
+            raw_gradient += volume_j * wp.outer(displacements[j] - u_i, grad_w)
+            smoothing += (2.0 * masses[j] / (rho_i + rho_j)) * w * (velocities[j] - v_i)
+            if j != i:
+                count += 1
 
-    # (u_j - u_i) (x) (L_i gradW) = [(u_j - u_i) (x) gradW] L_i^T: one matrix product per particle
-    displacement_gradient = raw_gradient * wp.transpose(correction[i])
+    l_i = invert_moment(moment)
+    displacement_gradient = raw_gradient * wp.transpose(l_i)
     identity = wp.identity(n=3, dtype=wp.float32)
     inverse_f = identity - displacement_gradient
     f = identity
@@ -84,6 +125,9 @@ def compute_deformation(
         f = wp.inverse(inverse_f)
     e = small_strain(f)
 
+    shepard_sum[i] = total
+    correction[i] = l_i
+    neighbour_count[i] = count
     deformation_gradient[i] = f
     strain[i] = e
     equivalent_strain[i] = tensile_equivalent_strain(e)

@@ -73,6 +73,7 @@ def compute_acceleration(
     shepard_sum: wp.array(dtype=wp.float32),
     deformation_gradient: wp.array(dtype=wp.mat33),
     stress_cauchy: wp.array(dtype=wp.mat33),
+    stress_correction: wp.array(dtype=wp.mat33),
     damage: wp.array(dtype=wp.float32),
     kernel: KernelParams,
     momentum: MomentumParams,
@@ -88,6 +89,7 @@ def compute_acceleration(
     v_i = velocities[i]
     rho_i = densities[i]
     sigma_i = stress_cauchy[i]
+    stress_correction_i = stress_correction[i]
     l_i = correction[i]
     stiffness_i = stiffness_ratio(damage[i], damage_law)
     h = kernel.support_radius
@@ -107,8 +109,8 @@ def compute_acceleration(
             corrected = l_i * grad_w
             intact = wp.min(stiffness_i, stiffness_ratio(damage[j], damage_law))
             if momentum.form == MOMENTUM_VARIATIONAL:
-                pair = sigma_i * corrected + stress_cauchy[j] * (correction[j] * grad_w)
-                total += (m_j / (rho_j * rho_i)) * pair
+                # (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle
+                total += (m_j / (rho_j * rho_i)) * ((stress_correction_i + stress_correction[j]) * grad_w)
             elif momentum.form == MOMENTUM_DIFFERENCE:
                 total += (m_j / (rho_j * rho_i)) * ((stress_cauchy[j] - sigma_i) * corrected)
             else:

@@ -42,43 +42,53 @@ def test_shepard_and_correction_match_reference(device, rng):
     np.testing.assert_allclose(correction.numpy(), ref_correction, rtol=0, atol=5e-5 * np.abs(ref_correction).max())
 
 
+def launch_kinematics(device, x, displacements):
+    """The solver's kinematics pass on positions x [m] with displacements u [m]; host arrays."""
+    n = x.shape[0]
+    grid, positions, masses, densities, _, _, _ = launch_correction(device, x)
+    names = ["shepard_sum", "correction", "neighbour_count", "deformation_gradient", "strain", "equivalent_strain",
+             "density", "xsph"]
+    dtypes = [wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3]
+    outputs = [wp.zeros(n, dtype=t, device=device) for t in dtypes]
+    wp.launch(compute_deformation, dim=n, device=device,
+              inputs=[grid.id, positions, wp.array(np.asarray(displacements, np.float32), dtype=wp.vec3, device=device),
+                      wp.zeros(n, dtype=wp.vec3, device=device), masses, densities, DENSITY, kernel_params(SUPPORT),
+                      0.0],
+              outputs=outputs)
+    return {name: out.numpy() for name, out in zip(names, outputs)}
+
+
+def test_kinematics_pass_computes_the_same_normalisation(device, rng):
+    """The solver's merged pass gives the standalone kernel's S, L and neighbour counts."""
+    x = jittered_lattice(rng, spacing=SPACING)
+    _, _, _, _, shepard, correction, count = launch_correction(device, x)
+    merged = launch_kinematics(device, x, np.zeros_like(x))
+    np.testing.assert_array_equal(merged["neighbour_count"], count.numpy())
+    np.testing.assert_allclose(merged["shepard_sum"], shepard.numpy(), rtol=1e-6)  # same sums, same order
+    np.testing.assert_allclose(merged["correction"], correction.numpy(), rtol=0, atol=1e-5)  # same, float32
+
+
 def test_corrected_gradient_reproduces_identity_and_linear_fields(device, rng):
     """sum_j V_j (x_j - x_i) (x) L_i gradW_ij = I, and grad(A x + b) = A exactly, at every particle."""
     x = jittered_lattice(rng, spacing=SPACING)
     n = x.shape[0]
     a = rng.normal(size=(3, 3)) * 1e-2
     b = rng.normal(size=3) * 1e-4
-    u = x @ a.T + b
-    grid, positions, masses, densities, shepard, correction, count = launch_correction(device, x)
-
-    deformation = wp.zeros(n, dtype=wp.mat33, device=device)
-    strain = wp.zeros(n, dtype=wp.mat33, device=device)
-    equivalent = wp.zeros(n, dtype=wp.float32, device=device)
-    new_density = wp.zeros(n, dtype=wp.float32, device=device)
-    xsph = wp.zeros(n, dtype=wp.vec3, device=device)
-
-    def displacement_gradient(field):
-        displacements = wp.array(field.astype(np.float32), dtype=wp.vec3, device=device)
-        velocities = wp.zeros(n, dtype=wp.vec3, device=device)
-        wp.launch(compute_deformation, dim=n, device=device,
-                  inputs=[grid.id, positions, displacements, velocities, masses, densities, correction, DENSITY,
-                          kernel_params(SUPPORT), 0.0],
-                  outputs=[deformation, strain, equivalent, new_density, xsph])
-        # F = (I - H)^-1, so H = I - F^-1
-        return np.eye(3) - np.linalg.inv(deformation.numpy().astype(np.float64))
+    out = launch_kinematics(device, x, x @ a.T + b)
 
     # the device's L applied to the float64 pair sums reproduces I at every particle
     from reference import pair_geometry
 
     x_ij, _, _, _, grad = pair_geometry(x, SUPPORT)
-    corrected = np.einsum("iab,ijb->ija", correction.numpy().astype(np.float64), grad)
+    corrected = np.einsum("iab,ijb->ija", out["correction"].astype(np.float64), grad)
     identity = np.einsum("j,ija,ijb->iab", np.full(n, SPACING**3), -x_ij, corrected)
     np.testing.assert_allclose(identity, np.broadcast_to(np.eye(3), (n, 3, 3)), atol=2e-5)  # float32 L entries
 
-    gradient = displacement_gradient(u)
-    # every particle, corners included: float32 positions carry ~1e-7 relative error per offset
+    # F = (I - H)^-1, so H = I - F^-1: every particle, corners included; float32 positions
+    # carry ~1e-7 relative error per offset
+    gradient = np.eye(3) - np.linalg.inv(out["deformation_gradient"].astype(np.float64))
     np.testing.assert_allclose(gradient, np.broadcast_to(a, (n, 3, 3)), rtol=0, atol=2e-4 * np.abs(a).max())
-    np.testing.assert_allclose(new_density.numpy(), DENSITY / np.linalg.det(np.linalg.inv(np.eye(3) - a)),
+    np.testing.assert_allclose(out["density"], DENSITY / np.linalg.det(np.linalg.inv(np.eye(3) - a)),
                                rtol=1e-5)  # rho0/det F for the affine field, float32
 
 
@@ -97,21 +107,13 @@ def test_strain_and_tension_only_equivalent_strain(device, rng):
     strain sqrt(sum <e_k>+^2) of its principal strains: zero under pure compression."""
     x = jittered_lattice(rng, spacing=SPACING)
     n = x.shape[0]
-    grid, positions0, masses, densities, _, _, _ = launch_correction(device, x)
-    for a in (np.diag([-0.01, -0.004, -0.002]), np.diag([0.012, -0.005, 0.003]), rng.normal(size=(3, 3)) * 5e-3):
+    for a in (np.diag([-0.01, -0.004, -0.002]), np.diag([0.012, -0.005, 0.003]), rng.normal(size=(3, 3)) * 5e-3,
+              np.zeros((3, 3))):
         f = np.eye(3) + a  # reference X = x, current positions F X
         current = x @ f.T
-        grid, positions, masses, densities, _, correction, _ = launch_correction(device, current)
-        outputs = [wp.zeros(n, dtype=wp.mat33, device=device), wp.zeros(n, dtype=wp.mat33, device=device),
-                   wp.zeros(n, dtype=wp.float32, device=device), wp.zeros(n, dtype=wp.float32, device=device),
-                   wp.zeros(n, dtype=wp.vec3, device=device)]
-        wp.launch(compute_deformation, dim=n, device=device,
-                  inputs=[grid.id, positions, wp.array((current - x).astype(np.float32), dtype=wp.vec3, device=device),
-                          wp.zeros(n, dtype=wp.vec3, device=device), masses, densities, correction, DENSITY,
-                          kernel_params(SUPPORT), 0.0],
-                  outputs=outputs)
+        out = launch_kinematics(device, current, current - x)
         strain = 0.5 * (f + f.T) - np.eye(3)
         principal = np.linalg.eigvalsh(strain)
         expected = np.sqrt(np.sum(np.clip(principal, 0, None) ** 2))
-        np.testing.assert_allclose(outputs[1].numpy(), np.broadcast_to(strain, (n, 3, 3)), atol=2e-5)  # float32
-        np.testing.assert_allclose(outputs[2].numpy(), expected, atol=3e-5)  # float32 eigen-solve of O(1e-2)
+        np.testing.assert_allclose(out["strain"], np.broadcast_to(strain, (n, 3, 3)), atol=2e-5)  # float32
+        np.testing.assert_allclose(out["equivalent_strain"], expected, atol=3e-5)  # float32 closed-form eigenvalues

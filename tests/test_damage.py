@@ -80,9 +80,10 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
     from warpsph.model import kernel_params, material_params
 
     n = x.shape[0]
-    grid, positions, masses, densities, shepard, _, _ = launch_correction(device, x)
+    grid, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
     outputs = [wp.zeros(n, dtype=wp.float32, device=device), wp.zeros(n, dtype=wp.float32, device=device),
-               wp.zeros(n, dtype=wp.mat33, device=device), wp.zeros(n, dtype=wp.mat33, device=device)]
+               wp.zeros(n, dtype=wp.mat33, device=device), wp.zeros(n, dtype=wp.mat33, device=device),
+               wp.zeros(n, dtype=wp.mat33, device=device)]
 
     def arr(a, dtype):
         return wp.array(np.asarray(a, np.float32 if dtype != wp.int32 else np.int32), dtype=dtype, device=device)
@@ -90,10 +91,11 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
     wp.launch(update_damage_and_stress, dim=n, device=device,
               inputs=[grid.id, positions, masses, densities, shepard, arr(equivalent, wp.float32),
                       arr(strain, wp.mat33), arr(deformation, wp.mat33), arr(old_damage, wp.float32),
-                      arr(allowed, wp.int32), kernel_params(SUPPORT), material_params(material),
+                      arr(allowed, wp.int32), correction, kernel_params(SUPPORT), material_params(material),
                       damage_params(material, model)],
               outputs=outputs)
-    return [o.numpy().astype(np.float64) for o in outputs], SPACING, SUPPORT
+    return [o.numpy().astype(np.float64) for o in outputs[:4]] + [outputs[4].numpy().astype(np.float64),
+                                                                   correction.numpy().astype(np.float64)], SPACING, SUPPORT
 
 
 def test_damage_pass_against_float64_reference(device, rng):
@@ -111,7 +113,7 @@ def test_damage_pass_against_float64_reference(device, rng):
     deformation = np.eye(3) + rng.normal(size=(n, 3, 3)) * 1e-2
     old = rng.uniform(0, 1, n) * (rng.uniform(size=n) < 0.3)
     allowed = (rng.uniform(size=n) < 0.8).astype(int)
-    (average, new, pk1, cauchy), spacing, support = launch_damage_pass(device, x, equivalent, strain, deformation,
+    (average, new, pk1, cauchy, stress_correction, correction), spacing, support = launch_damage_pass(device, x, equivalent, strain, deformation,
                                                                        old, allowed, material, "1")
     _, _, _, w, _ = pair_geometry(x, support)
     volumes = np.full(n, spacing**3)
@@ -128,6 +130,8 @@ def test_damage_pass_against_float64_reference(device, rng):
     np.testing.assert_allclose(pk1, ref_pk1, rtol=0, atol=2e-6 * np.abs(elastic).max())  # float32
     ref_cauchy = np.einsum("iab,icb->iac", pk1, deformation) / np.linalg.det(deformation)[:, None, None]
     np.testing.assert_allclose(cauchy, ref_cauchy, rtol=0, atol=2e-6 * np.abs(elastic).max())  # float32
+    ref_product = np.einsum("iab,ibc->iac", cauchy, correction)
+    np.testing.assert_allclose(stress_correction, ref_product, rtol=0, atol=1e-5 * np.abs(ref_product).max())  # float32
 
 
 def test_damage_is_irreversible_and_grip_particles_never_damage(device, rng):

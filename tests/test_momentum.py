@@ -38,6 +38,7 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
                       vec(np.zeros((n, 3)) if velocities is None else velocities), masses, densities, correction,
                       shepard,
                       mat(np.broadcast_to(np.eye(3), (n, 3, 3)) if deformation is None else deformation), mat(stress),
+                      mat(np.einsum("iab,ibc->iac", np.asarray(stress, np.float64), correction.numpy())),
                       wp.array(np.zeros(n) if damage is None else damage, dtype=wp.float32, device=device),
                       kernel_params(SUPPORT), params, damage_params(Material(), "1")],
               outputs=[out])

@@ -22,7 +22,7 @@ from warpsph.scenarios.bar import build_geometry, build_model
 from warpsph.solver import Solver, load_kernels
 
 PAPER_PARTICLES = 201 * 11 * 11
-PHASES = ("neighbours", "correction", "kinematics", "damage", "momentum", "integration")
+PHASES = ("neighbours", "kinematics", "damage", "momentum", "integration")
 
 
 def bar_for(particles_total: int, support_over_dx: float) -> BarSetup:

@@ -167,6 +167,8 @@ class Fields:
         """First Piola-Kirchhoff stress P [Pa] (the paper's plotted stress)."""
         self.stress_cauchy = zeros(wp.mat33)
         """Cauchy stress sigma [Pa], used in the momentum balance."""
+        self.stress_correction = zeros(wp.mat33)
+        """sigma L [Pa], the per-particle factor of the variational momentum form."""
         self.xsph_velocity = zeros(wp.vec3)
         """XSPH velocity correction [m/s]."""
         self.acceleration = zeros(wp.vec3)

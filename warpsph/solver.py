@@ -5,9 +5,9 @@ Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are a
 1. momentum: accelerations from the stress of state_in (kernels.momentum)
 2. integration: v, x, u of state_out, driven layers prescribed (kernels.integration)
 3. neighbours: hash grid rebuilt on the new positions
-4. Shepard sum and correction matrix (kernels.correction)
-5. deformation gradient, strain, density, XSPH velocity (kernels.kinematics)
-6. non-local damage and stress (kernels.damage)
+4. one neighbour loop: Shepard sum, correction matrix (kernels.correction), deformation
+   gradient, strain, density, XSPH velocity (kernels.kinematics)
+5. non-local damage and stress (kernels.damage)
 
 so every state handed back carries fields consistent with its positions.
 """
@@ -84,23 +84,21 @@ class Solver:
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
         with self.phase("neighbours"):
             self.grid.build(state.positions, model.numerics.support_radius)
-        with self.phase("correction"):
-            wp.launch(correction.compute_shepard_and_correction, dim=n, device=dev,
-                      inputs=[self.grid.id, state.positions, model.masses, previous_densities, model.kernel],
-                      outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count])
         with self.phase("kinematics"):
             wp.launch(kinematics.compute_deformation, dim=n, device=dev,
                       inputs=[self.grid.id, state.positions, state.displacements, state.velocities, model.masses,
-                              previous_densities, fields.correction, model.material.density, model.kernel,
-                              model.numerics.xsph],
-                      outputs=[fields.deformation_gradient, fields.strain, fields.equivalent_strain,
+                              previous_densities, model.material.density, model.kernel, model.numerics.xsph],
+                      outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
+                               fields.deformation_gradient, fields.strain, fields.equivalent_strain,
                                state.densities, fields.xsph_velocity])
         with self.phase("damage"):
             wp.launch(damage.update_damage_and_stress, dim=n, device=dev,
                       inputs=[self.grid.id, state.positions, model.masses, state.densities, fields.shepard_sum,
                               fields.equivalent_strain, fields.strain, fields.deformation_gradient, previous_damage,
-                              model.damage_allowed, model.kernel, model.material_constants, model.damage_constants],
-                      outputs=[fields.nonlocal_strain, state.damage, fields.stress_pk1, fields.stress_cauchy])
+                              model.damage_allowed, fields.correction, model.kernel, model.material_constants,
+                              model.damage_constants],
+                      outputs=[fields.nonlocal_strain, state.damage, fields.stress_pk1, fields.stress_cauchy,
+                               fields.stress_correction])
 
     def initialise(self, state: State) -> None:
         """Evaluate the fields of the initial state (densities and damage are their own previous)."""
@@ -114,7 +112,7 @@ class Solver:
                       inputs=[self.grid.id, state_in.positions, model.reference_positions, state_in.velocities,
                               model.masses, state_in.densities, fields.correction, fields.shepard_sum,
                               fields.deformation_gradient,
-                              fields.stress_cauchy, state_in.damage, model.kernel,
+                              fields.stress_cauchy, fields.stress_correction, state_in.damage, model.kernel,
                               model.momentum_constants, model.damage_constants],
                       outputs=[fields.acceleration])
         with self.phase("integration"):
