@@ -138,10 +138,21 @@ def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Cas
     return case, "ran"
 
 
+def estimated_cost(case: Case) -> float:
+    """Particles x steps x neighbours of a case: the order to start them in (longest first, so
+    the parallel workers finish together)."""
+    from warpsph.cli import _bar_setup, build_parser
+
+    setup = _bar_setup(build_parser().parse_args(["scenario", "bar", *case.args]))
+    particles = setup.particles * setup.resolved_layers**2
+    return particles * setup.steps * (setup.numerics.support_radius / setup.spacing) ** 3
+
+
 def run_cases(cases: list[Case], directory: Path, device: str, rerun: bool, jobs: int | None, log) -> list[str]:
     """Run cases in parallel processes on the CPU, one at a time on a GPU; returns failures."""
     directory.mkdir(parents=True, exist_ok=True)
     workers = 1 if device.startswith("cuda") else (jobs or os.cpu_count() or 1)
+    cases = sorted(cases, key=estimated_cost, reverse=True)
     failures = []
     with ThreadPoolExecutor(max_workers=workers) as pool:
         futures = [pool.submit(run_case, case, directory, device, rerun) for case in cases]
