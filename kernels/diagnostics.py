@@ -79,3 +79,17 @@ def accumulate_boundary_work(
         p = members[k]
         total += wp.float64(-masses[p] * wp.dot(acceleration[p], driven_velocity[p]))
     work[0] = work[0] + total * wp.float64(dt)
+
+
+@wp.kernel
+def fp32_throughput(iterations: wp.int32, seed: wp.float32, out: wp.array(dtype=wp.float32)):
+    """Eight independent multiply-add chains per thread, 16 flops an iteration: a measure of the
+    device's sustained float32 rate for `warpsph bench` (no physics)."""
+    i = wp.tid()
+    base = seed + float(i) * 1.0e-9
+    v = wp.vec4(base, base + 0.1, base + 0.2, base + 0.3)
+    w = wp.vec4(base + 0.4, base + 0.5, base + 0.6, base + 0.7)
+    for k in range(iterations):
+        v = v * 0.999999 + wp.vec4(1.0e-7)
+        w = w * 0.999999 + wp.vec4(1.0e-7)
+    out[i] = wp.dot(v, w)

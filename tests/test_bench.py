@@ -33,3 +33,13 @@ def test_bench_cli_writes_json(tmp_path):
                  "--json", str(path)]) == 0
     document = json.loads(path.read_text())
     assert document["device"] == "cpu" and len(document["rows"]) == 1 and document["warp_version"]
+
+
+def test_benchmark_report_lists_every_row_with_its_floors(tmp_path):
+    path = tmp_path / "bench_cpu_test.json"
+    assert main(["bench", "--device", "cpu", "--particles-total", "2000", "--h-over-dx", "1.5", "2.5", "--steps", "1",
+                 "--repeats", "1", "--json", str(path)]) == 0
+    output = tmp_path / "benchmarks.md"
+    assert main(["report", "benchmarks", "--results", str(tmp_path), "--output", str(output)]) == 0
+    rows = [line for line in output.read_text().splitlines() if line.startswith("| 2,")]
+    assert len(rows) == 2 and all(("memory" in row or "compute" in row) for row in rows)

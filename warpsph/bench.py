@@ -22,6 +22,19 @@ from warpsph.scenarios.bar import build_geometry, build_model
 from warpsph.solver import Solver, load_kernels
 
 PAPER_PARTICLES = 201 * 11 * 11
+
+# Work of one step, counted from the kernels (floors in docs/benchmarks.md). Bytes: every
+# per-particle array each pass reads and writes, once (neighbours' reads served by cache), plus
+# the hash-grid build's key/index arrays; an estimate of the traffic that must reach memory.
+BYTES_PER_PARTICLE_STEP = {"neighbours": 40, "kinematics": 180, "damage": 260, "momentum": 208, "integration": 112}
+# Flops: per neighbour inside the support (kinematics ~100, damage ~22, momentum ~150 with the
+# viscosity and hourglass terms), per grid candidate tested and rejected (~10 per pass, 3
+# passes; the 27 cells of a query hold about 27/(4 pi/3) = 6.4 times the neighbours), and per
+# particle (two 3x3 inverses, the eigenvalues, the stress, the integration).
+FLOPS_PER_NEIGHBOUR = 272
+FLOPS_PER_CANDIDATE = 30
+CANDIDATES_PER_NEIGHBOUR = 27.0 / (4.0 * 3.14159265 / 3.0)
+FLOPS_PER_PARTICLE = 300
 PHASES = ("neighbours", "kinematics", "damage", "momentum", "integration")
 
 
@@ -82,6 +95,44 @@ def _array_bytes(*holders) -> int:
     return total
 
 
+def step_work(particles: int, neighbours: float) -> tuple[float, float]:
+    """(bytes, flops) one step must at least move and compute, by the counts above."""
+    bytes_moved = particles * sum(BYTES_PER_PARTICLE_STEP.values())
+    flops = particles * (FLOPS_PER_PARTICLE + neighbours * (FLOPS_PER_NEIGHBOUR
+                                                            + FLOPS_PER_CANDIDATE * CANDIDATES_PER_NEIGHBOUR))
+    return float(bytes_moved), float(flops)
+
+
+def device_limits(device: str) -> dict:
+    """Measured copy bandwidth [B/s] (device-to-device array copy, read + write counted) and
+    sustained float32 rate [flop/s] (independent multiply-add chains, the scalar code Warp
+    generates; a CPU's SIMD peak is higher, but Warp's CPU kernels run one thread, unvectorised)."""
+    import warpsph.kernels.diagnostics as diagnostics
+
+    dev = wp.get_device(device)
+    n = (1 << 28) if dev.is_cuda else (1 << 25)  # 1 GiB on a GPU, 128 MiB on a CPU
+    src = wp.zeros(n, dtype=wp.float32, device=dev)
+    dst = wp.zeros(n, dtype=wp.float32, device=dev)
+    wp.copy(dst, src)
+    wp.synchronize_device(dev)
+    start = wallclock.perf_counter()
+    repeats = 10 if dev.is_cuda else 3
+    for _ in range(repeats):
+        wp.copy(dst, src)
+    wp.synchronize_device(dev)
+    bandwidth = 2 * 4 * n * repeats / (wallclock.perf_counter() - start)
+    threads = (1 << 22) if dev.is_cuda else (1 << 14)
+    iterations = 4096 if dev.is_cuda else 2048
+    out = wp.zeros(threads, dtype=wp.float32, device=dev)
+    wp.launch(diagnostics.fp32_throughput, dim=threads, inputs=[iterations, 1.0], outputs=[out], device=dev)
+    wp.synchronize_device(dev)
+    start = wallclock.perf_counter()
+    wp.launch(diagnostics.fp32_throughput, dim=threads, inputs=[iterations, 1.0], outputs=[out], device=dev)
+    wp.synchronize_device(dev)
+    rate = 16.0 * threads * iterations / (wallclock.perf_counter() - start)
+    return {"copy_bandwidth_bytes_per_s": bandwidth, "fp32_flops_per_s": rate}
+
+
 def bench_case(particles_total: int, support_over_dx: float, device: str, steps: int, repeats: int,
                warmup: int = 3) -> dict:
     """Time one bar size on one device; returns one row of the results."""
@@ -124,6 +175,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
 
     n = model.particle_count
     bytes_ours = _array_bytes(model, state, spare, solver.fields)
+    work_bytes, work_flops = step_work(n, neighbours)
     memory = (free_before - free_after) if dev.is_cuda else bytes_ours
     return {
         "particles": n,
@@ -138,6 +190,8 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
         "device_memory_bytes": int(memory),
         "device_memory_per_particle_bytes": memory / n,
         "array_bytes_per_particle": bytes_ours / n,
+        "step_bytes": work_bytes,
+        "step_flops": work_flops,
     }
 
 
@@ -145,6 +199,10 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
               log=print) -> dict:
     """Every (size, ratio) pair on one device; returns the JSON document."""
     dev = wp.get_device(device)
+    load_kernels(dev)
+    limits = device_limits(device)
+    log(f"{dev.name}: copy bandwidth {limits['copy_bandwidth_bytes_per_s'] / 1e9:.1f} GB/s, "
+        f"float32 {limits['fp32_flops_per_s'] / 1e9:.1f} GFLOP/s (measured)")
     rows = []
     log(f"{'particles':>11} {'bar':>17} {'R':>5} {'nbrs':>6} {'ms/step':>9} {'p-steps/s':>10} "
         f"{'pairs/s':>10} {'B/particle':>10}  " + " ".join(f"{p[:6]:>7}" for p in PHASES))
@@ -164,6 +222,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         "warp_version": wp.config.version,
         "steps": steps,
         "repeats": repeats,
+        "limits": limits,
         "phases": list(PHASES),
         "rows": rows,
     }
@@ -181,9 +240,60 @@ def write_bench(document: dict, path: Path) -> Path:
 def default_sizes(device) -> list[int]:
     """From the paper's 24k particles up: to 1.6M on a CPU, to 100M on a GPU with the memory."""
     if not device.is_cuda:
-        return [PAPER_PARTICLES, 8 * PAPER_PARTICLES]
+        return [PAPER_PARTICLES, 8 * PAPER_PARTICLES]  # 24k and 195k
     sizes = [PAPER_PARTICLES, 8 * PAPER_PARTICLES, 64 * PAPER_PARTICLES, 343 * PAPER_PARTICLES]
     if device.total_memory > 60e9:
         sizes.append(4096 * PAPER_PARTICLES)  # 99.6M
     return sizes
 
+
+
+def _floors(row: dict, limits: dict) -> tuple[float, float]:
+    """(memory floor, compute floor) of one row [s per step]."""
+    return (row["step_bytes"] / limits["copy_bandwidth_bytes_per_s"], row["step_flops"] / limits["fp32_flops_per_s"])
+
+
+def benchmark_markdown(results: Path) -> str:
+    """docs/benchmarks.md from every bench_*.json under results (one per device and run)."""
+    results = Path(results)
+    lines = ["# warpsph benchmarks", "",
+             "Generated by `warpsph report benchmarks` from the JSON files in `docs/results/`, each written by "
+             "`warpsph bench --json` (the full step: hash-grid build, the kinematics, damage and momentum passes and "
+             "the integration; no output; after a warm-up, device-synchronised, median of repeats). Bars are the "
+             "paper's 201 x 11 x 11 refined evenly; R is the support radius over the particle spacing. Floors: the "
+             f"bytes a step must move ({sum(BYTES_PER_PARTICLE_STEP.values())} B per particle: every per-particle "
+             "array each pass reads and writes, once) over the measured copy bandwidth, and the step's float32 work "
+             f"({FLOPS_PER_NEIGHBOUR} flops per neighbour, {FLOPS_PER_CANDIDATE} per rejected grid candidate, "
+             f"{FLOPS_PER_PARTICLE} per particle, counted from the kernels) over the measured float32 rate.", ""]
+    for path in sorted(results.glob("bench_*.json")):
+        doc = json.loads(path.read_text())
+        limits = doc.get("limits")
+        lines += [f"## `{path.name}`: {doc['device_name']} ({doc['device']}), host {doc['host_cpu']}, "
+                  f"Warp {doc['warp_version']}", ""]
+        if limits:
+            lines += [f"Measured: copy bandwidth {limits['copy_bandwidth_bytes_per_s'] / 1e9:.1f} GB/s, float32 "
+                      f"{limits['fp32_flops_per_s'] / 1e9:.1f} GFLOP/s.", ""]
+        header = ["particles", "bar", "R", "neighbours", "ms/step", "particle-steps/s", "pairs/s", "B/particle"]
+        header += [f"{p} [ms]" for p in doc["phases"]]
+        if limits:
+            header += ["memory floor [ms]", "compute floor [ms]", "binding floor", "x above it"]
+        lines += ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+        for row in doc["rows"]:
+            cells = [f"{row['particles']:,}", row["bar"], f"{row['support_over_dx']:g}",
+                     f"{row['neighbours_per_particle']:.1f}", f"{row['time_per_step_s'] * 1e3:.3f}",
+                     f"{row['particle_steps_per_s']:.3g}", f"{row['neighbour_pairs_per_s']:.3g}",
+                     f"{row['device_memory_per_particle_bytes']:.0f}"]
+            cells += [f"{row['phase_time_per_step_s'][p] * 1e3:.3f}" for p in doc["phases"]]
+            if limits and "step_bytes" in row:
+                memory, compute = _floors(row, limits)
+                binding = max(memory, compute)
+                cells += [f"{memory * 1e3:.3f}", f"{compute * 1e3:.3f}", "memory" if memory > compute else "compute",
+                          f"{row['time_per_step_s'] / binding:.1f}"]
+            elif limits:
+                cells += ["", "", "", ""]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    notes = results.parent / "benchmarks_notes.md"
+    if notes.is_file():
+        lines += [notes.read_text().strip(), ""]
+    return "\n".join(lines) + "\n"

@@ -150,10 +150,14 @@ def build_parser() -> argparse.ArgumentParser:
                        help="timed steps per repeat")
     bench.add_argument("--repeats", type=_number("int", 0, integer=True), default=3, help="repeats (median)")
     bench.add_argument("--json", metavar="FILE", type=Path, default=None, help="write the results as JSON")
-    report = commands.add_parser("report", help="regenerate docs/validation.md from finished studies",
-                                 formatter_class=fmt)
+    report = commands.add_parser("report", help="regenerate docs/validation.md (from finished studies) or "
+                                 "docs/benchmarks.md (from bench JSON files)", formatter_class=fmt)
+    report.add_argument("what", nargs="?", choices=("validation", "benchmarks"), default="validation",
+                        help="which report")
     report.add_argument("--studies", type=Path, default=Path("out/study"), help="studies' root directory")
-    report.add_argument("--output", type=Path, default=Path("docs/validation.md"), help="report to write")
+    report.add_argument("--results", type=Path, default=Path("docs/results"), help="bench JSON directory")
+    report.add_argument("--output", type=Path, default=None,
+                        help="report to write (default: docs/validation.md or docs/benchmarks.md)")
     return parser
 
 
@@ -307,9 +311,20 @@ def main(argv: list[str] | None = None) -> int:
                 print(write_bench(document, args.json))
             return EXIT_OK
         if args.command == "report":
+            if args.what == "benchmarks":
+                from warpsph.bench import benchmark_markdown
+                from warpsph.output import write_text
+
+                output = args.output or Path("docs/benchmarks.md")
+                write_text(output, benchmark_markdown(args.results))
+                print(output)
+                return EXIT_OK
             from warpsph.report import write_report
 
-            print(write_report(args.studies, args.output))
+            try:
+                print(write_report(args.studies, args.output or Path("docs/validation.md")))
+            except FileNotFoundError as error:
+                raise UsageError(str(error))
             return EXIT_OK
         if args.command == "scenario" and args.scenario == "bar":
             return _run_bar(args)

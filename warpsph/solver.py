@@ -20,7 +20,6 @@ from contextlib import nullcontext
 import numpy as np
 import warp as wp
 
-import warpsph.kernels.correction as correction
 import warpsph.kernels.damage as damage
 import warpsph.kernels.diagnostics as diagnostics
 import warpsph.kernels.integration as integration
@@ -28,7 +27,7 @@ import warpsph.kernels.kinematics as kinematics
 import warpsph.kernels.momentum as momentum
 from warpsph.model import Fields, Model, State
 
-KERNEL_MODULES = (correction, kinematics, damage, momentum, integration, diagnostics)
+KERNEL_MODULES = (kinematics, damage, momentum, integration, diagnostics)
 
 
 class InstabilityError(RuntimeError):
