@@ -10,6 +10,7 @@ synchronous). Output, guards and energy sampling are not part of the timed step.
 
 from __future__ import annotations
 
+import json
 import time as wallclock
 from pathlib import Path
 
