@@ -67,7 +67,8 @@ def _figures(studies: Path, name: str, target: Path) -> list[str]:
 
 def _run_device(studies: Path, name: str, case) -> str:
     record = json.loads((studies / name / case.name / "run.json").read_text())
-    return f"{record['device']} ({record['device_name']}), Warp {record['warp_version']}"
+    name = record["host_cpu"] if record["device"] == "cpu" else record["device_name"]
+    return f"{record['device']} ({name}), Warp {record['warp_version']}"
 
 
 def _case_rows(measured) -> list[list[str]]:
