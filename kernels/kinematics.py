@@ -81,8 +81,7 @@ def compute_deformation(
     xsph_velocity: wp.array(dtype=wp.vec3),
 ):
     """One neighbour loop for the Shepard sum S_i, the correction matrix L_i and the
-    neighbour count (as :func:`~warpsph.kernels.correction.compute_shepard_and_correction`),
-    then F_i, strain_i, equivalent strain_i, density rho0/det F_i [kg/m^3] and the XSPH term
+    neighbour count (:mod:`~warpsph.kernels.correction`, self excluded from the count), then F_i, strain_i, equivalent strain_i, density rho0/det F_i [kg/m^3] and the XSPH term
     ``eps_X sum_j (m_j / rho_ij) (v_j - v_i) W_ij`` [m/s] with rho_ij the pair mean density.
 
     The displacement gradient needs L_i, which needs the whole loop: but

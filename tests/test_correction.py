@@ -6,7 +6,6 @@ import warp as wp
 
 from conftest import jittered_lattice
 from reference import shepard_and_correction
-from warpsph.kernels.correction import compute_shepard_and_correction
 from warpsph.kernels.kinematics import compute_deformation
 from warpsph.model import kernel_params
 
@@ -15,20 +14,32 @@ SUPPORT = 2.1 * SPACING
 DENSITY = 1550.0
 
 
-def launch_correction(device, x):
+def launch_kinematics(device, x, displacements, grid=None):
+    """The solver's kinematics pass on positions x [m] with displacements u [m]: (grid, device
+    inputs, host outputs by name)."""
     n = x.shape[0]
     positions = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
     masses = wp.full(n, DENSITY * SPACING**3, dtype=wp.float32, device=device)
     densities = wp.full(n, DENSITY, dtype=wp.float32, device=device)
     grid = wp.HashGrid(16, 16, 16, device=device)
     grid.build(positions, SUPPORT)
-    shepard = wp.zeros(n, dtype=wp.float32, device=device)
-    correction = wp.zeros(n, dtype=wp.mat33, device=device)
-    count = wp.zeros(n, dtype=wp.int32, device=device)
-    wp.launch(compute_shepard_and_correction, dim=n, device=device,
-              inputs=[grid.id, positions, masses, densities, kernel_params(SUPPORT)],
-              outputs=[shepard, correction, count])
-    return grid, positions, masses, densities, shepard, correction, count
+    names = ["shepard_sum", "correction", "neighbour_count", "deformation_gradient", "strain", "equivalent_strain",
+             "density", "xsph"]
+    dtypes = [wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3]
+    outputs = [wp.zeros(n, dtype=t, device=device) for t in dtypes]
+    wp.launch(compute_deformation, dim=n, device=device,
+              inputs=[grid.id, positions, wp.array(np.asarray(displacements, np.float32), dtype=wp.vec3, device=device),
+                      wp.zeros(n, dtype=wp.vec3, device=device), masses, densities, DENSITY, kernel_params(SUPPORT),
+                      0.0],
+              outputs=outputs)
+    return (grid, positions, masses, densities), dict(zip(names, outputs))
+
+
+def launch_correction(device, x):
+    """Shepard sums, correction matrices and neighbour counts of particles at rest, with the
+    device inputs the other passes' tests reuse."""
+    (grid, positions, masses, densities), out = launch_kinematics(device, x, np.zeros_like(x))
+    return grid, positions, masses, densities, out["shepard_sum"], out["correction"], out["neighbour_count"]
 
 
 def test_shepard_and_correction_match_reference(device, rng):
@@ -42,39 +53,13 @@ def test_shepard_and_correction_match_reference(device, rng):
     np.testing.assert_allclose(correction.numpy(), ref_correction, rtol=0, atol=5e-5 * np.abs(ref_correction).max())
 
 
-def launch_kinematics(device, x, displacements):
-    """The solver's kinematics pass on positions x [m] with displacements u [m]; host arrays."""
-    n = x.shape[0]
-    grid, positions, masses, densities, _, _, _ = launch_correction(device, x)
-    names = ["shepard_sum", "correction", "neighbour_count", "deformation_gradient", "strain", "equivalent_strain",
-             "density", "xsph"]
-    dtypes = [wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3]
-    outputs = [wp.zeros(n, dtype=t, device=device) for t in dtypes]
-    wp.launch(compute_deformation, dim=n, device=device,
-              inputs=[grid.id, positions, wp.array(np.asarray(displacements, np.float32), dtype=wp.vec3, device=device),
-                      wp.zeros(n, dtype=wp.vec3, device=device), masses, densities, DENSITY, kernel_params(SUPPORT),
-                      0.0],
-              outputs=outputs)
-    return {name: out.numpy() for name, out in zip(names, outputs)}
-
-
-def test_kinematics_pass_computes_the_same_normalisation(device, rng):
-    """The solver's merged pass gives the standalone kernel's S, L and neighbour counts."""
-    x = jittered_lattice(rng, spacing=SPACING)
-    _, _, _, _, shepard, correction, count = launch_correction(device, x)
-    merged = launch_kinematics(device, x, np.zeros_like(x))
-    np.testing.assert_array_equal(merged["neighbour_count"], count.numpy())
-    np.testing.assert_allclose(merged["shepard_sum"], shepard.numpy(), rtol=1e-6)  # same sums, same order
-    np.testing.assert_allclose(merged["correction"], correction.numpy(), rtol=0, atol=1e-5)  # same, float32
-
-
 def test_corrected_gradient_reproduces_identity_and_linear_fields(device, rng):
     """sum_j V_j (x_j - x_i) (x) L_i gradW_ij = I, and grad(A x + b) = A exactly, at every particle."""
     x = jittered_lattice(rng, spacing=SPACING)
     n = x.shape[0]
     a = rng.normal(size=(3, 3)) * 1e-2
     b = rng.normal(size=3) * 1e-4
-    out = launch_kinematics(device, x, x @ a.T + b)
+    out = {k: v.numpy() for k, v in launch_kinematics(device, x, x @ a.T + b)[1].items()}
 
     # the device's L applied to the float64 pair sums reproduces I at every particle
     from reference import pair_geometry
@@ -111,7 +96,7 @@ def test_strain_and_tension_only_equivalent_strain(device, rng):
               np.zeros((3, 3))):
         f = np.eye(3) + a  # reference X = x, current positions F X
         current = x @ f.T
-        out = launch_kinematics(device, current, current - x)
+        out = {k: v.numpy() for k, v in launch_kinematics(device, current, current - x)[1].items()}
         strain = 0.5 * (f + f.T) - np.eye(3)
         principal = np.linalg.eigvalsh(strain)
         expected = np.sqrt(np.sum(np.clip(principal, 0, None) ** 2))
