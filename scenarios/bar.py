@@ -109,7 +109,7 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
 
     from warpsph import __version__
     from warpsph.output import PvdSeries, write_csv, write_json
-    from warpsph.runner import host_cpu, run, time_step
+    from warpsph.runner import host_cpu, run, source_commit, time_step
 
     started = wallclock.perf_counter()
     out_dir = Path(out_dir)
@@ -125,6 +125,7 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
 
     record = {
         "warpsph_version": __version__,
+        "source_commit": source_commit(),
         "scenario": "bar",
         "status": "running",
         "parameters": setup.to_dict(),

@@ -32,6 +32,25 @@ def host_cpu() -> str:
     return platform.processor() or platform.machine()
 
 
+def source_commit() -> str | None:
+    """The git commit of the warpsph source tree this run uses, if it runs from a checkout
+    (with '+dirty' for uncommitted changes); None for an installed copy."""
+    import subprocess
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    if not (root / ".git").exists():
+        return None
+    try:
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return (sha + ("+dirty" if dirty else "")) if sha else None
+
+
 def time_step(model: Model) -> tuple[float, float]:
     """CFL time step dt = C dx / c_p [s] (c_p the dilatational wave speed), and c_p [m/s]."""
     c = model.material.p_wave_speed
