@@ -16,11 +16,13 @@ python3 -m warpsph scenario bar --particles 151 --device cuda:0 --frames 20 --qu
 echo "bar exit code $?"
 cp /tmp/bar_cuda/profile.csv "$out/profile_cuda.csv"
 cp /tmp/bar_cuda/run.json "$out/run_cuda.json"
-sizes="24321 194568 1556544 8342103 99618816"
-python3 -m warpsph bench --device cuda:0 --particles-total $sizes --steps 5 --repeats 3 --json "$out/bench_cuda.json"
-python3 -m warpsph bench --device cuda:0 --particles-total 1556544 --h-over-dx 1.5 2.0 3.0 3.5 \
-  --steps 5 --repeats 3 --json "$out/bench_cuda_ratio.json"
+python3 -m warpsph bench --device cuda:0 --particles-total 24321 194568 1556544 8342103 --steps 5 --repeats 3 \
+  --json "$out/bench_cuda.json"
 if [ -n "${BEFORE:-}" ]; then
   (cd "$BEFORE" && python3 -m warpsph bench --device cuda:0 --particles-total 24321 1556544 8342103 \
-     --steps 5 --repeats 3 --json "$OLDPWD/$out/bench_cuda_before.json")
+     --steps 5 --repeats 3 --json "$out/bench_cuda_before.json")
 fi
+python3 -m warpsph bench --device cuda:0 --particles-total 1556544 --h-over-dx 1.5 2.0 3.0 3.5 \
+  --steps 5 --repeats 3 --json "$out/bench_cuda_ratio.json"
+python3 -m warpsph bench --device cuda:0 --particles-total 99618816 --steps 3 --repeats 2 \
+  --json "$out/bench_cuda_100M.json"
