@@ -50,7 +50,9 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
 FLAGS = {"particles": "--particles", "layers": "--layers", "velocity": "--velocity", "end_time": "--end-time",
          "frames": "--frames", "h": "--h", "kernel_support": "--kernel-support", "damage_model": "--damage-model",
          "courant": "--courant", "viscosity_alpha": "--viscosity", "hourglass": "--hourglass", "xsph": "--xsph",
-         "momentum_form": "--momentum-form"}
+         "momentum_form": "--momentum-form", "youngs_modulus": "--youngs-modulus", "density": "--density",
+         "poisson_ratio": "--poisson-ratio", "initial_failure_strain": "--initial-failure-strain",
+         "critical_failure_strain": "--critical-failure-strain"}
 
 
 def _number(kind, low=None, low_open=True, integer=False):
@@ -88,6 +90,17 @@ def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
                    help="simulated time [s] (default: 1.5 L/c = 22.2 us)")
     g.add_argument("--frames", metavar="K", type=_number("int", 0, integer=True), default=20,
                    help="VTU frames after t = 0")
+    m = p.add_argument_group("material (defaults: the paper's Table 1)")
+    m.add_argument("--youngs-modulus", metavar="PA", type=_number("float", 0.0), default=70.8e9,
+                   help="Young's modulus E0 [Pa]")
+    m.add_argument("--density", metavar="KG_PER_M3", type=_number("float", 0.0), default=1550.0,
+                   help="mass density rho0 [kg/m^3]")
+    m.add_argument("--poisson-ratio", metavar="NU", type=_number("float"), default=0.0,
+                   help="Poisson's ratio [-], in (-1, 0.5)")
+    m.add_argument("--initial-failure-strain", metavar="EPS", type=_number("float", 0.0), default=0.022,
+                   help="eps_t0, where damage starts [-]")
+    m.add_argument("--critical-failure-strain", metavar="EPS", type=_number("float", 0.0), default=0.060,
+                   help="eps_tu, where the stress reaches zero [-]")
     n = p.add_argument_group("numerics")
     n.add_argument("--h", metavar="METRES", type=_number("float", 0.0), default=2.5e-3, help="smoothing length h of eq. (4) [m]")
     n.add_argument("--kernel-support", choices=KERNEL_SUPPORTS, default="h",
@@ -107,6 +120,8 @@ def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
                    help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
     r.add_argument("--out", metavar="DIR", type=_directory, default=Path("out/bar"), help="output directory")
     r.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run in --out")
+    r.add_argument("--config", metavar="FILE", type=Path, default=None,
+                   help="TOML file of these flags' values (keys as the flags without '--'); flags given here win")
     r.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
 
 
@@ -125,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     scenarios = scenario.add_subparsers(dest="scenario", metavar="SCENARIO", parser_class=_Parser)
     bar = scenarios.add_parser("bar", help="the dynamically pulled strain-softening bar", formatter_class=fmt)
     _add_bar_arguments(bar)
+    parser.bar_parser = bar
     from warpsph.study import STUDIES
 
     study = commands.add_parser("study", help="the paper's studies: runs, summary.csv and figures",
@@ -226,12 +242,52 @@ def prepare_output_dir(out: Path, overwrite: bool) -> None:
                 path.unlink()
 
 
+def apply_config(bar_parser: argparse.ArgumentParser, path: Path) -> None:
+    """Read a TOML scenario file and make its values the bar parser's defaults, each checked by
+    the flag's own type and choices, so the file and the command line share one validation."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as error:
+        raise UsageError(f"--config {str(path)!r} cannot be read ({error.strerror or error})")
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise UsageError(f"--config {str(path)!r} is not valid TOML ({error})")
+    actions = {a.option_strings[0][2:]: a for a in bar_parser._actions
+               if a.option_strings and a.option_strings[0].startswith("--") and a.dest not in ("help", "config")}
+    defaults = {}
+    for key, value in data.items():
+        action = actions.get(key) or actions.get(key.replace("_", "-"))
+        if action is None:
+            raise UsageError(f"config key {key!r} is unknown (allowed: {', '.join(sorted(actions))})")
+        if action.nargs == 0:  # a switch
+            if not isinstance(value, bool):
+                raise UsageError(f"config key {key!r} must be true or false (got {value!r})")
+            defaults[action.dest] = value
+            continue
+        if isinstance(value, (bool, dict, list)) or (action.type is not None and isinstance(value, str)
+                                                      and action.type not in (Path, _directory)):
+            kind = "a path" if action.type in (Path, _directory) else "a number" if action.type else "a string"
+            raise UsageError(f"config key {key!r} must be {kind} (got {value!r})")
+        try:
+            converted = action.type(str(value)) if action.type is not None else str(value)
+        except argparse.ArgumentTypeError as error:
+            raise UsageError(f"config key {key!r} {error}")
+        if action.choices is not None and converted not in action.choices:
+            raise UsageError(f"config key {key!r} must be one of {', '.join(map(str, action.choices))} (got {value!r})")
+        defaults[action.dest] = converted
+    bar_parser.set_defaults(**defaults)
+
+
 def _bar_setup(args) -> BarSetup:
     numerics = Numerics(smoothing_length=args.h, kernel_support=args.kernel_support, damage_model=args.damage_model,
                         courant=args.courant, viscosity_alpha=args.viscosity, hourglass=args.hourglass, xsph=args.xsph,
                         momentum_form=args.momentum_form)
+    material = Material(youngs_modulus=args.youngs_modulus, density=args.density, poisson_ratio=args.poisson_ratio,
+                        initial_failure_strain=args.initial_failure_strain,
+                        critical_failure_strain=args.critical_failure_strain)
     setup = BarSetup(particles=args.particles, layers=args.layers, velocity=args.velocity, end_time=args.end_time,
-                     frames=args.frames, material=Material(), numerics=numerics)
+                     frames=args.frames, material=material, numerics=numerics)
     setup.validate()
     return setup
 
@@ -268,6 +324,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        if args.command == "scenario" and getattr(args, "config", None) is not None:
+            apply_config(parser.bar_parser, args.config)
+            args = parser.parse_args(argv)  # flags on the command line override the file
         if args.command == "list":
             from warpsph.scenarios import SCENARIOS
 

@@ -1,0 +1,55 @@
+"""Each bad input of tests/bad_input_cases.py: exit code 2, exactly one stderr line naming the
+value and what is allowed, no traceback, nothing written; and docs/bad_inputs.md says the same."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from bad_input_cases import CASES
+from warpsph.cli import main
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "bad_inputs.md"
+
+
+def run_case(args, config_text, tmp_path, capsys):
+    """Run one case in a scratch directory; returns (exit code, stderr lines, files created)."""
+    (tmp_path / "file").write_text("not a directory")
+    existing = tmp_path / "existing-run"
+    existing.mkdir()
+    (existing / "run.json").write_text(json.dumps({"status": "completed"}))
+    config = tmp_path / "case.toml"
+    if config_text is not None:
+        config.write_text(config_text)
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    fill = {"file": str(tmp_path / "file"), "run": str(existing), "tmp": str(tmp_path), "config": str(config)}
+    argv = [a.format(**fill) for a in args]
+    if "--out" not in argv:
+        argv += ["--out", str(tmp_path / "out")]
+    capsys.readouterr()
+    code = main(["scenario", "bar", *argv, "--device", "cpu"] if "--device" not in argv else ["scenario", "bar", *argv])
+    captured = capsys.readouterr()
+    after = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    return code, captured.err.strip().splitlines(), captured.out, before, after
+
+
+@pytest.mark.parametrize("description,args,config_text,fragment", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_is_refused_in_one_line(description, args, config_text, fragment, tmp_path, capsys):
+    code, err, out, before, after = run_case(args, config_text, tmp_path, capsys)
+    assert code == 2
+    assert len(err) == 1 and err[0].startswith("warpsph: error: ") and "Traceback" not in err[0]
+    assert fragment in err[0]
+    assert out == ""
+    assert after == before  # nothing written, not even an empty output directory
+
+
+def test_at_least_25_kinds_are_covered():
+    assert len(CASES) >= 25 and len({c[0] for c in CASES}) == len(CASES)
+
+
+def test_the_docs_table_lists_every_case():
+    text = DOC.read_text()
+    for description, _, _, fragment in CASES:
+        row = next((line for line in text.splitlines() if line.startswith(f"| {description} |")), None)
+        assert row is not None, f"docs/bad_inputs.md lacks {description!r}: run python tools/bad_input_table.py"
+        assert fragment.replace("|", "\\|") in row
