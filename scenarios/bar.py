@@ -94,7 +94,25 @@ def simulate_bar(setup: BarSetup, device, frames: int | None = None, on_frame=No
     return geometry, result
 
 
-def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=print) -> dict:
+CHECKPOINT_NAME = "checkpoint.npz"
+
+
+def setup_from_record(parameters: dict) -> BarSetup:
+    """The BarSetup a run.json's parameters describe (defaults already resolved there)."""
+    from warpsph.params import Material, Numerics
+
+    fields = {k: parameters[k] for k in ("particles", "layers", "length", "velocity", "end_time", "frames")}
+    return BarSetup(**fields, material=Material(**parameters["material"]), numerics=Numerics(**parameters["numerics"]))
+
+
+def load_checkpoint(out_dir: Path) -> dict:
+    """The arrays of a run directory's checkpoint."""
+    with np.load(Path(out_dir) / CHECKPOINT_NAME, allow_pickle=False) as data:
+        return {name: data[name] for name in data.files}
+
+
+def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=print, checkpoint_every: int = 0,
+            restart: dict | None = None, stop_requested=None) -> dict:
     """Run the bar, writing bar.pvd + frames, profile.csv, centre.csv, energy.csv and run.json into
     out_dir (an existing, writable directory). run.json is written first with status 'running';
     the frames, the .pvd and centre.csv are rewritten as the run goes.
@@ -150,7 +168,10 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
         "host_cpu": host_cpu(),
         "host_cores": os.cpu_count(),
         "warp_version": wp.config.version,
+        "checkpoint_every": checkpoint_every,
     }
+    if restart is not None:
+        record["resumed_from_step"] = int(restart["step"])
     write_json(out_dir / "run.json", record)
     series = PvdSeries(out_dir, "bar")
 
@@ -158,10 +179,11 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
         write_csv(out_dir / "centre.csv", CENTRE_HEADER, [times, rows[:, 0], rows[:, 1], rows[:, 2]])
 
     result = run(model, end_time, setup.frames, series, geometry.centre_members, progress=progress,
-                 on_history=write_history, speed_limit=setup.speed_limit)
+                 on_history=write_history, speed_limit=setup.speed_limit, checkpoint_path=out_dir / CHECKPOINT_NAME,
+                 checkpoint_every=checkpoint_every, restart=restart, stop_requested=stop_requested)
 
     counts = result.initial_neighbour_count
-    record["status"] = "completed" if result.failure is None else "unstable"
+    record["status"] = "unstable" if result.failure is not None else "interrupted" if result.interrupted else "completed"
     record["derived"].update({
         "time_step": result.dt,
         "steps": result.steps,
@@ -172,8 +194,15 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
     record.update({
         "frames": [{"time": t, "file": f} for t, f in result.frames],
         "loop_wall_time_s": result.wall_time,
-        "particle_steps_per_s": particles * result.steps / result.wall_time if result.wall_time > 0 else None,
+        "particle_steps_per_s": (particles * (result.steps - (int(restart["step"]) if restart is not None else 0))
+                                 / result.wall_time) if result.wall_time > 0 else None,
     })
+    if result.interrupted:
+        write_history(result.history_time, result.history)
+        write_csv(out_dir / "energy.csv", ENERGY_HEADER, list(result.energy.T))
+        record["total_wall_time_s"] = wallclock.perf_counter() - started
+        write_json(out_dir / "run.json", record)
+        return record
     if result.failure is not None:
         record["failure"] = {"step": result.failure.step, "time": result.failure.time,
                              "particle": result.failure.particle, "quantity": result.failure.quantity,

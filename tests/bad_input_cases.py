@@ -34,6 +34,7 @@ CASES = [
     ("eps_tu not above eps_t0", ["--critical-failure-strain", "0.01"], None,
      "--critical-failure-strain must be > initial_failure_strain = 0.022 (got 0.01)"),
     ("unknown device", ["--device", "tpu"], None, "--device must be one of"),
+    ("negative checkpoint interval", ["--checkpoint-every", "-1"], None, "--checkpoint-every: must be >= 0 (got '-1')"),
     ("empty output path", ["--out", ""], None, "--out: must name a directory (got an empty path)"),
     ("output path under a regular file", ["--out", "{file}/run"], None, "cannot be written"),
     ("output directory holding another run", ["--out", "{run}"], None, "already holds a run (run.json)"),

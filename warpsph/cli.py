@@ -7,6 +7,7 @@ written), 3 the run went unstable (frames written so far stay valid, run.json sa
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import re
@@ -17,8 +18,8 @@ from pathlib import Path
 from warpsph import __version__
 from warpsph.params import DAMAGE_MODELS, KERNEL_SUPPORTS, MOMENTUM_FORMS, BarSetup, Material, Numerics, ParameterError
 
-EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE = 0, 2, 3
-OUTPUT_NAMES = ("run.json", "profile.csv", "centre.csv", "energy.csv", "bar.pvd")
+EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 2, 3, 130
+OUTPUT_NAMES = ("run.json", "profile.csv", "centre.csv", "energy.csv", "bar.pvd", "checkpoint.npz")
 
 
 class UsageError(Exception):
@@ -52,7 +53,7 @@ FLAGS = {"particles": "--particles", "layers": "--layers", "velocity": "--veloci
          "courant": "--courant", "viscosity_alpha": "--viscosity", "hourglass": "--hourglass", "xsph": "--xsph",
          "momentum_form": "--momentum-form", "youngs_modulus": "--youngs-modulus", "density": "--density",
          "poisson_ratio": "--poisson-ratio", "initial_failure_strain": "--initial-failure-strain",
-         "critical_failure_strain": "--critical-failure-strain"}
+         "critical_failure_strain": "--critical-failure-strain", "checkpoint_every": "--checkpoint-every"}
 
 
 def _number(kind, low=None, low_open=True, integer=False):
@@ -123,6 +124,9 @@ def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--config", metavar="FILE", type=Path, default=None,
                    help="TOML file of these flags' values (keys as the flags without '--'); flags given here win")
     r.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
+    r.add_argument("--checkpoint-every", metavar="STEPS", type=_number("int", 0, low_open=False, integer=True),
+                   default=0, help="write the whole state to DIR/checkpoint.npz every STEPS steps (0: only on "
+                   "Ctrl-C/SIGTERM); continue with 'warpsph resume DIR'")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -132,6 +136,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"warpsph {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands.add_parser("list", help="list the scenarios", formatter_class=fmt)
+    resume = commands.add_parser("resume", help="continue a bar run from the newest checkpoint in its directory",
+                                 formatter_class=fmt)
+    resume.add_argument("run_dir", metavar="DIR", type=Path, help="output directory of the interrupted run")
+    resume.add_argument("--device", metavar="DEVICE", default=None, help="default: the device the run used")
+    resume.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
     plot = commands.add_parser("plot", help="PNG of a bar run's profiles and centre stress-strain curve",
                                formatter_class=fmt)
     plot.add_argument("run_dir", type=Path, help="output directory of a bar run")
@@ -292,31 +301,91 @@ def _bar_setup(args) -> BarSetup:
     return setup
 
 
-def _run_bar(args) -> int:
+class _StopOnSignal:
+    """Turns SIGINT and SIGTERM into a request the time loop checks at each step boundary."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous = {}
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def __enter__(self):
+        import signal
+
+        def handler(signum, frame):
+            self.requested = True
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, handler)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous)
+
+
+def _execute_bar(setup, out: Path, device: str, quiet: bool, checkpoint_every: int, restart=None) -> int:
     from warpsph.scenarios.bar import run_bar
     from warpsph.solver import InstabilityError
 
+    log = (lambda *a, **k: None) if quiet else (lambda msg: print(msg, file=sys.stderr))
+    try:
+        with _StopOnSignal() as stop:
+            record = run_bar(setup, out, device, progress=not quiet, log=log, checkpoint_every=checkpoint_every,
+                             restart=restart, stop_requested=stop)
+    except InstabilityError as error:
+        print(f"warpsph: error: {error}; frames written so far are in {out / 'bar.pvd'}", file=sys.stderr)
+        return EXIT_UNSTABLE
+    if record["status"] == "interrupted":
+        print(f"warpsph: interrupted at step {record['derived']['steps']}: checkpoint written; continue with "
+              f"'warpsph resume {out}'", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return _report_done(record, out, quiet)
+
+
+def _resume(args) -> int:
+    from warpsph.scenarios.bar import CHECKPOINT_NAME, load_checkpoint, setup_from_record
+
+    out = args.run_dir
+    try:
+        record = json.loads((out / "run.json").read_text())
+    except (OSError, ValueError):
+        raise UsageError(f"DIR {str(out)!r} must hold a bar run (no readable run.json)")
+    if record.get("status") == "completed":
+        raise UsageError(f"DIR {str(out)!r} holds a completed run: nothing to resume")
+    if not (out / CHECKPOINT_NAME).is_file():
+        raise UsageError(f"DIR {str(out)!r} has no {CHECKPOINT_NAME} (run with --checkpoint-every STEPS)")
+    setup = setup_from_record(record["parameters"])
+    setup.validate()
+    device = resolve_device(args.device or record["device"])
+    restart = load_checkpoint(out)
+    return _execute_bar(setup, out, device, args.quiet, int(record.get("checkpoint_every", 0)), restart)
+
+
+def _run_bar(args) -> int:
     setup = _bar_setup(args)
     device = resolve_device(args.device)
     prepare_output_dir(args.out, args.overwrite)
-    log = (lambda *a, **k: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr))
     for warning in (setup.load_warning(), setup.grip_warning()):
         if warning:
             print(f"warpsph: note: {warning}", file=sys.stderr)
-    try:
-        record = run_bar(setup, args.out, device, progress=not args.quiet, log=log)
-    except InstabilityError as error:
-        print(f"warpsph: error: {error}; frames written so far are in {args.out / 'bar.pvd'}", file=sys.stderr)
-        return EXIT_UNSTABLE
+    return _execute_bar(setup, args.out, device, args.quiet, args.checkpoint_every)
+
+
+def _report_done(record: dict, out: Path, quiet: bool) -> int:
     d = record["derived"]
-    if not args.quiet:
+    if not quiet:
         summary = record["damage"]
         damage = "no damage" if summary["peak_damage"] == 0.0 else (
             f"peak damage {summary['peak_damage']:.3f} at x = {summary['peak_x'] * 1e3:.2f} mm, "
             f"width (D > 0.5 peak) {summary['width_half_peak'] * 1e3:.2f} mm")
         print(f"done: {d['steps']} steps of {d['particles_total']} particles in {record['loop_wall_time_s']:.2f} s "
               f"({record['particle_steps_per_s']:.3g} particle-steps/s) on {record['device']}; {damage}; "
-              f"output in {args.out}", file=sys.stderr)
+              f"output in {out}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -385,6 +454,8 @@ def main(argv: list[str] | None = None) -> int:
             except FileNotFoundError as error:
                 raise UsageError(str(error))
             return EXIT_OK
+        if args.command == "resume":
+            return _resume(args)
         if args.command == "scenario" and args.scenario == "bar":
             return _run_bar(args)
         if args.command == "scenario":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time as wallclock
 from dataclasses import dataclass, field
 
@@ -10,7 +11,7 @@ import warp as wp
 
 import warpsph.kernels.diagnostics as diagnostics
 from warpsph.model import Fields, Model, State
-from warpsph.output import PvdSeries
+from warpsph.output import PvdSeries, atomic_write
 from warpsph.params import plan_steps
 from warpsph.solver import InstabilityError, Solver, load_kernels
 
@@ -94,6 +95,8 @@ class RunResult:
     """Seconds in the time loop, output included, compilation excluded."""
     frames: list = field(default_factory=list)
     failure: InstabilityError | None = None
+    interrupted: bool = False
+    """True when stop_requested() ended the run early (a checkpoint was written)."""
     initial_neighbour_count: np.ndarray | None = None
     """Neighbours of each particle in the reference configuration."""
     energy: np.ndarray | None = None
@@ -117,21 +120,39 @@ ENERGY_SAMPLES = 200
 """Energy balance samples per run (each copies v, P and eps to the host)."""
 
 
+CHECKPOINT_ARRAYS = ("positions", "displacements", "velocities", "densities", "damage")
+
+
 def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
         history_members: np.ndarray, progress: bool = False, on_frame=None, on_history=None,
-        speed_limit: float | None = None) -> RunResult:
-    """Integrate from rest to end_time [s] with frames + 1 output frames (t = 0 included).
+        speed_limit: float | None = None, checkpoint_path=None, checkpoint_every: int = 0,
+        restart: dict | None = None, stop_requested=None) -> RunResult:
+    """Integrate from rest (or from ``restart``, a checkpoint's arrays) to end_time [s] with
+    frames + 1 output frames (t = 0 included).
 
     At each frame, after the instability check (particles faster than ``speed_limit`` [m/s],
     default c/2, or non-finite), the state is written to ``series`` and passed to
     ``on_frame(state, fields)``, and the station history so far to ``on_history(times, rows)``,
-    each if given. The energy balance is sampled about ENERGY_SAMPLES times.
+    each if given. The energy balance is sampled about ENERGY_SAMPLES times. Every
+    ``checkpoint_every`` steps, and when ``stop_requested()`` turns true (checked at each step
+    boundary; the run then ends early), the whole state is written to ``checkpoint_path``.
+    A run resumed from a checkpoint continues bit for bit on the same CPU: the checkpoint keeps
+    the previous step's densities and damage, from which the fields are re-evaluated exactly.
     """
     load_kernels(model.device)
     solver = Solver(model)
     state, spare = model.state(), model.state()
-    solver.initialise(state)
-    initial_neighbours = solver.fields.neighbour_count.numpy().copy()
+    if restart is None:
+        solver.initialise(state)
+        initial_neighbours = solver.fields.neighbour_count.numpy().copy()
+    else:
+        for name in CHECKPOINT_ARRAYS:
+            getattr(state, name).assign(restart[name])
+        spare.densities.assign(restart["previous_densities"])
+        spare.damage.assign(restart["previous_damage"])
+        state.time = float(restart["time"])
+        solver.evaluate(state, spare.densities, spare.damage)
+        initial_neighbours = np.asarray(restart["initial_neighbour_count"])
     limit = speed_limit if speed_limit is not None else 0.5 * model.material.wave_speed
 
     dt_cfl, _ = time_step(model)
@@ -139,6 +160,12 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     frame_steps = {round(k * steps / frames) for k in range(frames + 1)}
     members = wp.array(np.asarray(history_members, np.int32), dtype=wp.int32, device=model.device)
     history = wp.zeros(steps + 1, dtype=wp.vec3, device=model.device)
+    first = 1
+    if restart is not None:
+        first = int(restart["step"]) + 1
+        rows = np.zeros((steps + 1, 3), dtype=np.float32)
+        rows[: first] = restart["history"]
+        history.assign(rows)
 
     driven = wp.array(np.flatnonzero(model.is_driven.numpy()).astype(np.int32), dtype=wp.int32, device=model.device)
     # the grip starts impulsively at t = 0: the kinetic energy it is given then counts as work input
@@ -148,6 +175,25 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     rest_volumes = model.masses.numpy().astype(np.float64) / model.material.density
     energy_every = max(1, steps // ENERGY_SAMPLES)
     energy_rows = []
+    if restart is not None:
+        work.assign(np.asarray([float(restart["work"])], dtype=np.float64))
+        energy_rows = [tuple(row) for row in np.asarray(restart["energy"])]
+        if series is not None:
+            series.frames = [(float(t), str(f)) for t, f in json.loads(str(restart["frames"]))]
+
+    def save_checkpoint(n: int) -> None:
+        arrays = {name: getattr(state, name).numpy() for name in CHECKPOINT_ARRAYS}
+        arrays.update(previous_densities=spare.densities.numpy(), previous_damage=spare.damage.numpy(),
+                      time=np.float64(state.time), step=np.int64(n), history=history.numpy()[: n + 1],
+                      energy=np.array(energy_rows, dtype=np.float64).reshape(-1, 5), work=work.numpy()[0],
+                      frames=json.dumps(series.frames if series is not None else []),
+                      initial_neighbour_count=initial_neighbours)
+
+        def write(tmp):
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+
+        atomic_write(checkpoint_path, write)
 
     def sample_energy() -> None:
         kinetic, elastic = energies(model, state, solver.fields, rest_volumes)
@@ -162,11 +208,11 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=steps, unit="step", desc="warpsph", leave=True, dynamic_ncols=True)
+        bar = tqdm(total=steps, initial=first - 1, unit="step", desc="warpsph", leave=True, dynamic_ncols=True)
 
     failure = None
     start = wallclock.perf_counter()
-    done = 0
+
     def frame(n: int) -> None:
         if series is not None:
             series.add(state.time, *frame_data(model, state, solver.fields))
@@ -175,11 +221,18 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
         if on_history is not None:
             on_history(np.arange(n + 1) * dt, history.numpy()[: n + 1])
 
-    record(0)
-    frame(0)
-    sample_energy()
+    interrupted = False
+    if restart is None:
+        record(0)
+        frame(0)
+        sample_energy()
+    done = first - 1
     try:
-        for n in range(1, steps + 1):
+        for n in range(first, steps + 1):
+            if stop_requested is not None and stop_requested():
+                save_checkpoint(n - 1)
+                interrupted = True
+                break
             solver.step(state, spare, dt)
             wp.launch(diagnostics.accumulate_boundary_work, dim=1, device=model.device,
                       inputs=[driven, model.masses, solver.fields.acceleration, model.driven_velocity, dt],
@@ -193,6 +246,8 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
                 solver.check(state, n, limit)
                 if n in frame_steps:
                     frame(n)
+            if checkpoint_every and checkpoint_path is not None and n % checkpoint_every == 0 and n < steps:
+                save_checkpoint(n)
             if bar is not None:
                 bar.update(1)
     except InstabilityError as error:
@@ -205,5 +260,5 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     times = np.arange(done + 1) * dt
     return RunResult(state=state, fields=solver.fields, steps=done, dt=dt, history_time=times,
                      history=history.numpy()[: done + 1], wall_time=wall, energy=np.array(energy_rows),
-                     initial_neighbour_count=initial_neighbours,
+                     initial_neighbour_count=initial_neighbours, interrupted=interrupted,
                      frames=list(series.frames) if series is not None else [], failure=failure)
