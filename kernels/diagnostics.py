@@ -11,26 +11,43 @@ import warp as wp
 GUARD_OK = wp.constant(0)
 GUARD_NON_FINITE = wp.constant(1)
 GUARD_TOO_FAST = wp.constant(2)
+GUARD_BAD_NORMALISATION = wp.constant(3)
+
+
+@wp.func
+def matrix_is_finite(m: wp.mat33):
+    finite = True
+    for r in range(3):
+        for c in range(3):
+            finite = finite and wp.isfinite(m[r, c])
+    return finite
 
 
 @wp.kernel
 def check_particles(
     positions: wp.array(dtype=wp.vec3),
     velocities: wp.array(dtype=wp.vec3),
+    shepard_sum: wp.array(dtype=wp.float32),
+    correction: wp.array(dtype=wp.mat33),
     speed_limit: wp.float32,
     # outputs
     status: wp.array(dtype=wp.int32),
     offender: wp.array(dtype=wp.int32),
 ):
-    """Raise status to GUARD_NON_FINITE or GUARD_TOO_FAST (|v| > speed_limit [m/s])."""
+    """Raise status to GUARD_NON_FINITE (position or velocity), GUARD_BAD_NORMALISATION (a
+    Shepard sum that is not positive and finite, or a non-finite correction matrix: the
+    self term alone keeps S_i > 0 for any sane state) or GUARD_TOO_FAST (|v| > speed_limit [m/s])."""
     i = wp.tid()
     x = positions[i]
     v = velocities[i]
     code = GUARD_OK
     finite = wp.isfinite(x[0]) and wp.isfinite(x[1]) and wp.isfinite(x[2])
     finite = finite and wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])
+    s = shepard_sum[i]
     if not finite:
         code = GUARD_NON_FINITE
+    elif not (wp.isfinite(s) and s > 0.0) or not matrix_is_finite(correction[i]):
+        code = GUARD_BAD_NORMALISATION
     elif wp.length(v) > speed_limit:
         code = GUARD_TOO_FAST
     if code != GUARD_OK:

@@ -380,3 +380,19 @@ def test_an_unstable_run_stops_with_exit_3_and_valid_frames(tmp_path, capsys):
         assert np.abs(mesh.point_data["velocity"]).max() <= record["derived"]["speed_limit"]
     assert not (out / "profile.csv").exists()  # no numbers from a broken state
     assert (out / "centre.csv").exists()  # the history up to the last good frame
+
+
+def test_an_absurd_time_step_is_caught_by_the_guard(tmp_path, capsys):
+    """Courant number 1 (five times the default) on an elastic bar: the run must stop, not
+    report numbers from a broken state."""
+    out = tmp_path / "cfl"
+    code = main(["scenario", "bar", "--particles", "101", "--layers", "3", "--courant", "1", "--velocity", "7",
+                 "--damage-model", "none", "--device", "cpu", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 3 and len(err) == 1
+    assert "unstable at step" in err[0] and "particle" in err[0] and "t = " in err[0]
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "unstable" and record["failure"]["quantity"]
+    assert not (out / "profile.csv").exists()
+    reader = pv.PVDReader(str(out / "bar.pvd"))
+    assert len(reader.time_values) == len(record["frames"]) >= 1

@@ -129,7 +129,7 @@ class Solver:
         self._guard_status.zero_()
         self._guard_offender.zero_()
         wp.launch(diagnostics.check_particles, dim=self.model.particle_count, device=self.device,
-                  inputs=[state.positions, state.velocities, limit],
+                  inputs=[state.positions, state.velocities, self.fields.shepard_sum, self.fields.correction, limit],
                   outputs=[self._guard_status, self._guard_offender])
         status = int(self._guard_status.numpy()[0])
         if status == 0:
@@ -137,6 +137,9 @@ class Solver:
         particle = int(self._guard_offender.numpy()[0])
         if status == 1:
             quantity = "a non-finite position or velocity"
+        elif status == 3:
+            s_i = float(self.fields.shepard_sum.numpy()[particle])
+            quantity = f"a collapsed kernel normalisation (Shepard sum {s_i:.4g}, or a non-finite correction matrix)"
         else:
             speed = float(np.linalg.norm(state.velocities.numpy()[particle]))
             quantity = f"speed {speed:.4g} m/s > the limit {limit:.4g} m/s: particles are flying apart"
