@@ -121,6 +121,7 @@ def update_damage_and_stress(
     kernel: KernelParams,
     material: MaterialParams,
     damage: DamageParams,
+    total_lagrangian: wp.int32,
     # outputs
     nonlocal_strain: wp.array(dtype=wp.float32),
     new_damage: wp.array(dtype=wp.float32),
@@ -130,7 +131,8 @@ def update_damage_and_stress(
 ):
     """Non-local strain ``sum_j V_j eps_j W_ij / S_i`` [-], D_i = max(D_i_old, D(eps_i_bar)),
     the first Piola-Kirchhoff stress P_i (the paper's measure), Cauchy sigma_i = P F^T / J [Pa],
-    and sigma_i L_i [Pa], the per-particle factor of the variational momentum form.
+    and the per-particle factor of the variational momentum form [Pa]: sigma_i L_i
+    (updated-Lagrangian: current configuration) or P_i L_i (total-Lagrangian: reference).
     """
     i = wp.tid()
     x_i = positions[i]
@@ -154,4 +156,7 @@ def update_damage_and_stress(
     sigma = p * wp.transpose(f) / wp.determinant(f)
     stress_pk1[i] = p
     stress_cauchy[i] = sigma
-    stress_correction[i] = sigma * correction[i]
+    if total_lagrangian != 0:
+        stress_correction[i] = p * correction[i]
+    else:
+        stress_correction[i] = sigma * correction[i]

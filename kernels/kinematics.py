@@ -1,7 +1,8 @@
 """Kinematics: deformation gradient, strain, density and the XSPH velocity (BAR.md 3.4, 3.8).
 
-Updated-Lagrangian: gradients are taken in the current configuration x with the corrected
-kernel gradient of :mod:`~warpsph.kernels.correction`. The displacement gradient
+Updated-Lagrangian (the paper's formulation): gradients are taken in the current configuration
+x with the corrected kernel gradient of :mod:`~warpsph.kernels.correction`. Total-Lagrangian (the
+reference study's): the same loop over the reference configuration X gives du/dX, F = I + du/dX. The displacement gradient
 ``H_i = sum_j V_j (u_j - u_i) (x) grad^W_ij`` is ``du/dx = I - F^-1``, so ``F = (I - H)^-1``.
 Displacements are carried as their own field (not x - X) to keep float32 digits in u_j - u_i.
 """
@@ -70,6 +71,7 @@ def compute_deformation(
     reference_density: wp.float32,
     kernel: KernelParams,
     xsph_coefficient: wp.float32,
+    total_lagrangian: wp.int32,
     # outputs
     shepard_sum: wp.array(dtype=wp.float32),
     correction: wp.array(dtype=wp.mat33),
@@ -80,9 +82,14 @@ def compute_deformation(
     new_densities: wp.array(dtype=wp.float32),
     xsph_velocity: wp.array(dtype=wp.vec3),
 ):
-    """One neighbour loop for the Shepard sum S_i, the correction matrix L_i and the
-    neighbour count (:mod:`~warpsph.kernels.correction`, self excluded from the count), then F_i, strain_i, equivalent strain_i, density rho0/det F_i [kg/m^3] and the XSPH term
+    """One neighbour loop for the Shepard sum S_i, the correction matrix L_i and the neighbour
+    count (:mod:`~warpsph.kernels.correction`, self excluded from the count), then F_i,
+    strain_i, equivalent strain_i, density rho0/det F_i [kg/m^3] and the XSPH term
     ``eps_X sum_j (m_j / rho_ij) (v_j - v_i) W_ij`` [m/s] with rho_ij the pair mean density.
+
+    Updated-Lagrangian (``total_lagrangian`` = 0): positions and densities are the current
+    ones, the gradient is du/dx and F = (I - H)^-1. Total-Lagrangian (1): positions are the
+    reference ones and densities rho0, the gradient is du/dX and F = I + H.
 
     The displacement gradient needs L_i, which needs the whole loop: but
     ``(u_j - u_i) (x) (L_i gradW) = [(u_j - u_i) (x) gradW] L_i^T``, so the loop sums the raw
@@ -118,10 +125,13 @@ def compute_deformation(
     l_i = invert_moment(moment)
     displacement_gradient = raw_gradient * wp.transpose(l_i)
     identity = wp.identity(n=3, dtype=wp.float32)
-    inverse_f = identity - displacement_gradient
     f = identity
-    if wp.determinant(inverse_f) > MIN_JACOBIAN:
-        f = wp.inverse(inverse_f)
+    if total_lagrangian != 0:
+        f = identity + displacement_gradient
+    else:
+        inverse_f = identity - displacement_gradient
+        if wp.determinant(inverse_f) > MIN_JACOBIAN:
+            f = wp.inverse(inverse_f)
     e = small_strain(f)
 
     shepard_sum[i] = total

@@ -1,5 +1,10 @@
 """Momentum balance (BAR.md 3.7) with the corrected kernel gradient, and artificial viscosity.
 
+``positions`` and ``densities`` are the configuration the neighbours and gradients live in:
+the current one (updated-Lagrangian, stress = Cauchy sigma) or the reference one with rho0
+(total-Lagrangian, stress = first Piola-Kirchhoff P); ``current_positions`` are always the
+current ones, for the hourglass control.
+
 Two forms of ``rho dv/dt = div sigma``, with ``grad^W_ij = L_i grad W_ij``:
 
 - difference form: ``dv_i/dt = (1/rho_i) sum_j V_j (sigma_j - sigma_i) grad^W_ij``,
@@ -65,6 +70,7 @@ class MomentumParams:
 def compute_acceleration(
     grid: wp.uint64,
     positions: wp.array(dtype=wp.vec3),
+    current_positions: wp.array(dtype=wp.vec3),
     reference_positions: wp.array(dtype=wp.vec3),
     velocities: wp.array(dtype=wp.vec3),
     masses: wp.array(dtype=wp.float32),
@@ -122,8 +128,8 @@ def compute_acceleration(
                 total -= (intact * m_j * pi_ij) * grad_w
             if momentum.hourglass_coefficient > 0.0:
                 ref_ji = reference_positions[j] - ref_i
-                x_ji = -x_ij
-                bond = x_ji / r
+                x_ji = current_positions[j] - current_positions[i]
+                bond = x_ji / wp.length(x_ji)
                 predicted = 0.5 * ((f_i + deformation_gradient[j]) * ref_ji)
                 delta = wp.dot(predicted - x_ji, bond)
                 neighbour_share_j = shepard_sum[j] - m_j / rho_j * self_weight

@@ -139,7 +139,8 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
     log(f"bar: {setup.particles} x {setup.resolved_layers} x {setup.resolved_layers} = {particles} particles, "
         f"dx = {setup.spacing * 1e3:.4g} mm, support = {setup.numerics.support_radius * 1e3:.4g} mm "
         f"(h = {setup.numerics.smoothing_length * 1e3:.4g} mm, convention {setup.numerics.kernel_support}), "
-        f"v = {setup.resolved_velocity:.4g} m/s, t_end = {end_time * 1e6:.4g} us, device {model.device}")
+        f"v = {setup.resolved_velocity:.4g} m/s, t_end = {end_time * 1e6:.4g} us, {setup.numerics.formulation}, "
+        f"device {model.device}")
 
     record = {
         "warpsph_version": __version__,

@@ -17,9 +17,10 @@ L = 0.1  # half length [m]
 CONVENTIONS = ("h", "2h")
 
 
-def elastic_setup(convention="2h", **numerics):
+def elastic_setup(convention="2h", formulation="ulsph", **numerics):
     return BarSetup(particles=101, layers=3, velocity=7.0, frames=6,
-                    numerics=Numerics(kernel_support=convention, damage_model="none", **numerics))
+                    numerics=Numerics(kernel_support=convention, damage_model="none", formulation=formulation,
+                                      **numerics))
 
 
 def profiles(geometry, state, fields):
@@ -41,12 +42,14 @@ geometry_box = [None]
 
 DEVICE_CONVENTIONS = [pytest.param((d, c), id=f"{d}-support-{c}") for d in __import__("conftest").DEVICES
                       for c in CONVENTIONS]
+ELASTIC_CASES = [pytest.param((d, c, f), id=f"{d}-support-{c}-{f}") for d in __import__("conftest").DEVICES
+                 for c in CONVENTIONS for f in ("ulsph", "tlsph")]
 
 
-@pytest.fixture(scope="module", params=DEVICE_CONVENTIONS)
+@pytest.fixture(scope="module", params=ELASTIC_CASES)
 def elastic_run(request):
-    device, convention = request.param
-    setup = elastic_setup(convention)
+    device, convention, formulation = request.param
+    setup = elastic_setup(convention, formulation)
     from warpsph.scenarios.bar import build_geometry
 
     geometry_box[0] = build_geometry(setup)

@@ -14,7 +14,7 @@ SUPPORT = 2.1 * SPACING
 DENSITY = 1550.0
 
 
-def launch_kinematics(device, x, displacements, grid=None):
+def launch_kinematics(device, x, displacements, total_lagrangian=False):
     """The solver's kinematics pass on positions x [m] with displacements u [m]: (grid, device
     inputs, host outputs by name)."""
     n = x.shape[0]
@@ -30,7 +30,7 @@ def launch_kinematics(device, x, displacements, grid=None):
     wp.launch(compute_deformation, dim=n, device=device,
               inputs=[grid.id, positions, wp.array(np.asarray(displacements, np.float32), dtype=wp.vec3, device=device),
                       wp.zeros(n, dtype=wp.vec3, device=device), masses, densities, DENSITY, kernel_params(SUPPORT),
-                      0.0],
+                      0.0, int(total_lagrangian)],
               outputs=outputs)
     return (grid, positions, masses, densities), dict(zip(names, outputs))
 
@@ -102,3 +102,12 @@ def test_strain_and_tension_only_equivalent_strain(device, rng):
         expected = np.sqrt(np.sum(np.clip(principal, 0, None) ** 2))
         np.testing.assert_allclose(out["strain"], np.broadcast_to(strain, (n, 3, 3)), atol=2e-5)  # float32
         np.testing.assert_allclose(out["equivalent_strain"], expected, atol=3e-5)  # float32 closed-form eigenvalues
+
+
+def test_total_lagrangian_kinematics_gives_f_equal_i_plus_du_dx(device, rng):
+    """Over the reference configuration, u = A X gives F = I + A at every particle."""
+    x = jittered_lattice(rng, spacing=SPACING)
+    a = rng.normal(size=(3, 3)) * 1e-2
+    out = {k: v.numpy() for k, v in launch_kinematics(device, x, x @ a.T, total_lagrangian=True)[1].items()}
+    np.testing.assert_allclose(out["deformation_gradient"], np.broadcast_to(np.eye(3) + a, (x.shape[0], 3, 3)),
+                               rtol=0, atol=2e-4 * np.abs(a).max())  # float32 offsets, as the UL test

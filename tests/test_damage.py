@@ -92,7 +92,7 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
               inputs=[grid.id, positions, masses, densities, shepard, arr(equivalent, wp.float32),
                       arr(strain, wp.mat33), arr(deformation, wp.mat33), arr(old_damage, wp.float32),
                       arr(allowed, wp.int32), correction, kernel_params(SUPPORT), material_params(material),
-                      damage_params(material, model)],
+                      damage_params(material, model), 0],
               outputs=outputs)
     return [o.numpy().astype(np.float64) for o in outputs[:4]] + [outputs[4].numpy().astype(np.float64),
                                                                    correction.numpy().astype(np.float64)], SPACING, SUPPORT

@@ -34,7 +34,7 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
 
     out = wp.zeros(n, dtype=wp.vec3, device=device)
     wp.launch(compute_acceleration, dim=n, device=device,
-              inputs=[grid.id, positions, vec(x if reference is None else reference),
+              inputs=[grid.id, positions, positions, vec(x if reference is None else reference),
                       vec(np.zeros((n, 3)) if velocities is None else velocities), masses, densities, correction,
                       shepard,
                       mat(np.broadcast_to(np.eye(3), (n, 3, 3)) if deformation is None else deformation), mat(stress),

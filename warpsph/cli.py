@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from warpsph import __version__
-from warpsph.params import DAMAGE_MODELS, KERNEL_SUPPORTS, MOMENTUM_FORMS, BarSetup, Material, Numerics, ParameterError
+from warpsph.params import DAMAGE_MODELS, FORMULATIONS, KERNEL_SUPPORTS, MOMENTUM_FORMS, BarSetup, Material, Numerics, ParameterError
 
 EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 2, 3, 130
 OUTPUT_NAMES = ("run.json", "profile.csv", "centre.csv", "energy.csv", "bar.pvd", "checkpoint.npz")
@@ -53,7 +53,7 @@ FLAGS = {"particles": "--particles", "layers": "--layers", "velocity": "--veloci
          "courant": "--courant", "viscosity_alpha": "--viscosity", "hourglass": "--hourglass", "xsph": "--xsph",
          "momentum_form": "--momentum-form", "youngs_modulus": "--youngs-modulus", "density": "--density",
          "poisson_ratio": "--poisson-ratio", "initial_failure_strain": "--initial-failure-strain",
-         "critical_failure_strain": "--critical-failure-strain", "checkpoint_every": "--checkpoint-every"}
+         "critical_failure_strain": "--critical-failure-strain", "checkpoint_every": "--checkpoint-every", "formulation": "--formulation"}
 
 
 def _number(kind, low=None, low_open=True, integer=False):
@@ -116,6 +116,8 @@ def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
     n.add_argument("--xsph", type=_number("float", 0.0, low_open=False), default=0.5,
                    help="XSPH coefficient (0: off)")
     n.add_argument("--momentum-form", choices=MOMENTUM_FORMS, default="variational", help="momentum balance form")
+    n.add_argument("--formulation", choices=FORMULATIONS, default="ulsph",
+                   help="ulsph: updated-Lagrangian (the paper's); tlsph: total-Lagrangian (the reference study's)")
     r = p.add_argument_group("run")
     r.add_argument("--device", metavar="DEVICE", default=None,
                    help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
@@ -291,7 +293,7 @@ def apply_config(bar_parser: argparse.ArgumentParser, path: Path) -> None:
 def _bar_setup(args) -> BarSetup:
     numerics = Numerics(smoothing_length=args.h, kernel_support=args.kernel_support, damage_model=args.damage_model,
                         courant=args.courant, viscosity_alpha=args.viscosity, hourglass=args.hourglass, xsph=args.xsph,
-                        momentum_form=args.momentum_form)
+                        momentum_form=args.momentum_form, formulation=args.formulation)
     material = Material(youngs_modulus=args.youngs_modulus, density=args.density, poisson_ratio=args.poisson_ratio,
                         initial_failure_strain=args.initial_failure_strain,
                         critical_failure_strain=args.critical_failure_strain)

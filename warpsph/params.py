@@ -94,6 +94,7 @@ class Material:
 DAMAGE_MODELS = ("1", "2", "none")
 KERNEL_SUPPORTS = ("h", "2h")
 MOMENTUM_FORMS = ("variational", "difference", "symmetric")
+FORMULATIONS = ("ulsph", "tlsph")
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,10 @@ class Numerics:
     """Hourglass-control strength gamma (Ganzenmueller 2015, see kernels.momentum) [-]; 0: off."""
     xsph: float = 0.5
     """XSPH coefficient eps_X [-]; 0 switches it off."""
+    formulation: str = "ulsph"
+    """'ulsph': updated-Lagrangian (the paper's normalised-corrected SPH: neighbours and gradients in
+    the current configuration, rebuilt every step); 'tlsph': total-Lagrangian (the reference
+    study's: neighbours, volumes and gradients of the reference configuration, computed once)."""
     momentum_form: str = "variational"
     """'variational' (energy-consistent, conserves momentum), 'difference' or 'symmetric' (BAR.md 3.7)."""
 
@@ -133,6 +138,11 @@ class Numerics:
             raise ParameterError("xsph", self.xsph, "in [0, 1]")
         if self.momentum_form not in MOMENTUM_FORMS:
             raise ParameterError("momentum_form", self.momentum_form, f"one of {MOMENTUM_FORMS}")
+        if self.formulation not in FORMULATIONS:
+            raise ParameterError("formulation", self.formulation, f"one of {FORMULATIONS}")
+        if self.formulation == "tlsph" and self.momentum_form != "variational":
+            raise ParameterError("momentum_form", self.momentum_form,
+                                 "'variational' with --formulation tlsph (the other forms are updated-Lagrangian)")
 
     @property
     def support_radius(self) -> float:

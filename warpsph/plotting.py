@@ -67,7 +67,8 @@ def plot_bar_run(run_dir: Path, output: Path) -> Path:
     fig.suptitle(f"bar N = {params['particles']}, {params['layers']}x{params['layers']} layers, "
                  f"h = {params['numerics']['smoothing_length'] * 1e3:g} mm (support "
                  f"{derived['support_radius'] * 1e3:g} mm), damage model {params['numerics']['damage_model']}, "
-                 f"v = {params['velocity']:.4g} m/s, t = {params['end_time'] * 1e6:.3g} us, device {record['device']}",
+                 f"v = {params['velocity']:.4g} m/s, t = {params['end_time'] * 1e6:.3g} us, "
+                 f"{params['numerics'].get('formulation', 'ulsph')}, device {record['device']}",
                  fontsize=10)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)

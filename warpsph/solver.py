@@ -1,5 +1,11 @@
 """The explicit SPH solver: one time step as a fixed sequence of kernel launches.
 
+Two formulations share every kernel (``Numerics.formulation``): updated-Lagrangian, the paper's,
+with neighbours and gradients in the current configuration (the grid rebuilt every step), and
+total-Lagrangian, the reference study's, with neighbours, volumes and gradients in the
+reference configuration (the grid built once; F = I + du/dX; the variational momentum form
+with the first Piola-Kirchhoff stress).
+
 Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are already evaluated):
 
 1. momentum: accelerations from the stress of state_in (kernels.momentum)
@@ -68,6 +74,12 @@ class Solver:
         self.fields = Fields(model.particle_count, model.device)
         dims = _grid_dims(model.reference_positions.numpy(), model.numerics.support_radius)
         self.grid = wp.HashGrid(*dims, device=model.device)
+        self.total_lagrangian = model.numerics.formulation == "tlsph"
+        if self.total_lagrangian:
+            # neighbours, volumes and gradients of the reference configuration, built once
+            self.grid.build(model.reference_positions, model.numerics.support_radius)
+            self.reference_densities = wp.full(model.particle_count, model.material.density, dtype=wp.float32,
+                                               device=model.device)
         self.phase = lambda name: nullcontext()
         """Context manager factory wrapped around each phase's launches (see warpsph.bench)."""
         self._guard_status = wp.zeros(1, dtype=wp.int32, device=model.device)
@@ -81,21 +93,25 @@ class Solver:
         new ones are what this pass computes); damage grows from ``previous_damage``.
         """
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
-        with self.phase("neighbours"):
-            self.grid.build(state.positions, model.numerics.support_radius)
+        tl = self.total_lagrangian
+        where = model.reference_positions if tl else state.positions
+        volumes_from = self.reference_densities if tl else previous_densities
+        if not tl:
+            with self.phase("neighbours"):
+                self.grid.build(state.positions, model.numerics.support_radius)
         with self.phase("kinematics"):
             wp.launch(kinematics.compute_deformation, dim=n, device=dev,
-                      inputs=[self.grid.id, state.positions, state.displacements, state.velocities, model.masses,
-                              previous_densities, model.material.density, model.kernel, model.numerics.xsph],
+                      inputs=[self.grid.id, where, state.displacements, state.velocities, model.masses,
+                              volumes_from, model.material.density, model.kernel, model.numerics.xsph, int(tl)],
                       outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
                                fields.deformation_gradient, fields.strain, fields.equivalent_strain,
                                state.densities, fields.xsph_velocity])
         with self.phase("damage"):
             wp.launch(damage.update_damage_and_stress, dim=n, device=dev,
-                      inputs=[self.grid.id, state.positions, model.masses, state.densities, fields.shepard_sum,
-                              fields.equivalent_strain, fields.strain, fields.deformation_gradient, previous_damage,
-                              model.damage_allowed, fields.correction, model.kernel, model.material_constants,
-                              model.damage_constants],
+                      inputs=[self.grid.id, where, model.masses, self.reference_densities if tl else state.densities,
+                              fields.shepard_sum, fields.equivalent_strain, fields.strain, fields.deformation_gradient,
+                              previous_damage, model.damage_allowed, fields.correction, model.kernel,
+                              model.material_constants, model.damage_constants, int(tl)],
                       outputs=[fields.nonlocal_strain, state.damage, fields.stress_pk1, fields.stress_cauchy,
                                fields.stress_correction])
 
@@ -108,8 +124,10 @@ class Solver:
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
         with self.phase("momentum"):
             wp.launch(momentum.compute_acceleration, dim=n, device=dev,
-                      inputs=[self.grid.id, state_in.positions, model.reference_positions, state_in.velocities,
-                              model.masses, state_in.densities, fields.correction, fields.shepard_sum,
+                      inputs=[self.grid.id, model.reference_positions if self.total_lagrangian else state_in.positions,
+                              state_in.positions, model.reference_positions, state_in.velocities, model.masses,
+                              self.reference_densities if self.total_lagrangian else state_in.densities,
+                              fields.correction, fields.shepard_sum,
                               fields.deformation_gradient,
                               fields.stress_cauchy, fields.stress_correction, state_in.damage, model.kernel,
                               model.momentum_constants, model.damage_constants],
