@@ -176,3 +176,27 @@ def test_variational_form_conserves_energy_without_viscosity(device):
     # and with viscosity on, energy only leaves the bar (dissipated grows above round-off)
     _, viscous = simulate_bar(elastic_setup(), device)
     assert viscous.energy[-1, 4] > 5e-3 * viscous.energy[-1, 1]
+
+
+def odd_even_norm(setup, geometry, result):
+    """rms of the second difference of the section displacement along x, in units of dx v/c:
+    the particle-to-particle (zero-energy) mode the corrected gradient cannot see."""
+    ux = profiles(geometry, result.state, result.fields)["u"]
+    second = ux[2:] - 2.0 * ux[1:-1] + ux[:-2]
+    return float(np.sqrt(np.mean(second**2)) / (setup.spacing * setup.wave_strain))
+
+
+@pytest.mark.parametrize("device", __import__("conftest").DEVICES)
+def test_hourglass_control_suppresses_the_zero_energy_mode_in_tlsph(device):
+    """101 x 3 x 3 at the literal support (1.26 dx: only face neighbours, where the odd-even
+    mode is freest): without control the TLSPH bar rings particle to particle (measured norm
+    0.89), with gamma = 1 it does not (0.21, what the smooth fronts' curvature leaves)."""
+    norms = {}
+    for gamma in (0.0, 1.0):
+        setup = BarSetup(particles=101, layers=3, velocity=7.0, frames=1,
+                         numerics=Numerics(damage_model="none", formulation="tlsph", hourglass=gamma))
+        geometry, result = simulate_bar(setup, device)
+        assert result.failure is None
+        norms[gamma] = odd_even_norm(setup, geometry, result)
+    assert norms[0.0] > 3.0 * norms[1.0]  # measured 4.2x
+    assert norms[1.0] < 0.3  # the controlled bar's whole second difference, fronts included

@@ -39,14 +39,15 @@ FLOPS_PER_PARTICLE = 300
 PHASES = ("neighbours", "kinematics", "damage", "momentum", "integration")
 
 
-def bar_for(particles_total: int, support_over_dx: float) -> BarSetup:
+def bar_for(particles_total: int, support_over_dx: float, formulation: str = "ulsph") -> BarSetup:
     """The paper's densest bar refined to about particles_total particles, support = R dx."""
     scale = (particles_total / PAPER_PARTICLES) ** (1.0 / 3.0)
     n = max(21, int(round(201 * scale)))
     layers = max(3, int(round(11 * scale)))
     dx = 0.2 / n
     return BarSetup(particles=n, layers=layers, frames=1,
-                    numerics=Numerics(smoothing_length=support_over_dx * dx, kernel_support="h"))
+                    numerics=Numerics(smoothing_length=support_over_dx * dx, kernel_support="h",
+                                      formulation=formulation))
 
 
 class _PhaseClock:
@@ -135,9 +136,9 @@ def device_limits(device: str) -> dict:
 
 
 def bench_case(particles_total: int, support_over_dx: float, device: str, steps: int, repeats: int,
-               warmup: int = 3) -> dict:
+               warmup: int = 3, formulation: str = "ulsph") -> dict:
     """Time one bar size on one device; returns one row of the results."""
-    setup = bar_for(particles_total, support_over_dx)
+    setup = bar_for(particles_total, support_over_dx, formulation)
     setup.validate()
     dev = wp.get_device(device)
     load_kernels(dev)
@@ -182,6 +183,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
         "particles": n,
         "bar": f"{setup.particles} x {setup.resolved_layers} x {setup.resolved_layers}",
         "support_over_dx": support_over_dx,
+        "formulation": formulation,
         "neighbours_per_particle": neighbours,
         "time_per_step_s": per_step,
         "time_per_step_repeats_s": times,
@@ -197,7 +199,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
 
 
 def run_bench(device: str, particles_totals: list[int], ratios: list[float], steps: int, repeats: int,
-              log=print) -> dict:
+              log=print, formulation: str = "ulsph") -> dict:
     """Every (size, ratio) pair on one device; returns the JSON document."""
     dev = wp.get_device(device)
     load_kernels(dev)
@@ -209,7 +211,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         f"{'pairs/s':>10} {'B/particle':>10}  " + " ".join(f"{p[:6]:>7}" for p in PHASES))
     for total in particles_totals:
         for ratio in ratios:
-            row = bench_case(total, ratio, device, steps, repeats)
+            row = bench_case(total, ratio, device, steps, repeats, formulation=formulation)
             rows.append(row)
             share = row["phase_time_per_step_s"]
             log(f"{row['particles']:>11} {row['bar']:>17} {ratio:>5.3g} {row['neighbours_per_particle']:>6.1f} "
@@ -223,6 +225,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         "warp_version": wp.config.version,
         "steps": steps,
         "repeats": repeats,
+        "formulation": formulation,
         "limits": limits,
         "phases": list(PHASES),
         "rows": rows,
@@ -270,7 +273,7 @@ def benchmark_markdown(results: Path) -> str:
         doc = json.loads(path.read_text())
         limits = doc.get("limits")
         lines += [f"## `{path.name}`: {doc['device_name']} ({doc['device']}), host {doc['host_cpu']}, "
-                  f"Warp {doc['warp_version']}", ""]
+                  f"Warp {doc['warp_version']}, {doc.get('formulation', 'ulsph')}", ""]
         if limits:
             lines += [f"Measured: copy bandwidth {limits['copy_bandwidth_bytes_per_s'] / 1e9:.1f} GB/s, float32 "
                       f"{limits['fp32_flops_per_s'] / 1e9:.1f} GFLOP/s.", ""]

@@ -177,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="timed steps per repeat")
     bench.add_argument("--repeats", type=_number("int", 0, integer=True), default=3, help="repeats (median)")
     bench.add_argument("--json", metavar="FILE", type=Path, default=None, help="write the results as JSON")
+    bench.add_argument("--formulation", choices=FORMULATIONS, default="ulsph", help="which formulation to time")
     report = commands.add_parser("report", help="regenerate docs/validation.md (from finished studies) or "
                                  "docs/benchmarks.md (from bench JSON files)", formatter_class=fmt)
     report.add_argument("what", nargs="?", choices=("validation", "benchmarks"), default="validation",
@@ -436,7 +437,7 @@ def main(argv: list[str] | None = None) -> int:
             device = resolve_device(args.device)
             sizes = args.particles_total or default_sizes(wp.get_device(device))
             document = run_bench(device, sizes, args.h_over_dx, args.steps, args.repeats,
-                                 log=lambda msg: print(msg, flush=True))
+                                 log=lambda msg: print(msg, flush=True), formulation=args.formulation)
             if args.json:
                 print(write_bench(document, args.json))
             return EXIT_OK
