@@ -98,3 +98,20 @@ def test_report_is_generated_from_the_runs(studies, tmp_path):
     # every figure the report links is copied beside it
     linked = [line.split("](")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")]
     assert linked and all((tmp_path / path).is_file() for path in linked)
+
+
+def test_tlsph_mesh_study_short_form(studies):
+    """warpsph study mesh --formulation tlsph beside the ULSPH study: the same relations hold,
+    and the report gains the two-column section."""
+    assert main(["study", "mesh", "--size", "short", "--formulation", "tlsph", "--device", "cpu",
+                 "--out", str(studies)]) == 0
+    directory = studies / "mesh-tlsph"
+    rows = [(case, measure(load_run(directory / case.name))) for case in study_cases("mesh", "short", "tlsph")]
+    for group in ("fixed h, support h", "fixed h, support 2h"):
+        for key in ("width_half_peak", "width_above_1e-3"):
+            assert relative_spread(widths(rows, group, key)) < 0.15  # the paper's claim, the issue's 15%
+    assert all(case.labels["formulation"] == "tlsph" and "--formulation" in case.args for case, _ in rows)
+    output = directory / "validation.md"
+    assert main(["report", "--studies", str(studies), "--output", str(output)]) == 0
+    assert "## Both formulations" in output.read_text()
+    assert (directory / "validation" / "fig4_two_columns_support-h.png").is_file()

@@ -163,6 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--jobs", type=_number("int", 0, integer=True), default=None,
                        help="parallel cases on the CPU (default: one per core; on a GPU always 1)")
     study.add_argument("--rerun", action="store_true", help="rerun cases that already finished")
+    study.add_argument("--formulation", choices=FORMULATIONS, default="ulsph",
+                       help="ulsph (the paper's) writes out/study/<name>; tlsph writes out/study/<name>-tlsph")
     study.add_argument("--size", choices=("paper", "short"), default="paper",
                        help="paper: the paper's bars; short: 3 x 3 layers, N = 67-134 (the test suite's form)")
     bench = commands.add_parser("bench", help="time the full step of the bar pipeline, per phase",
@@ -424,7 +426,8 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 for name in names:
                     run_study(name, args.out, device, rerun=args.rerun, jobs=args.jobs,
-                              log=lambda msg: print(msg, file=sys.stderr), size=args.size)
+                              log=lambda msg: print(msg, file=sys.stderr), size=args.size,
+                              formulation=args.formulation)
             except RuntimeError as error:
                 print(f"warpsph: error: {error}", file=sys.stderr)
                 return EXIT_UNSTABLE

@@ -190,6 +190,53 @@ def _models_section(studies: Path, figdir: str, target: Path) -> list[str]:
     return lines
 
 
+def _formulations_section(studies: Path, figdir: str, target: Path) -> list[str]:
+    """Fig. 4's two columns: the mesh study in TLSPH beside the paper's ULSPH, if it was run."""
+    from warpsph.study_figures import COLOURS, formulation_columns_figure
+
+    tl_dir = studies / "mesh-tlsph"
+    if not (tl_dir / "study.json").is_file():
+        return []
+    size = json.loads((tl_dir / "study.json").read_text())["size"]
+    ul = _measured(studies, "mesh", study_cases("mesh", _size(studies, "mesh")))
+    tl = [(case, load_run(tl_dir / case.name), None) for case in study_cases("mesh", size, "tlsph")]
+    tl = [(case, run, measure(run)) for case, run, _ in tl]
+    lines = ["## Both formulations (the paper's Fig. 4, left and right): `warpsph study mesh --formulation tlsph`",
+             "", "The same bars, kernel and damage law in the total-Lagrangian form of the reference study (left "
+             "column of the paper's Fig. 4) beside the paper's updated-Lagrangian normalised-corrected SPH (right). "
+             f"Run on {_run_device(studies, 'mesh-tlsph', tl[0][0])}.", ""]
+    rows, checks = [], []
+    for (case_u, run_u, q_u), (case_t, run_t, q_t) in zip(ul, tl):
+        rows.append([case_u.name, _num(q_u["peak_damage"]), _num(q_t["peak_damage"]), _mm(q_u["width_half_peak"]),
+                     _mm(q_t["width_half_peak"]), _mm(q_u["width_above_1e-3"]), _mm(q_t["width_above_1e-3"]),
+                     _us(q_u["centre_time_to_0.28"]), _us(q_t["centre_time_to_0.28"]),
+                     _num(q_u["softening_deviation"], 2), _num(q_t["softening_deviation"], 2)])
+    lines += _table(["case", "peak D UL", "peak D TL", "w(D > 0.5 peak) UL [mm]", "w TL [mm]", "w(D > 1e-3) UL [mm]",
+                     "w TL [mm]", "t(0.28) UL [us]", "t TL [us]", "softening dev. UL", "TL"], rows) + [""]
+    for group in ("fixed h, support h", "fixed h, support 2h"):
+        qs = [q for case, _, q in tl if case.labels["group"] == group]
+        s_half = relative_spread([q["width_half_peak"] for q in qs])
+        s_low = relative_spread([q["width_above_1e-3"] for q in qs])
+        checks.append([f"TLSPH, {group}", f"{s_half:.1%}", f"{s_low:.1%}",
+                       _verdict(s_half <= MESH_TOLERANCE and s_low <= MESH_TOLERANCE)])
+    lines += ["Mesh independence in TLSPH (spread of the widths over N, the 15% claim):", ""]
+    lines += _table(["group", "D > 0.5 peak", "D > 1e-3", "within 15%"], checks) + [""]
+    target.mkdir(parents=True, exist_ok=True)
+    for convention in ("h", "2h"):
+        columns = []
+        for heading, measured in (("TLSPH", tl), ("ULSPH (the paper)", ul)):
+            members = [(case, run) for case, run, _ in measured if case.labels["group"] == f"fixed h, support {convention}"]
+            columns.append((heading, [(f"N = {case.labels['N']}", run,
+                                       {"color": COLOURS.get(case.labels["N"], f"C{k}"), "lw": 1.3})
+                                      for k, (case, run) in enumerate(members)]))
+        name = f"fig4_two_columns_support-{convention}.png"
+        h = tl[0][1].parameters["numerics"]["smoothing_length"]
+        formulation_columns_figure(columns, f"Fig. 4 layout, h = {h * 1e3:g} mm, support = {convention}: TLSPH (left), "
+                                   f"ULSPH (right)", target / name)
+        lines += [f"![{name}]({figdir}/{name})", ""]
+    return lines
+
+
 def _table1_section(studies: Path) -> list[str]:
     case = study_cases("table1", _size(studies, "table1"))[0]
     run = load_run(studies / "table1" / case.name)
@@ -227,6 +274,7 @@ def write_report(studies: Path, output: Path) -> Path:
     lines += _h_section(studies, figdir, target)
     lines += _models_section(studies, figdir, target)
     lines += _table1_section(studies)
+    lines += _formulations_section(studies, figdir, target)
     notes = output.parent / "validation_notes.md"  # the hand-written comparison with the paper
     if notes.is_file():
         lines += [notes.read_text().strip(), ""]

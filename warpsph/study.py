@@ -69,13 +69,13 @@ SIZES = {
 }
 
 
-def study_cases(name: str, size: str = "paper") -> list[Case]:
+def study_cases(name: str, size: str = "paper", formulation: str = "ulsph") -> list[Case]:
     """The cases of one study (the models study adds its time-matched runs in a second phase)."""
     z = SIZES[size]
-    extra = list(z.extra)
+    extra = list(z.extra) + (["--formulation", formulation] if formulation != "ulsph" else [])
 
     def case(case_name, flags, **labels):
-        return Case(case_name, flags + extra, labels)
+        return Case(case_name, flags + extra, {**labels, "formulation": formulation})
 
     if name == "mesh":
         cases = []
@@ -173,7 +173,7 @@ def summarise(cases: list[Case], directory: Path) -> list[dict]:
                "support_over_dx": run.derived["support_over_spacing"], **measure(run)}
         rows.append(row)
     keys = list(rows[0].keys())
-    numeric = [k for k in keys if k not in ("case", "convention", "group", "model", "broken")]
+    numeric = [k for k in keys if k not in ("case", "convention", "group", "model", "broken", "formulation")]
 
     def cell(value):
         return np.nan if value is None else float(value)
@@ -188,11 +188,16 @@ def summarise(cases: list[Case], directory: Path) -> list[dict]:
     return rows
 
 
-def time_matched_cases(directory: Path, size: str = "paper") -> list[Case]:
+def study_directory(out: Path, name: str, formulation: str = "ulsph") -> Path:
+    """out/<study> for the paper's formulation, out/<study>-<formulation> for another."""
+    return Path(out) / (name if formulation == "ulsph" else f"{name}-{formulation}")
+
+
+def time_matched_cases(directory: Path, size: str = "paper", formulation: str = "ulsph") -> list[Case]:
     """Models study, phase 2: both models run to the time model 1's centre first reaches the
     paper's D = 0.28 (the same time for both: their stress histories are identical)."""
     cases = []
-    for base in study_cases("models", size):
+    for base in study_cases("models", size, formulation):
         if base.labels["model"] != "1":
             continue
         run = load_run(directory / base.name)
@@ -209,23 +214,23 @@ def time_matched_cases(directory: Path, size: str = "paper") -> list[Case]:
 
 
 def run_study(name: str, out: Path, device: str, rerun: bool = False, jobs: int | None = None, log=print,
-              size: str = "paper") -> dict:
+              size: str = "paper", formulation: str = "ulsph") -> dict:
     """Run (or reuse) a study's cases, then write its summary.csv and figures; returns the rows."""
     from warpsph.study_figures import study_figures
 
-    directory = Path(out) / name
-    cases = study_cases(name, size)
+    directory = study_directory(out, name, formulation)
+    cases = study_cases(name, size, formulation)
     log(f"study {name}: {len(cases)} cases on {device} -> {directory}")
     failures = run_cases(cases, directory, device, rerun, jobs, log)
     if name == "models" and not failures:
-        extra = time_matched_cases(directory, size)
+        extra = time_matched_cases(directory, size, formulation)
         log(f"study {name}: {len(extra)} time-matched cases")
         failures += run_cases(extra, directory, device, rerun, jobs, log)
         cases = cases + extra
     if failures:
         raise RuntimeError(f"study {name}: {len(failures)} case(s) failed: " + "; ".join(failures))
     rows = summarise(cases, directory)
-    write_json(directory / "study.json", {"study": name, "size": size, "device": device,
+    write_json(directory / "study.json", {"study": name, "size": size, "device": device, "formulation": formulation,
                                           "cases": [case.name for case in cases]})
     figures = study_figures(name, cases, directory)
     log(f"study {name}: summary.csv and {len(figures)} figure(s) in {directory}")

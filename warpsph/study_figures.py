@@ -111,8 +111,9 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
         if name == "models":
             continue
         slug = group.split(":")[0].replace(" ", "-").replace(",", "").replace("=", "").replace("/", "")
-        figures.append(profile_figure(lines, f"study {name}: {group}", directory / f"{name}_{slug}_profiles.png"))
-        figures.append(energy_figure(lines, f"study {name}: {group}", directory / f"{name}_{slug}_energy.png"))
+        prefix = directory.name  # <study>, or <study>-<formulation>
+        figures.append(profile_figure(lines, f"study {prefix}: {group}", directory / f"{prefix}_{slug}_profiles.png"))
+        figures.append(energy_figure(lines, f"study {prefix}: {group}", directory / f"{prefix}_{slug}_energy.png"))
     if name == "models":
         for suffix, title in (("", "end time"), ("_at-0.28", "when model 1's centre D first reaches 0.28")):
             lines = []
@@ -128,3 +129,39 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
                                               directory / f"models_{tag}_profiles.png"))
                 figures.append(energy_figure(lines, f"study models ({title})", directory / f"models_{tag}_energy.png"))
     return figures
+
+
+def formulation_columns_figure(columns: list[tuple[str, list[tuple[str, BarRun, dict]]]], title: str,
+                               path: Path) -> Path:
+    """The paper's Fig. 4 layout: one column per formulation, rows damage, strain, and the
+    centre's stress against strain over the bilinear law."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, len(columns), figsize=(6.5 * len(columns), 11), constrained_layout=True,
+                             squeeze=False)
+    for c, (heading, lines) in enumerate(columns):
+        a_d, a_e, a_ss = axes[:, c]
+        first = lines[0][1]
+        m = first.material
+        e0, eps_t0, eps_tu = m["youngs_modulus"], m["initial_failure_strain"], m["critical_failure_strain"]
+        for label, run, style in lines:
+            x = run.profile["x"] * 1e3
+            a_d.plot(x, run.profile["damage"], label=label, **style)
+            a_e.plot(x, run.profile["strain_xx"], label=label, **style)
+            a_ss.plot(run.centre["strain_xx"], run.centre["stress_xx"] / 1e6, label=label, **style)
+        grid = np.linspace(0.0, 1.3 * eps_tu, 300)
+        a_ss.plot(grid, bilinear_stress(grid, e0, eps_t0, eps_tu) / 1e6, color="0.6", lw=4, alpha=0.5, zorder=0,
+                  label="bilinear law")
+        eps0 = first.velocity / first.wave_speed
+        a_d.set(title=f"{heading}: damage", xlabel="x [mm]", ylabel="D [-]", xlim=(-30, 30))
+        a_e.set(title=f"{heading}: strain", xlabel="x [mm]", ylabel="eps_xx [-]", ylim=(-1.0 * eps0, 2.5 * eps0))
+        a_ss.set(title=f"{heading}: centre stress-strain", xlabel="centre strain [-]", ylabel="P_xx [MPa]",
+                 xlim=(0.0, 1.3 * eps_tu))
+        for ax in (a_d, a_e, a_ss):
+            ax.grid(alpha=0.3)
+        a_d.legend(fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    try:
+        save_figure(fig, path, dpi=100)
+    finally:
+        plt.close(fig)
+    return path
