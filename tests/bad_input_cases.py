@@ -55,3 +55,25 @@ CASES = [
     ("config value valid, command line invalid (the flag wins, and is checked)", ["--config", "{config}",
      "--particles", "3"], "particles = 151\n", "--particles must be an integer in [11, 20001] (got 3)"),
 ]
+
+
+def prepare(tmp, args, config_text):
+    """Lay out a case's scratch directory (a regular file, a directory holding a run, the
+    scenario file) and return its full argument list after `warpsph scenario bar`."""
+    import json
+    from pathlib import Path
+
+    tmp = Path(tmp)
+    (tmp / "file").write_text("not a directory")
+    (tmp / "existing-run").mkdir()
+    (tmp / "existing-run" / "run.json").write_text(json.dumps({"status": "completed"}))
+    config = tmp / "case.toml"
+    if config_text is not None:
+        config.write_text(config_text)
+    fill = {"file": str(tmp / "file"), "run": str(tmp / "existing-run"), "tmp": str(tmp), "config": str(config)}
+    argv = [a.format(**fill) for a in args]
+    if "--out" not in argv:
+        argv += ["--out", str(tmp / "out")]
+    if "--device" not in argv:
+        argv += ["--device", "cpu"]
+    return argv

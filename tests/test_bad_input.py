@@ -1,33 +1,22 @@
 """Each bad input of tests/bad_input_cases.py: exit code 2, exactly one stderr line naming the
 value and what is allowed, no traceback, nothing written; and docs/bad_inputs.md says the same."""
 
-import json
 from pathlib import Path
 
 import pytest
 
-from bad_input_cases import CASES
+from bad_input_cases import CASES, prepare
 from warpsph.cli import main
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "bad_inputs.md"
 
 
 def run_case(args, config_text, tmp_path, capsys):
-    """Run one case in a scratch directory; returns (exit code, stderr lines, files created)."""
-    (tmp_path / "file").write_text("not a directory")
-    existing = tmp_path / "existing-run"
-    existing.mkdir()
-    (existing / "run.json").write_text(json.dumps({"status": "completed"}))
-    config = tmp_path / "case.toml"
-    if config_text is not None:
-        config.write_text(config_text)
+    """Run one case in a scratch directory; returns (exit code, stderr lines, stdout, files before, after)."""
+    argv = prepare(tmp_path, args, config_text)
     before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
-    fill = {"file": str(tmp_path / "file"), "run": str(existing), "tmp": str(tmp_path), "config": str(config)}
-    argv = [a.format(**fill) for a in args]
-    if "--out" not in argv:
-        argv += ["--out", str(tmp_path / "out")]
     capsys.readouterr()
-    code = main(["scenario", "bar", *argv, "--device", "cpu"] if "--device" not in argv else ["scenario", "bar", *argv])
+    code = main(["scenario", "bar", *argv])
     captured = capsys.readouterr()
     after = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
     return code, captured.err.strip().splitlines(), captured.out, before, after

@@ -3,7 +3,6 @@ warpsph actually prints for it. Run from the repository root: python tools/bad_i
 
 import contextlib
 import io
-import json
 import sys
 import tempfile
 from pathlib import Path
@@ -11,31 +10,18 @@ from pathlib import Path
 root = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(root / "tests"))
 
-from bad_input_cases import CASES  # noqa: E402
+from bad_input_cases import CASES, prepare  # noqa: E402
 
 from warpsph.cli import main  # noqa: E402
 
 
 def message(args, config_text) -> tuple[int, str]:
     with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        (tmp / "file").write_text("not a directory")
-        (tmp / "existing-run").mkdir()
-        (tmp / "existing-run" / "run.json").write_text(json.dumps({"status": "completed"}))
-        config = tmp / "case.toml"
-        if config_text is not None:
-            config.write_text(config_text)
-        fill = {"file": str(tmp / "file"), "run": str(tmp / "existing-run"), "tmp": str(tmp), "config": str(config)}
-        argv = [a.format(**fill) for a in args]
-        if "--out" not in argv:
-            argv += ["--out", str(tmp / "out")]
-        if "--device" not in argv:
-            argv += ["--device", "cpu"]
+        argv = prepare(tmp, args, config_text)
         err = io.StringIO()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
             code = main(["scenario", "bar", *argv])
-        text = err.getvalue().strip().replace(str(tmp), "TMP")
-        return code, text
+        return code, err.getvalue().strip().replace(str(tmp), "TMP")
 
 
 def main_table() -> None:

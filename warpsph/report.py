@@ -65,6 +65,20 @@ def _figures(studies: Path, name: str, target: Path) -> list[str]:
     return names
 
 
+def _width_spreads(qs) -> tuple[float, float]:
+    """Spread over N of both width measures (the mesh-independence check)."""
+    return (relative_spread([q["width_half_peak"] for q in qs]), relative_spread([q["width_above_1e-3"] for q in qs]))
+
+
+def _profile_images(studies: Path, name: str, figdir: str, target: Path) -> list[str]:
+    """Copy a study's figures beside the report and embed its profile figures."""
+    lines = []
+    for png in _figures(studies, name, target):
+        if png.endswith("_profiles.png"):
+            lines += [f"![{png}]({figdir}/{png})", ""]
+    return lines
+
+
 def _run_device(studies: Path, name: str, case) -> str:
     record = json.loads((studies / name / case.name / "run.json").read_text())
     name = record["host_cpu"] if record["device"] == "cpu" else record["device_name"]
@@ -103,8 +117,7 @@ def _mesh_section(studies: Path, figdir: str, target: Path) -> list[str]:
         groups.setdefault(case.labels["group"], []).append(q)
     checks = []
     for group, qs in groups.items():
-        s_half = relative_spread([q["width_half_peak"] for q in qs])
-        s_low = relative_spread([q["width_above_1e-3"] for q in qs])
+        s_half, s_low = _width_spreads(qs)
         control = group.startswith("control")
         ok = (s_half <= MESH_TOLERANCE and s_low <= MESH_TOLERANCE) if not control else \
             (s_half > MESH_TOLERANCE or s_low > MESH_TOLERANCE)
@@ -112,9 +125,7 @@ def _mesh_section(studies: Path, figdir: str, target: Path) -> list[str]:
         checks.append([group, f"{s_half:.1%}", f"{s_low:.1%}", claim, _verdict(ok)])
     lines += ["Spread of the widths over N = 101, 151, 201 (largest |w - mean| / mean):", ""]
     lines += _table(["group", f"D > {WIDTH_FRACTION} peak", "D > 1e-3", "claim", "verdict"], checks) + [""]
-    for name in _figures(studies, "mesh", target):
-        if name.endswith("_profiles.png"):
-            lines += [f"![{name}]({figdir}/{name})", ""]
+    lines += _profile_images(studies, "mesh", figdir, target)
     energy = [p.name for p in sorted(target.glob("mesh_*energy.png"))]
     lines += ["Energy balances: " + ", ".join(f"[{n}]({figdir}/{n})" for n in energy), ""]
     return lines
@@ -142,9 +153,7 @@ def _h_section(studies: Path, figdir: str, target: Path) -> list[str]:
     lines += ["Widths against the support radius s (fit width = a + b s, least squares); the claim: the width grows "
               "monotonically with h:", ""]
     lines += _table(["convention", "measure", "widths [mm]", "fit", "monotonic growth"], rows) + [""]
-    for name in _figures(studies, "h", target):
-        if name.endswith("_profiles.png"):
-            lines += [f"![{name}]({figdir}/{name})", ""]
+    lines += _profile_images(studies, "h", figdir, target)
     return lines
 
 
@@ -184,9 +193,7 @@ def _models_section(studies: Path, figdir: str, target: Path) -> list[str]:
                      "P gap outside / sigma0", "stations with D2 >= D1 (of 0 < D1 < 1), at t(0.28)",
                      "peak D, model 1 / 2, at t(0.28)", "width D > 0.5 at the end, model 1 / 2 [mm]", "verdict"],
                     rows) + [""]
-    for name in _figures(studies, "models", target):
-        if name.endswith("_profiles.png"):
-            lines += [f"![{name}]({figdir}/{name})", ""]
+    lines += _profile_images(studies, "models", figdir, target)
     return lines
 
 
@@ -215,8 +222,7 @@ def _formulations_section(studies: Path, figdir: str, target: Path) -> list[str]
                      "w TL [mm]", "t(0.28) UL [us]", "t TL [us]", "softening dev. UL", "TL"], rows) + [""]
     for group in ("fixed h, support h", "fixed h, support 2h"):
         qs = [q for case, _, q in tl if case.labels["group"] == group]
-        s_half = relative_spread([q["width_half_peak"] for q in qs])
-        s_low = relative_spread([q["width_above_1e-3"] for q in qs])
+        s_half, s_low = _width_spreads(qs)
         checks.append([f"TLSPH, {group}", f"{s_half:.1%}", f"{s_low:.1%}",
                        _verdict(s_half <= MESH_TOLERANCE and s_low <= MESH_TOLERANCE)])
     lines += ["Mesh independence in TLSPH (spread of the widths over N, the 15% claim):", ""]

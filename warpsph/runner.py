@@ -104,10 +104,9 @@ class RunResult:
     kinetic, elastic, dissipated = work - kinetic - elastic [J]."""
 
 
-def energies(model: Model, state: State, fields: Fields, rest_volumes: np.ndarray) -> tuple[float, float]:
+def energies(masses: np.ndarray, state: State, fields: Fields, rest_volumes: np.ndarray) -> tuple[float, float]:
     """Kinetic sum m v^2 / 2 and stored elastic energy sum V0 P:eps / 2 [J], in float64 on the host
     (P is the damaged secant stress, so this is the energy a secant unloading would return)."""
-    masses = model.masses.numpy().astype(np.float64)
     v = state.velocities.numpy().astype(np.float64)
     p = fields.stress_pk1.numpy().astype(np.float64)
     e = fields.strain.numpy().astype(np.float64)
@@ -172,7 +171,8 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     drive = model.driven_velocity.numpy().astype(np.float64)
     start_energy = 0.5 * float(np.sum(model.masses.numpy() * model.is_driven.numpy() * np.einsum("ia,ia->i", drive, drive)))
     work = wp.zeros(1, dtype=wp.float64, device=model.device)
-    rest_volumes = model.masses.numpy().astype(np.float64) / model.material.density
+    host_masses = model.masses.numpy().astype(np.float64)
+    rest_volumes = host_masses / model.material.density
     energy_every = max(1, steps // ENERGY_SAMPLES)
     energy_rows = []
     if restart is not None:
@@ -196,7 +196,7 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
         atomic_write(checkpoint_path, write)
 
     def sample_energy() -> None:
-        kinetic, elastic = energies(model, state, solver.fields, rest_volumes)
+        kinetic, elastic = energies(host_masses, state, solver.fields, rest_volumes)
         w = float(work.numpy()[0]) + (start_energy if state.time > 0.0 else 0.0)
         energy_rows.append((state.time, w, kinetic, elastic, w - kinetic - elastic))
 

@@ -29,14 +29,23 @@ def _colour(labels: dict, k: int) -> str:
     return COLOURS.get(labels.get("N"), f"C{k}")
 
 
+def _draw_law(ax, run: BarRun) -> float:
+    """The bilinear law under a centre stress-strain panel; returns eps_tu."""
+    m = run.material
+    e0, eps_t0, eps_tu = m["youngs_modulus"], m["initial_failure_strain"], m["critical_failure_strain"]
+    grid = np.linspace(0.0, 1.3 * eps_tu, 300)
+    ax.plot(grid, bilinear_stress(grid, e0, eps_t0, eps_tu) / 1e6, color="0.6", lw=4, alpha=0.5, zorder=0,
+            label="bilinear law")
+    return eps_tu
+
+
 def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path) -> Path:
     """2 x 3 panels for runs given as (legend label, run, line style keywords)."""
     plt = _pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(15, 8), constrained_layout=True)
     (a_d, a_u, a_e), (a_s, a_ss, a_dt) = axes
     first = runs[0][1]
-    m = first.material
-    e0, eps_t0, eps_tu = m["youngs_modulus"], m["initial_failure_strain"], m["critical_failure_strain"]
+    eps_t0 = first.material["initial_failure_strain"]
     for label, run, style in runs:
         x = run.profile["x"] * 1e3
         a_d.plot(x, run.profile["damage"], label=label, **style)
@@ -51,9 +60,7 @@ def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path)
     a_e.set(xlabel="x [mm]", ylabel="strain eps_xx [-]", title="(c) strain", ylim=(-1.0 * eps0, 2.5 * eps0))
     a_u.set(xlabel="x [mm]", ylabel="displacement u_x [mm]", title="(b) displacement")
     a_s.set(xlabel="x [mm]", ylabel="P_xx [MPa]", title="(d) 1st Piola-Kirchhoff stress")
-    grid = np.linspace(0.0, 1.3 * eps_tu, 300)
-    a_ss.plot(grid, bilinear_stress(grid, e0, eps_t0, eps_tu) / 1e6, color="0.6", lw=4, alpha=0.5, zorder=0,
-              label="bilinear law")
+    eps_tu = _draw_law(a_ss, first)
     a_ss.set(xlabel="centre strain [-]", ylabel="centre P_xx [MPa]", title="(e) centre: stress against strain",
              xlim=(0.0, 1.3 * eps_tu))
     a_dt.axhline(PAPER_PEAK_DAMAGE, color="0.5", ls=":", lw=1, label="the paper's 0.28")
@@ -141,16 +148,12 @@ def formulation_columns_figure(columns: list[tuple[str, list[tuple[str, BarRun, 
     for c, (heading, lines) in enumerate(columns):
         a_d, a_e, a_ss = axes[:, c]
         first = lines[0][1]
-        m = first.material
-        e0, eps_t0, eps_tu = m["youngs_modulus"], m["initial_failure_strain"], m["critical_failure_strain"]
         for label, run, style in lines:
             x = run.profile["x"] * 1e3
             a_d.plot(x, run.profile["damage"], label=label, **style)
             a_e.plot(x, run.profile["strain_xx"], label=label, **style)
             a_ss.plot(run.centre["strain_xx"], run.centre["stress_xx"] / 1e6, label=label, **style)
-        grid = np.linspace(0.0, 1.3 * eps_tu, 300)
-        a_ss.plot(grid, bilinear_stress(grid, e0, eps_t0, eps_tu) / 1e6, color="0.6", lw=4, alpha=0.5, zorder=0,
-                  label="bilinear law")
+        eps_tu = _draw_law(a_ss, first)
         eps0 = first.velocity / first.wave_speed
         a_d.set(title=f"{heading}: damage", xlabel="x [mm]", ylabel="D [-]", xlim=(-30, 30))
         a_e.set(title=f"{heading}: strain", xlabel="x [mm]", ylabel="eps_xx [-]", ylim=(-1.0 * eps0, 2.5 * eps0))
