@@ -13,6 +13,9 @@ GUARD_NON_FINITE = wp.constant(1)
 GUARD_TOO_FAST = wp.constant(2)
 GUARD_BAD_NORMALISATION = wp.constant(3)
 
+# explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def matrix_is_finite(m: wp.mat33):

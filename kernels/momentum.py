@@ -5,15 +5,18 @@ the current one (updated-Lagrangian, stress = Cauchy sigma) or the reference one
 (total-Lagrangian, stress = first Piola-Kirchhoff P); ``current_positions`` are always the
 current ones, for the hourglass control.
 
-Two forms of ``rho dv/dt = div sigma``, with ``grad^W_ij = L_i grad W_ij``:
+Three forms of ``rho dv/dt = div sigma``, with ``grad^W_ij = L_i grad W_ij``:
 
 - difference form: ``dv_i/dt = (1/rho_i) sum_j V_j (sigma_j - sigma_i) grad^W_ij``,
   first-order consistent (exact for a linear stress field), not pairwise antisymmetric.
-- symmetric form: ``dv_i/dt = sum_j m_j (sigma_i/rho_i^2 + sigma_j/rho_j^2) grad^W_ij``.
+- symmetric form: ``dv_i/dt = sum_j m_j (sigma_i/rho_i^2 + sigma_j/rho_j^2) grad^W_ij``; with the
+  corrected gradient it is not pairwise antisymmetric either (``L_i grad W_ij != -L_j grad W_ji``).
 - variational form (default): ``dv_i/dt = (1/rho_i) sum_j V_j (sigma_i L_i + sigma_j L_j) grad W_ij``,
   the negative transpose of the strain operator of :mod:`~warpsph.kernels.kinematics`: the force
   is minus the derivative of the discrete elastic energy sum_i V_i eps_i:sigma_i/2, so the pair
-  terms are antisymmetric (momentum is conserved exactly) and the scheme cannot gain energy.
+  terms are antisymmetric and the scheme cannot gain energy. Momentum is conserved exactly: a free
+  bar keeps its momentum to 5e-8 of what its particles exchange, against 2e-3 (symmetric) and
+  1e-1 (difference) for the other two (tests/test_conservation.py).
   The difference form, whose operator is not the transpose of the strain operator near a
   boundary, grows an odd-even instability beside the driven layers of the 3D bar.
 
@@ -44,6 +47,9 @@ import warp as wp
 
 from warpsph.kernels.damage import DamageParams, stiffness_ratio
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
+
+# explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
+wp.set_module_options({"enable_backward": False})
 
 MOMENTUM_DIFFERENCE = wp.constant(0)
 MOMENTUM_SYMMETRIC = wp.constant(1)

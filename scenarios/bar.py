@@ -1,7 +1,9 @@
 """The dynamically pulled strain-softening bar (BAR.md sections 1, 5, 6).
 
 A 3D bar of N x M x M particles on a cubic lattice at cell centres (spacing dx = length / N),
-x from -length/2 to +length/2, both ends pulled outward at the end velocity v. The end layers
+x from -length/2 to +length/2, both ends pulled outward at the end velocity v. Particles are
+numbered in hash-grid cell order (:func:`warpsph.model.cell_order`), not lattice order; every
+per-particle array of :class:`BarGeometry` follows that numbering. The end layers
 that the kernel support spans (ceil(support/dx) at each end) move rigidly at +-v; damage is kept
 out of the grip zone, within support + dx of the innermost driven layer (BAR.md 3.10 and 7).
 """
@@ -14,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from warpsph.analysis import PAPER_PEAK_DAMAGE, crossing_time, damage_summary
-from warpsph.model import Model
+from warpsph.model import Model, cell_order
 from warpsph.params import BarSetup
 
 PROFILE_HEADER = ["x", "damage", "u_x", "v_x", "strain_xx", "stress_xx"]
@@ -37,14 +39,17 @@ class BarGeometry:
     """Particles of the centre station(s): the one at x = 0 for odd N, the two nearest for even N."""
 
 
-def build_geometry(setup: BarSetup) -> BarGeometry:
+def build_geometry(setup: BarSetup, particle_order: str = "cell") -> BarGeometry:
+    """The bar's particles numbered in hash-grid cell order, or in lattice order (x station, then
+    y, then z) with particle_order="lattice" (``warpsph bench --particle-order`` measures both)."""
     n, m, dx = setup.particles, setup.resolved_layers, setup.spacing
     half = setup.half_length
     station_x = -half + (np.arange(n) + 0.5) * dx
     across = (np.arange(m) - 0.5 * (m - 1)) * dx
     sx, sy, sz = np.meshgrid(np.arange(n), np.arange(m), np.arange(m), indexing="ij")
-    station = sx.ravel()
-    positions = np.stack([station_x[station], across[sy.ravel()], across[sz.ravel()]], axis=1)
+    lattice = np.stack([station_x[sx.ravel()], across[sy.ravel()], across[sz.ravel()]], axis=1)
+    order = cell_order(lattice, setup.numerics.support_radius) if particle_order == "cell" else np.arange(len(lattice))
+    positions, station = lattice[order], sx.ravel()[order]
 
     driven_layers = setup.driven_layers
     left, right = station < driven_layers, station >= n - driven_layers

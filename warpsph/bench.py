@@ -135,15 +135,40 @@ def device_limits(device: str) -> dict:
     return {"copy_bandwidth_bytes_per_s": bandwidth, "fp32_flops_per_s": rate}
 
 
+def _device_bytes_in_use(device) -> int | None:
+    """Bytes the device's memory pool holds for live allocations, or None (no pool: a CPU)."""
+    if device.is_cuda and wp.is_mempool_enabled(device):
+        return int(wp.get_mempool_used_mem_current(device))
+    return None
+
+
+def _timed_steps(solver: Solver, state, spare, dt: float, steps: int, graph):
+    """Advance ``steps`` steps (an even number when a graph of two steps replays them)."""
+    if graph is not None:
+        for _ in range(steps // 2):
+            wp.capture_launch(graph)
+        return state, spare
+    for _ in range(steps):
+        solver.step(state, spare, dt)
+        state, spare = spare, state
+    return state, spare
+
+
 def bench_case(particles_total: int, support_over_dx: float, device: str, steps: int, repeats: int,
-               warmup: int = 3, formulation: str = "ulsph") -> dict:
-    """Time one bar size on one device; returns one row of the results."""
+               warmup: int = 4, formulation: str = "ulsph", particle_order: str = "cell",
+               cuda_graph: bool = False) -> dict:
+    """Time one bar size on one device; returns one row of the results.
+
+    particle_order: "cell" (the solver's numbering) or "lattice" (to measure what ordering buys).
+    cuda_graph: replay the step as a captured CUDA graph of two steps (no per-launch host cost).
+    """
     setup = bar_for(particles_total, support_over_dx, formulation)
     setup.validate()
     dev = wp.get_device(device)
     load_kernels(dev)
-    free_before = dev.free_memory if dev.is_cuda else None
-    geometry = build_geometry(setup)
+    wp.synchronize_device(dev)
+    in_use_before = _device_bytes_in_use(dev)
+    geometry = build_geometry(setup, particle_order)
     model = build_model(setup, geometry, dev)
     solver = Solver(model)
     state, spare = model.state(), model.state()
@@ -153,37 +178,42 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
         solver.step(state, spare, dt)
         state, spare = spare, state
     wp.synchronize_device(dev)
-    free_after = dev.free_memory if dev.is_cuda else None
+    in_use_after = _device_bytes_in_use(dev)
     neighbours = float(solver.fields.neighbour_count.numpy().mean())
 
+    graph = None
+    if cuda_graph and dev.is_cuda:
+        with wp.ScopedCapture(device=dev) as capture:
+            solver.step(state, spare, dt)
+            solver.step(spare, state, dt)
+        graph = capture.graph
+        steps += steps % 2
     times = []
     for _ in range(repeats):
         wp.synchronize_device(dev)
         start = wallclock.perf_counter()
-        for _ in range(steps):
-            solver.step(state, spare, dt)
-            state, spare = spare, state
+        state, spare = _timed_steps(solver, state, spare, dt, steps, graph)
         wp.synchronize_device(dev)
         times.append((wallclock.perf_counter() - start) / steps)
     per_step = float(np.median(times))
 
     clock = _PhaseClock(dev)
     solver.phase = clock
-    for _ in range(steps):
-        solver.step(state, spare, dt)
-        state, spare = spare, state
+    state, spare = _timed_steps(solver, state, spare, dt, steps, None)
     phases = {name: t / steps for name, t in clock.collect().items()}
     solver.phase = lambda name: __import__("contextlib").nullcontext()
 
     n = model.particle_count
     bytes_ours = _array_bytes(model, state, spare, solver.fields)
     work_bytes, work_flops = step_work(n, neighbours)
-    memory = (free_before - free_after) if dev.is_cuda else bytes_ours
+    memory = (in_use_after - in_use_before) if in_use_before is not None else bytes_ours
     return {
         "particles": n,
         "bar": f"{setup.particles} x {setup.resolved_layers} x {setup.resolved_layers}",
         "support_over_dx": support_over_dx,
         "formulation": formulation,
+        "particle_order": particle_order,
+        "cuda_graph": graph is not None,
         "neighbours_per_particle": neighbours,
         "time_per_step_s": per_step,
         "time_per_step_repeats_s": times,
@@ -199,7 +229,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
 
 
 def run_bench(device: str, particles_totals: list[int], ratios: list[float], steps: int, repeats: int,
-              log=print, formulation: str = "ulsph") -> dict:
+              log=print, formulation: str = "ulsph", particle_order: str = "cell", cuda_graph: bool = False) -> dict:
     """Every (size, ratio) pair on one device; returns the JSON document."""
     dev = wp.get_device(device)
     load_kernels(dev)
@@ -211,7 +241,8 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         f"{'pairs/s':>10} {'B/particle':>10}  " + " ".join(f"{p[:6]:>7}" for p in PHASES))
     for total in particles_totals:
         for ratio in ratios:
-            row = bench_case(total, ratio, device, steps, repeats, formulation=formulation)
+            row = bench_case(total, ratio, device, steps, repeats, formulation=formulation,
+                             particle_order=particle_order, cuda_graph=cuda_graph)
             rows.append(row)
             share = row["phase_time_per_step_s"]
             log(f"{row['particles']:>11} {row['bar']:>17} {ratio:>5.3g} {row['neighbours_per_particle']:>6.1f} "
@@ -226,6 +257,8 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         "steps": steps,
         "repeats": repeats,
         "formulation": formulation,
+        "particle_order": particle_order,
+        "cuda_graph": cuda_graph and dev.is_cuda,
         "limits": limits,
         "phases": list(PHASES),
         "rows": rows,

@@ -180,6 +180,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=_number("int", 0, integer=True), default=3, help="repeats (median)")
     bench.add_argument("--json", metavar="FILE", type=Path, default=None, help="write the results as JSON")
     bench.add_argument("--formulation", choices=FORMULATIONS, default="ulsph", help="which formulation to time")
+    bench.add_argument("--particle-order", choices=("cell", "lattice"), default="cell",
+                       help="particle numbering: hash-grid cell order (the solver's) or lattice order")
+    bench.add_argument("--cuda-graph", action="store_true",
+                       help="replay the step as a captured CUDA graph (ignored on a CPU)")
     report = commands.add_parser("report", help="regenerate docs/validation.md (from finished studies) or "
                                  "docs/benchmarks.md (from bench JSON files)", formatter_class=fmt)
     report.add_argument("what", nargs="?", choices=("validation", "benchmarks"), default="validation",
@@ -440,7 +444,8 @@ def main(argv: list[str] | None = None) -> int:
             device = resolve_device(args.device)
             sizes = args.particles_total or default_sizes(wp.get_device(device))
             document = run_bench(device, sizes, args.h_over_dx, args.steps, args.repeats,
-                                 log=lambda msg: print(msg, flush=True), formulation=args.formulation)
+                                 log=lambda msg: print(msg, flush=True), formulation=args.formulation,
+                                 particle_order=args.particle_order, cuda_graph=args.cuda_graph)
             if args.json:
                 print(write_bench(document, args.json))
             return EXIT_OK

@@ -24,6 +24,21 @@ _DAMAGE_CODES = {"none": 0, "1": 1, "2": 2}
 _MOMENTUM_CODES = {"difference": 0, "symmetric": 1, "variational": 2}
 
 
+def cell_order(positions: np.ndarray, cell_width: float) -> np.ndarray:
+    """Permutation that puts particles in hash-grid cell order [indices]: by the cell of width
+    cell_width [m] they fall in, x fastest (Warp's cell numbering), the given order kept within
+    a cell.
+
+    Why: a neighbour pass runs one thread per particle, and threads of one GPU warp whose
+    particles share a cell walk the same 27 cells in the same order, so their neighbour reads are
+    one broadcast instead of 32 scattered loads. Particles of a solid barely change cells
+    relative to each other, so ordering the reference configuration once is enough.
+    """
+    cells = np.floor(np.asarray(positions, np.float64) / cell_width).astype(np.int64)
+    cells -= cells.min(axis=0)
+    return np.lexsort((np.arange(cells.shape[0]), cells[:, 0], cells[:, 1], cells[:, 2]))
+
+
 def kernel_params(support_radius: float) -> KernelParams:
     """Kernel constants for a support radius [m] (eq. 4: 16 / (pi h^3))."""
     kernel = KernelParams()
