@@ -72,6 +72,42 @@ class MomentumParams:
     """E0, the stiffness scale of the hourglass force [Pa]."""
 
 
+@wp.func
+def pair_stabilisation(
+    x_ij: wp.vec3,
+    r: wp.float32,
+    grad_w: wp.vec3,
+    v_i: wp.vec3,
+    v_j: wp.vec3,
+    m_j: wp.float32,
+    rho_i: wp.float32,
+    rho_j: wp.float32,
+    intact: wp.float32,
+    ref_ji: wp.vec3,
+    x_ji: wp.vec3,
+    deformation_sum: wp.mat33,
+    share_sum: wp.float32,
+    kernel: KernelParams,
+    momentum: MomentumParams,
+):
+    """Viscous plus hourglass acceleration of particle i from neighbour j [m/s^2]; both scaled
+    by the pair's remaining stiffness ``intact``. ``deformation_sum`` is F_i + F_j and
+    ``share_sum`` N_i + N_j (module docstring)."""
+    force = wp.vec3(0.0)
+    if momentum.viscosity_alpha > 0.0:
+        length = 0.5 * kernel.support_radius
+        mu_ij = length * wp.dot(v_i - v_j, x_ij) / (r * r + 0.01 * length * length)
+        pi_ij = -momentum.viscosity_alpha * momentum.wave_speed * mu_ij / (0.5 * (rho_i + rho_j))
+        force -= (intact * m_j * pi_ij) * grad_w
+    if momentum.hourglass_coefficient > 0.0:
+        bond = x_ji / wp.length(x_ji)
+        delta = wp.dot(0.5 * (deformation_sum * ref_ji) - x_ji, bond)
+        weight = 2.0 * cubic_spline(r, kernel) / share_sum
+        stiffness = momentum.hourglass_coefficient * momentum.youngs_modulus / wp.dot(ref_ji, ref_ji)
+        force -= (intact * stiffness * (m_j / (rho_j * rho_i)) * weight * delta) * bond
+    return force
+
+
 @wp.kernel
 def compute_acceleration(
     grid: wp.uint64,
@@ -93,15 +129,78 @@ def compute_acceleration(
     # outputs
     acceleration: wp.array(dtype=wp.vec3),
 ):
-    """dv_i/dt [m/s^2] from the stress divergence, artificial viscosity and hourglass control."""
+    """dv_i/dt [m/s^2] of the variational form, artificial viscosity and hourglass control.
+
+    The form is its own kernel, not a branch of one kernel for all three: a GPU thread holds the
+    registers of every branch: one kernel for all three forms compiles to 152 registers per thread
+    for sm_90, this one to 118 (``kernel_resources`` in ``warpsph bench --json``), which doubles
+    the threads an SM can hold. ``correction`` and ``stress_cauchy`` are unused
+    here; the signature is shared with :func:`compute_acceleration_collocated`."""
     i = wp.tid()
     x_i = positions[i]
     ref_i = reference_positions[i]
+    cur_i = current_positions[i]
+    f_i = deformation_gradient[i]
+    v_i = velocities[i]
+    rho_i = densities[i]
+    stress_correction_i = stress_correction[i]
+    stiffness_i = stiffness_ratio(damage[i], damage_law)
+    h = kernel.support_radius
+    self_weight = cubic_spline(0.0, kernel)
+    neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
+    total = wp.vec3(0.0)
+
+    query = wp.hash_grid_query(grid, x_i, h)
+    j = int(0)
+    while wp.hash_grid_query_next(query, j):
+        x_ij = x_i - positions[j]
+        r = wp.length(x_ij)
+        if r < h and j != i:
+            m_j = masses[j]
+            rho_j = densities[j]
+            grad_w = cubic_spline_grad(x_ij, kernel)
+            intact = wp.min(stiffness_i, stiffness_ratio(damage[j], damage_law))
+            # (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle
+            total += (m_j / (rho_j * rho_i)) * ((stress_correction_i + stress_correction[j]) * grad_w)
+            share_sum = neighbour_share_i + shepard_sum[j] - m_j / rho_j * self_weight
+            total += pair_stabilisation(x_ij, r, grad_w, v_i, velocities[j], m_j, rho_i, rho_j, intact,
+                                        reference_positions[j] - ref_i, current_positions[j] - cur_i,
+                                        f_i + deformation_gradient[j], share_sum, kernel, momentum)
+
+    acceleration[i] = total
+
+
+@wp.kernel
+def compute_acceleration_collocated(
+    grid: wp.uint64,
+    positions: wp.array(dtype=wp.vec3),
+    current_positions: wp.array(dtype=wp.vec3),
+    reference_positions: wp.array(dtype=wp.vec3),
+    velocities: wp.array(dtype=wp.vec3),
+    masses: wp.array(dtype=wp.float32),
+    densities: wp.array(dtype=wp.float32),
+    correction: wp.array(dtype=wp.mat33),
+    shepard_sum: wp.array(dtype=wp.float32),
+    deformation_gradient: wp.array(dtype=wp.mat33),
+    stress_cauchy: wp.array(dtype=wp.mat33),
+    stress_correction: wp.array(dtype=wp.mat33),
+    damage: wp.array(dtype=wp.float32),
+    kernel: KernelParams,
+    momentum: MomentumParams,
+    damage_law: DamageParams,
+    # outputs
+    acceleration: wp.array(dtype=wp.vec3),
+):
+    """dv_i/dt [m/s^2] of the difference or the symmetric form (``momentum.form``), both with the
+    corrected gradient L_i grad W_ij, plus viscosity and hourglass control."""
+    i = wp.tid()
+    x_i = positions[i]
+    ref_i = reference_positions[i]
+    cur_i = current_positions[i]
     f_i = deformation_gradient[i]
     v_i = velocities[i]
     rho_i = densities[i]
     sigma_i = stress_cauchy[i]
-    stress_correction_i = stress_correction[i]
     l_i = correction[i]
     stiffness_i = stiffness_ratio(damage[i], damage_law)
     h = kernel.support_radius
@@ -120,27 +219,13 @@ def compute_acceleration(
             grad_w = cubic_spline_grad(x_ij, kernel)
             corrected = l_i * grad_w
             intact = wp.min(stiffness_i, stiffness_ratio(damage[j], damage_law))
-            if momentum.form == MOMENTUM_VARIATIONAL:
-                # (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle
-                total += (m_j / (rho_j * rho_i)) * ((stress_correction_i + stress_correction[j]) * grad_w)
-            elif momentum.form == MOMENTUM_DIFFERENCE:
+            if momentum.form == MOMENTUM_DIFFERENCE:
                 total += (m_j / (rho_j * rho_i)) * ((stress_cauchy[j] - sigma_i) * corrected)
             else:
                 total += m_j * ((sigma_i / (rho_i * rho_i) + stress_cauchy[j] / (rho_j * rho_j)) * corrected)
-            if momentum.viscosity_alpha > 0.0:
-                length = 0.5 * h
-                mu_ij = length * wp.dot(v_i - velocities[j], x_ij) / (r * r + 0.01 * length * length)
-                pi_ij = -momentum.viscosity_alpha * momentum.wave_speed * mu_ij / (0.5 * (rho_i + rho_j))
-                total -= (intact * m_j * pi_ij) * grad_w
-            if momentum.hourglass_coefficient > 0.0:
-                ref_ji = reference_positions[j] - ref_i
-                x_ji = current_positions[j] - current_positions[i]
-                bond = x_ji / wp.length(x_ji)
-                predicted = 0.5 * ((f_i + deformation_gradient[j]) * ref_ji)
-                delta = wp.dot(predicted - x_ji, bond)
-                neighbour_share_j = shepard_sum[j] - m_j / rho_j * self_weight
-                weight = 2.0 * cubic_spline(r, kernel) / (neighbour_share_i + neighbour_share_j)
-                stiffness = momentum.hourglass_coefficient * momentum.youngs_modulus / wp.dot(ref_ji, ref_ji)
-                total -= (intact * stiffness * (m_j / (rho_j * rho_i)) * weight * delta) * bond
+            share_sum = neighbour_share_i + shepard_sum[j] - m_j / rho_j * self_weight
+            total += pair_stabilisation(x_ij, r, grad_w, v_i, velocities[j], m_j, rho_i, rho_j, intact,
+                                        reference_positions[j] - ref_i, current_positions[j] - cur_i,
+                                        f_i + deformation_gradient[j], share_sum, kernel, momentum)
 
     acceleration[i] = total

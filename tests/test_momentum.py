@@ -7,7 +7,7 @@ import warp as wp
 
 from conftest import jittered_lattice
 from test_correction import DENSITY, SPACING, SUPPORT, launch_correction
-from warpsph.kernels.momentum import compute_acceleration
+from warpsph.kernels.momentum import compute_acceleration, compute_acceleration_collocated
 from warpsph.model import damage_params, kernel_params
 from warpsph.params import Material
 from warpsph.kernels.momentum import MomentumParams
@@ -33,7 +33,8 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
         return wp.array(np.asarray(a, np.float32), dtype=wp.mat33, device=device)
 
     out = wp.zeros(n, dtype=wp.vec3, device=device)
-    wp.launch(compute_acceleration, dim=n, device=device,
+    kernel = compute_acceleration if form == "variational" else compute_acceleration_collocated
+    wp.launch(kernel, dim=n, device=device,
               inputs=[grid.id, positions, positions, vec(x if reference is None else reference),
                       vec(np.zeros((n, 3)) if velocities is None else velocities), masses, densities, correction,
                       shepard,

@@ -17,10 +17,10 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv
 sizes="24321 194568 1556544 8342103"
 step "bench ulsph (cell order)"
 bench 150 --particles-total $sizes --json "$res/bench_cuda.json"
-step "bench ulsph, lattice order (before the reordering)"
-bench 120 --particles-total 24321 1556544 8342103 --particle-order lattice --json "$res/bench_cuda_lattice.json"
-step "bench ulsph, CUDA graph"
-bench 120 --particles-total $sizes --cuda-graph --json "$res/bench_cuda_graph.json"
+for cap in 96 80 64; do
+  step "bench ulsph, register cap $cap"
+  bench 120 --particles-total 1556544 8342103 --max-registers $cap --json "$res/bench_cuda_regs$cap.json"
+done
 step "bench tlsph"
 bench 100 --formulation tlsph --particles-total 24321 8342103 --json "$res/bench_cuda_tlsph.json"
 step "bar 151"

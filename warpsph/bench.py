@@ -142,6 +142,13 @@ def _device_bytes_in_use(device) -> int | None:
     return None
 
 
+def _kernel_resources(solver: Solver, device) -> dict | None:
+    """Registers and local memory per thread of each neighbour-pass kernel as compiled (CUDA)."""
+    if not device.is_cuda:
+        return None
+    return {name: wp.get_cuda_kernel_properties(kernel, device) for name, kernel in solver.kernels.items()}
+
+
 def _timed_steps(solver: Solver, state, spare, dt: float, steps: int, graph):
     """Advance ``steps`` steps (an even number when a graph of two steps replays them)."""
     if graph is not None:
@@ -156,11 +163,12 @@ def _timed_steps(solver: Solver, state, spare, dt: float, steps: int, graph):
 
 def bench_case(particles_total: int, support_over_dx: float, device: str, steps: int, repeats: int,
                warmup: int = 4, formulation: str = "ulsph", particle_order: str = "cell",
-               cuda_graph: bool = False) -> dict:
+               cuda_graph: bool = False, max_registers: int | None = None) -> dict:
     """Time one bar size on one device; returns one row of the results.
 
     particle_order: "cell" (the solver's numbering) or "lattice" (to measure what ordering buys).
     cuda_graph: replay the step as a captured CUDA graph of two steps (no per-launch host cost).
+    max_registers: CUDA register cap of the neighbour-pass kernels (None: the compiler's choice).
     """
     setup = bar_for(particles_total, support_over_dx, formulation)
     setup.validate()
@@ -170,7 +178,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     in_use_before = _device_bytes_in_use(dev)
     geometry = build_geometry(setup, particle_order)
     model = build_model(setup, geometry, dev)
-    solver = Solver(model)
+    solver = Solver(model, max_registers if dev.is_cuda else None)
     state, spare = model.state(), model.state()
     solver.initialise(state)
     dt = setup.time_step_cfl
@@ -214,6 +222,8 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
         "formulation": formulation,
         "particle_order": particle_order,
         "cuda_graph": graph is not None,
+        "max_registers": max_registers if dev.is_cuda else None,
+        "kernel_resources": _kernel_resources(solver, dev),
         "neighbours_per_particle": neighbours,
         "time_per_step_s": per_step,
         "time_per_step_repeats_s": times,
@@ -229,7 +239,8 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
 
 
 def run_bench(device: str, particles_totals: list[int], ratios: list[float], steps: int, repeats: int,
-              log=print, formulation: str = "ulsph", particle_order: str = "cell", cuda_graph: bool = False) -> dict:
+              log=print, formulation: str = "ulsph", particle_order: str = "cell", cuda_graph: bool = False,
+              max_registers: int | None = None) -> dict:
     """Every (size, ratio) pair on one device; returns the JSON document."""
     dev = wp.get_device(device)
     load_kernels(dev)
@@ -242,7 +253,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
     for total in particles_totals:
         for ratio in ratios:
             row = bench_case(total, ratio, device, steps, repeats, formulation=formulation,
-                             particle_order=particle_order, cuda_graph=cuda_graph)
+                             particle_order=particle_order, cuda_graph=cuda_graph, max_registers=max_registers)
             rows.append(row)
             share = row["phase_time_per_step_s"]
             log(f"{row['particles']:>11} {row['bar']:>17} {ratio:>5.3g} {row['neighbours_per_particle']:>6.1f} "
@@ -259,6 +270,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         "formulation": formulation,
         "particle_order": particle_order,
         "cuda_graph": cuda_graph and dev.is_cuda,
+        "max_registers": max_registers if dev.is_cuda else None,
         "limits": limits,
         "phases": list(PHASES),
         "rows": rows,

@@ -56,8 +56,8 @@ FLAGS = {"particles": "--particles", "layers": "--layers", "velocity": "--veloci
          "critical_failure_strain": "--critical-failure-strain", "checkpoint_every": "--checkpoint-every", "formulation": "--formulation"}
 
 
-def _number(kind, low=None, low_open=True, integer=False):
-    """An argparse type: a number (finite, optionally bounded below); argparse names the flag."""
+def _number(kind, low=None, low_open=True, integer=False, high=None):
+    """An argparse type: a number (finite, optionally bounded below and above); argparse names the flag."""
     def parse(text):
         try:
             value = int(text) if integer else float(text)
@@ -67,6 +67,8 @@ def _number(kind, low=None, low_open=True, integer=False):
             raise argparse.ArgumentTypeError(f"must be finite (got {text!r})")
         if low is not None and (value <= low if low_open else value < low):
             raise argparse.ArgumentTypeError(f"must be {'>' if low_open else '>='} {low} (got {text!r})")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"must be <= {high} (got {text!r})")
         return value
 
     parse.__name__ = kind
@@ -184,6 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="particle numbering: hash-grid cell order (the solver's) or lattice order")
     bench.add_argument("--cuda-graph", action="store_true",
                        help="replay the step as a captured CUDA graph (ignored on a CPU)")
+    bench.add_argument("--max-registers", metavar="N", type=_number("int", 16, integer=True, high=255), default=None,
+                       help="CUDA register cap per thread of the neighbour passes (ignored on a CPU)")
     report = commands.add_parser("report", help="regenerate docs/validation.md (from finished studies) or "
                                  "docs/benchmarks.md (from bench JSON files)", formatter_class=fmt)
     report.add_argument("what", nargs="?", choices=("validation", "benchmarks"), default="validation",
@@ -445,7 +449,8 @@ def main(argv: list[str] | None = None) -> int:
             sizes = args.particles_total or default_sizes(wp.get_device(device))
             document = run_bench(device, sizes, args.h_over_dx, args.steps, args.repeats,
                                  log=lambda msg: print(msg, flush=True), formulation=args.formulation,
-                                 particle_order=args.particle_order, cuda_graph=args.cuda_graph)
+                                 particle_order=args.particle_order, cuda_graph=args.cuda_graph,
+                                 max_registers=args.max_registers)
             if args.json:
                 print(write_bench(document, args.json))
             return EXIT_OK

@@ -59,6 +59,22 @@ def _grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
     return tuple(int(d) for d in dims)
 
 
+def neighbour_pass_kernels(numerics, max_registers: int | None = None) -> dict:
+    """The kernels of the three neighbour passes for these numerics; with max_registers, copies
+    compiled with that CUDA register cap (``warpsph bench --max-registers``: fewer registers per
+    thread let more threads share an SM, at the price of spilling to local memory)."""
+    kernels = {
+        "kinematics": kinematics.compute_deformation,
+        "damage": damage.update_damage_and_stress,
+        "momentum": (momentum.compute_acceleration if numerics.momentum_form == "variational"
+                     else momentum.compute_acceleration_collocated),
+    }
+    if max_registers is not None:
+        kernels = {name: wp.kernel(k.func, module="unique", enable_backward=False, cuda_max_registers=max_registers)
+                   for name, k in kernels.items()}
+    return kernels
+
+
 def load_kernels(device) -> None:
     """Compile (or load from Warp's cache) every kernel module used by a step."""
     for module in KERNEL_MODULES:
@@ -68,8 +84,9 @@ def load_kernels(device) -> None:
 class Solver:
     """Runs the pipeline of BAR.md section 3 on a :class:`Model`."""
 
-    def __init__(self, model: Model):
+    def __init__(self, model: Model, max_registers: int | None = None):
         self.model = model
+        self.kernels = neighbour_pass_kernels(model.numerics, max_registers)
         self.device = model.device
         self.fields = Fields(model.particle_count, model.device)
         dims = _grid_dims(model.reference_positions.numpy(), model.numerics.support_radius)
@@ -100,14 +117,14 @@ class Solver:
             with self.phase("neighbours"):
                 self.grid.build(state.positions, model.numerics.support_radius)
         with self.phase("kinematics"):
-            wp.launch(kinematics.compute_deformation, dim=n, device=dev,
+            wp.launch(self.kernels["kinematics"], dim=n, device=dev,
                       inputs=[self.grid.id, where, state.displacements, state.velocities, model.masses,
                               volumes_from, model.material.density, model.kernel, model.numerics.xsph, int(tl)],
                       outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
                                fields.deformation_gradient, fields.strain, fields.equivalent_strain,
                                state.densities, fields.xsph_velocity])
         with self.phase("damage"):
-            wp.launch(damage.update_damage_and_stress, dim=n, device=dev,
+            wp.launch(self.kernels["damage"], dim=n, device=dev,
                       inputs=[self.grid.id, where, model.masses, self.reference_densities if tl else state.densities,
                               fields.shepard_sum, fields.equivalent_strain, fields.strain, fields.deformation_gradient,
                               previous_damage, model.damage_allowed, fields.correction, model.kernel,
@@ -123,7 +140,7 @@ class Solver:
         """Advance state_in by dt [s] into state_out, and evaluate state_out's fields."""
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
         with self.phase("momentum"):
-            wp.launch(momentum.compute_acceleration, dim=n, device=dev,
+            wp.launch(self.kernels["momentum"], dim=n, device=dev,
                       inputs=[self.grid.id, model.reference_positions if self.total_lagrangian else state_in.positions,
                               state_in.positions, model.reference_positions, state_in.velocities, model.masses,
                               self.reference_densities if self.total_lagrangian else state_in.densities,
