@@ -75,7 +75,8 @@ def compute_deformation(
     kernel: KernelParams,
     xsph_coefficient: wp.float32,
     total_lagrangian: wp.int32,
-    # outputs
+    reuse_normalisation: wp.int32,
+    # outputs (shepard_sum, correction and neighbour_count are inputs when reuse_normalisation = 1)
     shepard_sum: wp.array(dtype=wp.float32),
     correction: wp.array(dtype=wp.mat33),
     neighbour_count: wp.array(dtype=wp.int32),
@@ -92,7 +93,9 @@ def compute_deformation(
 
     Updated-Lagrangian (``total_lagrangian`` = 0): positions and densities are the current
     ones, the gradient is du/dx and F = (I - H)^-1. Total-Lagrangian (1): positions are the
-    reference ones and densities rho0, the gradient is du/dX and F = I + H.
+    reference ones and densities rho0, the gradient is du/dX and F = I + H. Its S_i, L_i and
+    neighbour count never change, so after the first evaluation the solver passes
+    ``reuse_normalisation`` = 1: they are read back instead of summed again.
 
     The displacement gradient needs L_i, which needs the whole loop: but
     ``(u_j - u_i) (x) (L_i gradW) = [(u_j - u_i) (x) gradW] L_i^T``, so the loop sums the raw
@@ -102,6 +105,7 @@ def compute_deformation(
     u_i = displacements[i]
     v_i = velocities[i]
     rho_i = densities[i]
+    reuse = reuse_normalisation != 0
     total = wp.float32(0.0)
     moment = wp.mat33(0.0)
     raw_gradient = wp.mat33(0.0)
@@ -118,14 +122,22 @@ def compute_deformation(
             volume_j = masses[j] / rho_j
             w = cubic_spline(r, kernel)
             grad_w = cubic_spline_grad(x_ij, kernel)
-            total += volume_j * w
-            moment += volume_j * wp.outer(grad_w, -x_ij)  # grad W_ij (x) (x_j - x_i)
+            if not reuse:
+                total += volume_j * w
+                moment += volume_j * wp.outer(grad_w, -x_ij)  # grad W_ij (x) (x_j - x_i)
+                if j != i:
+                    count += 1
             raw_gradient += volume_j * wp.outer(displacements[j] - u_i, grad_w)
             smoothing += (2.0 * masses[j] / (rho_i + rho_j)) * w * (velocities[j] - v_i)
-            if j != i:
-                count += 1
 
-    l_i = invert_moment(moment)
+    l_i = wp.mat33(0.0)
+    if reuse:
+        l_i = correction[i]
+    else:
+        l_i = invert_moment(moment)
+        shepard_sum[i] = total
+        correction[i] = l_i
+        neighbour_count[i] = count
     displacement_gradient = raw_gradient * wp.transpose(l_i)
     identity = wp.identity(n=3, dtype=wp.float32)
     f = identity
@@ -137,9 +149,6 @@ def compute_deformation(
             f = wp.inverse(inverse_f)
     e = small_strain(f)
 
-    shepard_sum[i] = total
-    correction[i] = l_i
-    neighbour_count[i] = count
     deformation_gradient[i] = f
     strain[i] = e
     equivalent_strain[i] = tensile_equivalent_strain(e)

@@ -30,7 +30,7 @@ def launch_kinematics(device, x, displacements, total_lagrangian=False):
     wp.launch(compute_deformation, dim=n, device=device,
               inputs=[grid.id, positions, wp.array(np.asarray(displacements, np.float32), dtype=wp.vec3, device=device),
                       wp.zeros(n, dtype=wp.vec3, device=device), masses, densities, DENSITY, kernel_params(SUPPORT),
-                      0.0, int(total_lagrangian)],
+                      0.0, int(total_lagrangian), 0],
               outputs=outputs)
     return (grid, positions, masses, densities), dict(zip(names, outputs))
 

@@ -92,6 +92,7 @@ class Solver:
         dims = _grid_dims(model.reference_positions.numpy(), model.numerics.support_radius)
         self.grid = wp.HashGrid(*dims, device=model.device)
         self.total_lagrangian = model.numerics.formulation == "tlsph"
+        self._reference_normalised = False
         if self.total_lagrangian:
             # neighbours, volumes and gradients of the reference configuration, built once
             self.grid.build(model.reference_positions, model.numerics.support_radius)
@@ -119,10 +120,14 @@ class Solver:
         with self.phase("kinematics"):
             wp.launch(self.kernels["kinematics"], dim=n, device=dev,
                       inputs=[self.grid.id, where, state.displacements, state.velocities, model.masses,
-                              volumes_from, model.material.density, model.kernel, model.numerics.xsph, int(tl)],
+                              volumes_from, model.material.density, model.kernel, model.numerics.xsph, int(tl),
+                              int(tl and self._reference_normalised)],
                       outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
                                fields.deformation_gradient, fields.strain, fields.equivalent_strain,
                                state.densities, fields.xsph_velocity])
+        # total-Lagrangian: the Shepard sums, corrections and neighbour counts just computed are
+        # those of the reference configuration for the whole run; later evaluations reuse them
+        self._reference_normalised = tl
         with self.phase("damage"):
             wp.launch(self.kernels["damage"], dim=n, device=dev,
                       inputs=[self.grid.id, where, model.masses, self.reference_densities if tl else state.densities,
