@@ -17,7 +17,7 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv
 sizes="24321 194568 1556544 8342103"
 step "bench ulsph (cell order)"
 bench 150 --particles-total $sizes --json "$res/bench_cuda.json"
-for cap in 96 80 64; do
+for cap in 80 64 48; do  # the 3, 4 and 5 blocks-of-256-per-SM tiers
   step "bench ulsph, register cap $cap"
   bench 120 --particles-total 1556544 8342103 --max-registers $cap --json "$res/bench_cuda_regs$cap.json"
 done
