@@ -30,7 +30,8 @@ echo "bar exit code $?"
 cp /tmp/bar_cuda/profile.csv "$res/profile_cuda.csv"; cp /tmp/bar_cuda/run.json "$res/run_cuda.json"
 if [ -n "${BEFORE:-}" ]; then
   step "bench before ($BEFORE)"
-  (cd "$BEFORE" && bench 120 --particles-total 24321 8342103 --json "$res/bench_cuda_before.json")
+  (cd "$BEFORE" && bench 120 --particles-total 24321 8342103 --json "$res/bench_cuda_before.json" &&
+   bench 60 --formulation tlsph --particles-total 8342103 --json "$res/bench_cuda_before_tlsph.json")
 fi
 step "bench 100M"
 bench 150 --particles-total 99618816 --steps 4 --repeats 2 --json "$res/bench_cuda_100M.json"
