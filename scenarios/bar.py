@@ -87,12 +87,12 @@ def profile_columns(geometry: BarGeometry, damage, displacement, velocity, strai
             avg(stress_xx)]
 
 
-def simulate_bar(setup: BarSetup, device, frames: int | None = None, on_frame=None):
+def simulate_bar(setup: BarSetup, device, frames: int | None = None, on_frame=None, particle_order: str = "cell"):
     """Run the bar without writing files: (geometry, RunResult). For tests and studies."""
     from warpsph.runner import run
 
     setup.validate()
-    geometry = build_geometry(setup)
+    geometry = build_geometry(setup, particle_order)
     model = build_model(setup, geometry, device)
     result = run(model, setup.resolved_end_time, frames or setup.frames, None, geometry.centre_members,
                  on_frame=on_frame, speed_limit=setup.speed_limit)

@@ -200,3 +200,35 @@ def test_hourglass_control_suppresses_the_zero_energy_mode_in_tlsph(device):
         norms[gamma] = odd_even_norm(setup, geometry, result)
     assert norms[0.0] > 3.0 * norms[1.0]  # measured 4.2x
     assert norms[1.0] < 0.3  # the controlled bar's whole second difference, fronts included
+
+
+def test_cell_order_groups_each_grid_cell_and_keeps_the_lattice_order_inside_it(rng):
+    from warpsph.model import cell_order
+
+    x = rng.uniform(-1.0, 1.0, size=(500, 3))
+    order = cell_order(x, 0.5)
+    cells = np.floor(x[order] / 0.5).astype(int)
+    keys = [tuple(c) for c in cells]
+    runs = [k for n, k in enumerate(keys) if n == 0 or k != keys[n - 1]]
+    assert sorted(order) == list(range(500))  # a permutation
+    assert len(runs) == len(set(keys))  # each cell's particles are contiguous
+    for cell in set(keys):
+        members = order[[k == cell for k in keys]]
+        assert np.all(np.diff(members) > 0)  # given order kept within a cell
+
+
+@pytest.mark.parametrize("device", __import__("conftest").DEVICES)
+def test_particle_numbering_changes_the_bar_only_by_round_off(device):
+    """Cell order (the default) against lattice order on the damaged bar: the neighbour sums run
+    in another order, nothing else changes."""
+    setup = BarSetup(particles=101, layers=3, frames=1, numerics=Numerics(kernel_support="2h"))
+    results = {}
+    for order in ("cell", "lattice"):
+        geometry, result = simulate_bar(setup, device, particle_order=order)
+        assert result.failure is None
+        results[order] = profiles(geometry, result.state, result.fields)
+    assert results["cell"]["damage"].max() > 0.5  # the bar did damage: the test covers the softening
+    for name in ("damage", "u", "v", "strain", "stress"):
+        a, b = results["cell"][name], results["lattice"][name]
+        # float32 sums in another order through the softening branch: measured up to 5e-5 (stress)
+        assert np.abs(a - b).max() <= 1e-3 * np.abs(b).max(), name

@@ -5,6 +5,7 @@
 # the console goes to $OUT/job.log. Run from the repository root with warp importable; the
 # package need not be installed (python -m warpsph from a checkout finds its own kernels).
 #   BEFORE=dir   also benchmark an earlier commit's checkout on the same card (before/after)
+#   CAPS="80 64" register caps to benchmark beside the compiler's choice
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 out=${OUT:-gpu-out}
@@ -15,12 +16,17 @@ step() { tar -C "$out" -cf "$out/results.tar" results; echo "== $(date +%T) $*";
 bench() { timeout "$1" python3 -m warpsph bench --device cuda:0 "${@:2}"; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv
 sizes="24321 194568 1556544 8342103"
-step "bench ulsph (cell order)"
+step "bench ulsph"
 bench 150 --particles-total $sizes --json "$res/bench_cuda.json"
-for cap in 80 64 48; do  # the 3, 4 and 5 blocks-of-256-per-SM tiers
+for cap in ${CAPS:-80 64}; do  # register caps at the 3 and 4 blocks-of-256-per-SM tiers
   step "bench ulsph, register cap $cap"
-  bench 120 --particles-total 1556544 8342103 --max-registers $cap --json "$res/bench_cuda_regs$cap.json"
+  bench 120 --particles-total 24321 8342103 --max-registers $cap --json "$res/bench_cuda_regs$cap.json"
 done
+if [ -n "${BEFORE:-}" ]; then
+  step "bench before ($BEFORE)"
+  (cd "$BEFORE" && bench 120 --particles-total 24321 8342103 --json "$res/bench_cuda_before.json" &&
+   bench 60 --formulation tlsph --particles-total 8342103 --json "$res/bench_cuda_before_tlsph.json")
+fi
 step "bench tlsph"
 bench 100 --formulation tlsph --particles-total 24321 8342103 --json "$res/bench_cuda_tlsph.json"
 step "bar 151"
@@ -28,16 +34,11 @@ rm -rf /tmp/bar_cuda
 timeout 120 python3 -m warpsph scenario bar --particles 151 --device cuda:0 --frames 20 --quiet --out /tmp/bar_cuda
 echo "bar exit code $?"
 cp /tmp/bar_cuda/profile.csv "$res/profile_cuda.csv"; cp /tmp/bar_cuda/run.json "$res/run_cuda.json"
-if [ -n "${BEFORE:-}" ]; then
-  step "bench before ($BEFORE)"
-  (cd "$BEFORE" && bench 120 --particles-total 24321 8342103 --json "$res/bench_cuda_before.json" &&
-   bench 60 --formulation tlsph --particles-total 8342103 --json "$res/bench_cuda_before_tlsph.json")
-fi
-step "bench 100M"
-bench 150 --particles-total 99618816 --steps 4 --repeats 2 --json "$res/bench_cuda_100M.json"
-step "bench h/dx sweep"
-bench 100 --particles-total 1556544 --h-over-dx 1.5 2.0 3.0 3.5 --json "$res/bench_cuda_ratio.json"
 step "tests on cuda:0"
 timeout 200 python3 -m pytest -q -p no:cacheprovider tests/test_spline.py tests/test_correction.py \
   tests/test_damage.py tests/test_momentum.py tests/test_conservation.py tests/test_bar_verification.py 2>&1 | tail -n 5
+step "bench h/dx sweep"
+bench 100 --particles-total 1556544 --h-over-dx 1.5 2.0 3.0 3.5 --json "$res/bench_cuda_ratio.json"
+step "bench 100M"
+bench 150 --particles-total 99618816 --steps 4 --repeats 2 --json "$res/bench_cuda_100M.json"
 step done

@@ -317,8 +317,17 @@ def benchmark_markdown(results: Path) -> str:
     for path in sorted(results.glob("bench_*.json")):
         doc = json.loads(path.read_text())
         limits = doc.get("limits")
+        setting = [doc.get("formulation", "ulsph"), f"{doc.get('particle_order', 'lattice')} order"]
+        if doc.get("cuda_graph"):
+            setting.append("CUDA graph")
+        if doc.get("max_registers"):
+            setting.append(f"register cap {doc['max_registers']}")
         lines += [f"## `{path.name}`: {doc['device_name']} ({doc['device']}), host {doc['host_cpu']}, "
-                  f"Warp {doc['warp_version']}, {doc.get('formulation', 'ulsph')}", ""]
+                  f"Warp {doc['warp_version']}, {', '.join(setting)}", ""]
+        resources = doc["rows"][0].get("kernel_resources") if doc["rows"] else None
+        if resources:
+            lines += ["Registers (local memory) per thread: " + ", ".join(
+                f"{name} {r['register_count']} ({r['local_memory_size']} B)" for name, r in resources.items()) + ".", ""]
         if limits:
             lines += [f"Measured: copy bandwidth {limits['copy_bandwidth_bytes_per_s'] / 1e9:.1f} GB/s, float32 "
                       f"{limits['fp32_flops_per_s'] / 1e9:.1f} GFLOP/s.", ""]
@@ -331,7 +340,8 @@ def benchmark_markdown(results: Path) -> str:
             cells = [f"{row['particles']:,}", row["bar"], f"{row['support_over_dx']:g}",
                      f"{row['neighbours_per_particle']:.1f}", f"{row['time_per_step_s'] * 1e3:.3f}",
                      f"{row['particle_steps_per_s']:.3g}", f"{row['neighbour_pairs_per_s']:.3g}",
-                     f"{row['device_memory_per_particle_bytes']:.0f}"]
+                     f"{row['device_memory_per_particle_bytes']:.0f}" if row["device_memory_per_particle_bytes"] > 0
+                     else "n/a"]
             cells += [f"{row['phase_time_per_step_s'][p] * 1e3:.3f}" for p in doc["phases"]]
             if limits and "step_bytes" in row:
                 memory, compute = _floors(row, limits)
