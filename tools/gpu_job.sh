@@ -6,6 +6,7 @@
 # package need not be installed (python -m warpsph from a checkout finds its own kernels).
 #   BEFORE=dir   also benchmark an earlier commit's checkout on the same card (before/after)
 #   CAPS="80 64" register caps to benchmark beside the compiler's choice
+#   QUICK=1      only 24k and 8.3M particles, no default bar, no h/dx sweep, no 100M (a short lease)
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 out=${OUT:-gpu-out}
@@ -16,12 +17,9 @@ step() { tar -C "$out" -cf "$out/results.tar" results; echo "== $(date +%T) $*";
 bench() { timeout "$1" python3 -m warpsph bench --device cuda:0 "${@:2}"; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv
 sizes="24321 194568 1556544 8342103"
+[ -n "${QUICK:-}" ] && sizes="24321 8342103"
 step "bench ulsph"
 bench 150 --particles-total $sizes --json "$res/bench_cuda.json"
-for cap in ${CAPS:-80 64}; do  # register caps at the 3 and 4 blocks-of-256-per-SM tiers
-  step "bench ulsph, register cap $cap"
-  bench 120 --particles-total 24321 8342103 --max-registers $cap --json "$res/bench_cuda_regs$cap.json"
-done
 if [ -n "${BEFORE:-}" ]; then
   step "bench before ($BEFORE)"
   (cd "$BEFORE" && bench 120 --particles-total 24321 8342103 --json "$res/bench_cuda_before.json" &&
@@ -29,14 +27,21 @@ if [ -n "${BEFORE:-}" ]; then
 fi
 step "bench tlsph"
 bench 100 --formulation tlsph --particles-total 24321 8342103 --json "$res/bench_cuda_tlsph.json"
+for cap in ${CAPS:-80 64}; do  # register caps at the 3 and 4 blocks-of-256-per-SM tiers
+  step "bench ulsph, register cap $cap"
+  bench 120 --particles-total 24321 8342103 --max-registers $cap --json "$res/bench_cuda_regs$cap.json"
+done
+if [ -z "${QUICK:-}" ]; then
 step "bar 151"
 rm -rf /tmp/bar_cuda
 timeout 120 python3 -m warpsph scenario bar --particles 151 --device cuda:0 --frames 20 --quiet --out /tmp/bar_cuda
 echo "bar exit code $?"
 cp /tmp/bar_cuda/profile.csv "$res/profile_cuda.csv"; cp /tmp/bar_cuda/run.json "$res/run_cuda.json"
+fi
 step "tests on cuda:0"
 timeout 200 python3 -m pytest -q -p no:cacheprovider tests/test_spline.py tests/test_correction.py \
   tests/test_damage.py tests/test_momentum.py tests/test_conservation.py tests/test_bar_verification.py 2>&1 | tail -n 5
+[ -n "${QUICK:-}" ] && { step done; exit 0; }
 step "bench h/dx sweep"
 bench 100 --particles-total 1556544 --h-over-dx 1.5 2.0 3.0 3.5 --json "$res/bench_cuda_ratio.json"
 step "bench 100M"
