@@ -28,12 +28,13 @@ import warp as wp
 
 import warpsph.kernels.damage as damage
 import warpsph.kernels.diagnostics as diagnostics
+import warpsph.kernels.fpenv as fpenv
 import warpsph.kernels.integration as integration
 import warpsph.kernels.kinematics as kinematics
 import warpsph.kernels.momentum as momentum
 from warpsph.model import Fields, Model, State
 
-KERNEL_MODULES = (kinematics, damage, momentum, integration, diagnostics)
+KERNEL_MODULES = (kinematics, damage, momentum, integration, diagnostics, fpenv)
 
 
 class InstabilityError(RuntimeError):
@@ -87,6 +88,9 @@ class Solver:
     def __init__(self, model: Model, max_registers: int | None = None):
         self.model = model
         self.kernels = neighbour_pass_kernels(model.numerics, max_registers)
+        if model.device.is_cpu:
+            # subnormal floats ahead of the wave fronts cost the CPU 1.6x (kernels/fpenv.py)
+            wp.launch(fpenv.flush_subnormals_to_zero, dim=1, device=model.device)
         self.device = model.device
         self.fields = Fields(model.particle_count, model.device)
         dims = _grid_dims(model.reference_positions.numpy(), model.numerics.support_radius)
