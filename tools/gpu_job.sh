@@ -22,11 +22,19 @@ step "bench ulsph"
 bench 150 --particles-total $sizes --json "$res/bench_cuda.json"
 if [ -n "${BEFORE:-}" ]; then
   step "bench before ($BEFORE)"
-  (cd "$BEFORE" && bench 120 --particles-total 24321 8342103 --json "$res/bench_cuda_before.json" &&
-   bench 60 --formulation tlsph --particles-total 8342103 --json "$res/bench_cuda_before_tlsph.json")
+  (cd "$BEFORE" && bench 120 --particles-total 24321 8342103 --json "$res/bench_cuda_before.json")
 fi
 step "bench tlsph"
 bench 100 --formulation tlsph --particles-total 24321 8342103 --json "$res/bench_cuda_tlsph.json"
+if [ -n "${QUICK:-}" ]; then
+  step "tests on cuda:0"
+  timeout 200 python3 -m pytest -q -p no:cacheprovider tests/test_momentum.py tests/test_conservation.py \
+    tests/test_bar_verification.py 2>&1 | tail -n 5
+fi
+if [ -n "${BEFORE:-}" ]; then
+  step "bench before, tlsph ($BEFORE)"
+  (cd "$BEFORE" && bench 60 --formulation tlsph --particles-total 8342103 --json "$res/bench_cuda_before_tlsph.json")
+fi
 for cap in ${CAPS:-80 64}; do  # register caps at the 3 and 4 blocks-of-256-per-SM tiers
   step "bench ulsph, register cap $cap"
   bench 120 --particles-total 24321 8342103 --max-registers $cap --json "$res/bench_cuda_regs$cap.json"
@@ -38,10 +46,10 @@ timeout 120 python3 -m warpsph scenario bar --particles 151 --device cuda:0 --fr
 echo "bar exit code $?"
 cp /tmp/bar_cuda/profile.csv "$res/profile_cuda.csv"; cp /tmp/bar_cuda/run.json "$res/run_cuda.json"
 fi
+[ -n "${QUICK:-}" ] && { step done; exit 0; }
 step "tests on cuda:0"
 timeout 200 python3 -m pytest -q -p no:cacheprovider tests/test_spline.py tests/test_correction.py \
   tests/test_damage.py tests/test_momentum.py tests/test_conservation.py tests/test_bar_verification.py 2>&1 | tail -n 5
-[ -n "${QUICK:-}" ] && { step done; exit 0; }
 step "bench h/dx sweep"
 bench 100 --particles-total 1556544 --h-over-dx 1.5 2.0 3.0 3.5 --json "$res/bench_cuda_ratio.json"
 step "bench 100M"
