@@ -28,7 +28,7 @@ step "bench tlsph"
 bench 100 --formulation tlsph --particles-total 24321 8342103 --json "$res/bench_cuda_tlsph.json"
 if [ -n "${QUICK:-}" ]; then
   step "tests on cuda:0"
-  timeout 200 python3 -m pytest -q -p no:cacheprovider tests/test_momentum.py tests/test_conservation.py \
+  timeout 200 python3 -m pytest -q -p no:cacheprovider -k cuda tests/test_momentum.py tests/test_conservation.py \
     tests/test_bar_verification.py 2>&1 | tail -n 5
 fi
 if [ -n "${BEFORE:-}" ]; then
