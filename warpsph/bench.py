@@ -163,12 +163,14 @@ def _timed_steps(solver: Solver, state, spare, dt: float, steps: int, graph):
 
 def bench_case(particles_total: int, support_over_dx: float, device: str, steps: int, repeats: int,
                warmup: int = 4, formulation: str = "ulsph", particle_order: str = "cell",
-               cuda_graph: bool = False, max_registers: int | None = None) -> dict:
+               cuda_graph: bool = False, max_registers: int | None = None, keep_subnormals: bool = False) -> dict:
     """Time one bar size on one device; returns one row of the results.
 
     particle_order: "cell" (the solver's numbering) or "lattice" (to measure what ordering buys).
     cuda_graph: replay the step as a captured CUDA graph of two steps (no per-launch host cost).
     max_registers: CUDA register cap of the neighbour-pass kernels (None: the compiler's choice).
+    keep_subnormals: leave the CPU's subnormal arithmetic on (kernels/fpenv.py; it is only
+    switched on, never off, so use a fresh process).
     """
     setup = bar_for(particles_total, support_over_dx, formulation)
     setup.validate()
@@ -178,7 +180,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     in_use_before = _device_bytes_in_use(dev)
     geometry = build_geometry(setup, particle_order)
     model = build_model(setup, geometry, dev)
-    solver = Solver(model, max_registers if dev.is_cuda else None)
+    solver = Solver(model, max_registers if dev.is_cuda else None, flush_subnormals=not keep_subnormals)
     state, spare = model.state(), model.state()
     solver.initialise(state)
     dt = setup.time_step_cfl
@@ -223,6 +225,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
         "particle_order": particle_order,
         "cuda_graph": graph is not None,
         "max_registers": max_registers if dev.is_cuda else None,
+        "subnormals_flushed": dev.is_cpu and not keep_subnormals,
         "kernel_resources": _kernel_resources(solver, dev),
         "neighbours_per_particle": neighbours,
         "time_per_step_s": per_step,
@@ -240,7 +243,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
 
 def run_bench(device: str, particles_totals: list[int], ratios: list[float], steps: int, repeats: int,
               log=print, formulation: str = "ulsph", particle_order: str = "cell", cuda_graph: bool = False,
-              max_registers: int | None = None) -> dict:
+              max_registers: int | None = None, keep_subnormals: bool = False) -> dict:
     """Every (size, ratio) pair on one device; returns the JSON document."""
     dev = wp.get_device(device)
     load_kernels(dev)
@@ -253,7 +256,8 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
     for total in particles_totals:
         for ratio in ratios:
             row = bench_case(total, ratio, device, steps, repeats, formulation=formulation,
-                             particle_order=particle_order, cuda_graph=cuda_graph, max_registers=max_registers)
+                             particle_order=particle_order, cuda_graph=cuda_graph, max_registers=max_registers,
+                             keep_subnormals=keep_subnormals)
             rows.append(row)
             share = row["phase_time_per_step_s"]
             log(f"{row['particles']:>11} {row['bar']:>17} {ratio:>5.3g} {row['neighbours_per_particle']:>6.1f} "
@@ -271,6 +275,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         "particle_order": particle_order,
         "cuda_graph": cuda_graph and dev.is_cuda,
         "max_registers": max_registers if dev.is_cuda else None,
+        "subnormals_flushed": dev.is_cpu and not keep_subnormals,
         "limits": limits,
         "phases": list(PHASES),
         "rows": rows,
@@ -320,6 +325,8 @@ def benchmark_markdown(results: Path) -> str:
         setting = [doc.get("formulation", "ulsph"), f"{doc.get('particle_order', 'lattice')} order"]
         if doc.get("cuda_graph"):
             setting.append("CUDA graph")
+        if doc["device"] == "cpu" and not doc.get("subnormals_flushed"):
+            setting.append("subnormals kept")
         if doc.get("max_registers"):
             setting.append(f"register cap {doc['max_registers']}")
         lines += [f"## `{path.name}`: {doc['device_name']} ({doc['device']}), host {doc['host_cpu']}, "

@@ -85,10 +85,10 @@ def load_kernels(device) -> None:
 class Solver:
     """Runs the pipeline of BAR.md section 3 on a :class:`Model`."""
 
-    def __init__(self, model: Model, max_registers: int | None = None):
+    def __init__(self, model: Model, max_registers: int | None = None, flush_subnormals: bool = True):
         self.model = model
         self.kernels = neighbour_pass_kernels(model.numerics, max_registers)
-        if model.device.is_cpu:
+        if model.device.is_cpu and flush_subnormals:
             # subnormal floats ahead of the wave fronts cost the CPU 1.6x (kernels/fpenv.py)
             wp.launch(fpenv.flush_subnormals_to_zero, dim=1, device=model.device)
         self.device = model.device
