@@ -35,6 +35,10 @@ if [ -n "${BEFORE:-}" ]; then
   step "bench before, tlsph ($BEFORE)"
   (cd "$BEFORE" && bench 60 --formulation tlsph --particles-total 8342103 --json "$res/bench_cuda_before_tlsph.json")
 fi
+for threads in 64 128; do  # smaller blocks spread the 24k bar over every SM
+  step "bench ulsph, $threads threads per block"
+  bench 100 --particles-total 24321 1556544 --block-dim $threads --json "$res/bench_cuda_block$threads.json"
+done
 for cap in ${CAPS:-80 64}; do  # register caps at the 3 and 4 blocks-of-256-per-SM tiers
   step "bench ulsph, register cap $cap"
   bench 120 --particles-total 24321 8342103 --max-registers $cap --json "$res/bench_cuda_regs$cap.json"

@@ -146,7 +146,8 @@ def _kernel_resources(solver: Solver, device) -> dict | None:
     """Registers and local memory per thread of each neighbour-pass kernel as compiled (CUDA)."""
     if not device.is_cuda:
         return None
-    return {name: wp.get_cuda_kernel_properties(kernel, device) for name, kernel in solver.kernels.items()}
+    return {name: wp.get_cuda_kernel_properties(kernel, device, block_dim=solver.block_dim)
+            for name, kernel in solver.kernels.items()}
 
 
 def _timed_steps(solver: Solver, state, spare, dt: float, steps: int, graph):
@@ -163,12 +164,14 @@ def _timed_steps(solver: Solver, state, spare, dt: float, steps: int, graph):
 
 def bench_case(particles_total: int, support_over_dx: float, device: str, steps: int, repeats: int,
                warmup: int = 4, formulation: str = "ulsph", particle_order: str = "cell",
-               cuda_graph: bool = False, max_registers: int | None = None, keep_subnormals: bool = False) -> dict:
+               cuda_graph: bool = False, max_registers: int | None = None, keep_subnormals: bool = False,
+               block_dim: int | None = None) -> dict:
     """Time one bar size on one device; returns one row of the results.
 
     particle_order: "cell" (the solver's numbering) or "lattice" (to measure what ordering buys).
     cuda_graph: replay the step as a captured CUDA graph of two steps (no per-launch host cost).
     max_registers: CUDA register cap of the neighbour-pass kernels (None: the compiler's choice).
+    block_dim: CUDA threads per block of the neighbour passes (None: Warp's 256).
     keep_subnormals: leave the CPU's subnormal arithmetic on (kernels/fpenv.py; it is only
     switched on, never off, so use a fresh process).
     """
@@ -180,7 +183,8 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     in_use_before = _device_bytes_in_use(dev)
     geometry = build_geometry(setup, particle_order)
     model = build_model(setup, geometry, dev)
-    solver = Solver(model, max_registers if dev.is_cuda else None, flush_subnormals=not keep_subnormals)
+    solver = Solver(model, max_registers if dev.is_cuda else None, flush_subnormals=not keep_subnormals,
+                    block_dim=block_dim if dev.is_cuda else None)
     state, spare = model.state(), model.state()
     solver.initialise(state)
     dt = setup.time_step_cfl
@@ -226,6 +230,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
         "cuda_graph": graph is not None,
         "max_registers": max_registers if dev.is_cuda else None,
         "subnormals_flushed": dev.is_cpu and not keep_subnormals,
+        "block_dim": block_dim if dev.is_cuda else None,
         "kernel_resources": _kernel_resources(solver, dev),
         "neighbours_per_particle": neighbours,
         "time_per_step_s": per_step,
@@ -243,7 +248,8 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
 
 def run_bench(device: str, particles_totals: list[int], ratios: list[float], steps: int, repeats: int,
               log=print, formulation: str = "ulsph", particle_order: str = "cell", cuda_graph: bool = False,
-              max_registers: int | None = None, keep_subnormals: bool = False) -> dict:
+              max_registers: int | None = None, keep_subnormals: bool = False,
+              block_dim: int | None = None) -> dict:
     """Every (size, ratio) pair on one device; returns the JSON document."""
     dev = wp.get_device(device)
     load_kernels(dev)
@@ -257,7 +263,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         for ratio in ratios:
             row = bench_case(total, ratio, device, steps, repeats, formulation=formulation,
                              particle_order=particle_order, cuda_graph=cuda_graph, max_registers=max_registers,
-                             keep_subnormals=keep_subnormals)
+                             keep_subnormals=keep_subnormals, block_dim=block_dim)
             rows.append(row)
             share = row["phase_time_per_step_s"]
             log(f"{row['particles']:>11} {row['bar']:>17} {ratio:>5.3g} {row['neighbours_per_particle']:>6.1f} "
@@ -276,6 +282,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         "cuda_graph": cuda_graph and dev.is_cuda,
         "max_registers": max_registers if dev.is_cuda else None,
         "subnormals_flushed": dev.is_cpu and not keep_subnormals,
+        "block_dim": block_dim if dev.is_cuda else None,
         "limits": limits,
         "phases": list(PHASES),
         "rows": rows,
@@ -327,6 +334,8 @@ def benchmark_markdown(results: Path) -> str:
             setting.append("CUDA graph")
         if doc["device"] == "cpu" and not doc.get("subnormals_flushed"):
             setting.append("subnormals kept")
+        if doc.get("block_dim"):
+            setting.append(f"{doc['block_dim']} threads per block")
         if doc.get("max_registers"):
             setting.append(f"register cap {doc['max_registers']}")
         lines += [f"## `{path.name}`: {doc['device_name']} ({doc['device']}), host {doc['host_cpu']}, "

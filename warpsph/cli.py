@@ -188,6 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="replay the step as a captured CUDA graph (ignored on a CPU)")
     bench.add_argument("--max-registers", metavar="N", type=_number("int", 16, integer=True, high=255), default=None,
                        help="CUDA register cap per thread of the neighbour passes (ignored on a CPU)")
+    bench.add_argument("--block-dim", metavar="T", type=_number("int", 0, integer=True, high=1024), default=None,
+                       help="CUDA threads per block of the neighbour passes (default: Warp's 256; ignored on a CPU)")
     bench.add_argument("--keep-subnormals", action="store_true",
                        help="CPU: leave subnormal-float arithmetic on, to measure what flushing them buys")
     report = commands.add_parser("report", help="regenerate docs/validation.md (from finished studies) or "
@@ -452,7 +454,8 @@ def main(argv: list[str] | None = None) -> int:
             document = run_bench(device, sizes, args.h_over_dx, args.steps, args.repeats,
                                  log=lambda msg: print(msg, flush=True), formulation=args.formulation,
                                  particle_order=args.particle_order, cuda_graph=args.cuda_graph,
-                                 max_registers=args.max_registers, keep_subnormals=args.keep_subnormals)
+                                 max_registers=args.max_registers, keep_subnormals=args.keep_subnormals,
+                                 block_dim=args.block_dim)
             if args.json:
                 print(write_bench(document, args.json))
             return EXIT_OK

@@ -85,8 +85,12 @@ def load_kernels(device) -> None:
 class Solver:
     """Runs the pipeline of BAR.md section 3 on a :class:`Model`."""
 
-    def __init__(self, model: Model, max_registers: int | None = None, flush_subnormals: bool = True):
+    def __init__(self, model: Model, max_registers: int | None = None, flush_subnormals: bool = True,
+                 block_dim: int | None = None):
         self.model = model
+        self.block_dim = block_dim
+        """CUDA threads per block of the neighbour passes (None: Warp's 256). A small bar fills
+        more SMs with smaller blocks: 24k particles are 95 blocks of 256 on a 132-SM card."""
         self.kernels = neighbour_pass_kernels(model.numerics, max_registers)
         if model.device.is_cpu and flush_subnormals:
             # subnormal floats ahead of the wave fronts cost the CPU 1.6x (kernels/fpenv.py)
@@ -122,7 +126,7 @@ class Solver:
             with self.phase("neighbours"):
                 self.grid.build(state.positions, model.numerics.support_radius)
         with self.phase("kinematics"):
-            wp.launch(self.kernels["kinematics"], dim=n, device=dev,
+            wp.launch(self.kernels["kinematics"], dim=n, device=dev, block_dim=self.block_dim,
                       inputs=[self.grid.id, where, state.displacements, state.velocities, model.masses,
                               volumes_from, model.material.density, model.kernel, model.numerics.xsph, int(tl),
                               int(tl and self._reference_normalised)],
@@ -133,7 +137,7 @@ class Solver:
         # those of the reference configuration for the whole run; later evaluations reuse them
         self._reference_normalised = tl
         with self.phase("damage"):
-            wp.launch(self.kernels["damage"], dim=n, device=dev,
+            wp.launch(self.kernels["damage"], dim=n, device=dev, block_dim=self.block_dim,
                       inputs=[self.grid.id, where, model.masses, self.reference_densities if tl else state.densities,
                               fields.shepard_sum, fields.equivalent_strain, fields.strain, fields.deformation_gradient,
                               previous_damage, model.damage_allowed, fields.correction, model.kernel,
@@ -149,7 +153,7 @@ class Solver:
         """Advance state_in by dt [s] into state_out, and evaluate state_out's fields."""
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
         with self.phase("momentum"):
-            wp.launch(self.kernels["momentum"], dim=n, device=dev,
+            wp.launch(self.kernels["momentum"], dim=n, device=dev, block_dim=self.block_dim,
                       inputs=[self.grid.id, model.reference_positions if self.total_lagrangian else state_in.positions,
                               state_in.positions, model.reference_positions, state_in.velocities, model.masses,
                               self.reference_densities if self.total_lagrangian else state_in.densities,
