@@ -87,13 +87,16 @@ class Solver:
 
     def __init__(self, model: Model, max_registers: int | None = None, flush_subnormals: bool = True,
                  block_dim: int | None = None):
+        """max_registers: CUDA register cap of the neighbour passes (None: the compiler's choice).
+        flush_subnormals: on a CPU, flush subnormal floats to zero in this thread (kernels/fpenv.py).
+        block_dim: CUDA threads per block of the neighbour passes (None: Warp's 256); a small bar
+        fills more SMs with smaller blocks (24k particles are 95 blocks of 256 on a 132-SM card).
+        The defaults are what the solver runs with; the others exist for ``warpsph bench``."""
         self.model = model
         self.block_dim = block_dim
-        """CUDA threads per block of the neighbour passes (None: Warp's 256). A small bar fills
-        more SMs with smaller blocks: 24k particles are 95 blocks of 256 on a 132-SM card."""
         self.kernels = neighbour_pass_kernels(model.numerics, max_registers)
         if model.device.is_cpu and flush_subnormals:
-            # subnormal floats ahead of the wave fronts cost the CPU 1.6x (kernels/fpenv.py)
+            # subnormal floats ahead of the wave fronts made the CPU step 1.4-1.7x slower (kernels/fpenv.py)
             wp.launch(fpenv.flush_subnormals_to_zero, dim=1, device=model.device)
         self.device = model.device
         self.fields = Fields(model.particle_count, model.device)
