@@ -72,15 +72,18 @@ def plot_bar_run(run_dir: Path, output: Path) -> Path:
                  fontsize=10)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        save_figure(fig, output, dpi=110)
-    finally:
-        plt.close(fig)
+    save_figure(fig, output, dpi=110)
     return output
 
 
 def save_figure(fig, path: Path, dpi: int) -> None:
-    """Save a matplotlib figure as PNG whole or not at all (temporary name, then rename)."""
+    """Save a matplotlib figure as PNG whole or not at all (temporary name, then rename), and
+    close it, also when saving fails."""
+    import matplotlib.pyplot as plt
+
     from warpsph.output import atomic_write
 
-    atomic_write(Path(path), lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
+    try:
+        atomic_write(Path(path), lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
+    finally:
+        plt.close(fig)

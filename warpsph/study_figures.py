@@ -70,10 +70,7 @@ def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path)
     a_d.legend(fontsize=8)
     a_ss.legend(fontsize=8)
     fig.suptitle(f"{title}  (profiles at t = {first.parameters['end_time'] * 1e6:.3g} us)", fontsize=11)
-    try:
-        save_figure(fig, path, dpi=100)
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=100)
     return path
 
 
@@ -90,10 +87,7 @@ def energy_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path) 
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(f"{title}: energy balance (dissipated = work - kinetic - elastic)", fontsize=11)
-    try:
-        save_figure(fig, path, dpi=100)
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=100)
     return path
 
 
@@ -163,8 +157,5 @@ def formulation_columns_figure(columns: list[tuple[str, list[tuple[str, BarRun, 
             ax.grid(alpha=0.3)
         a_d.legend(fontsize=8)
     fig.suptitle(title, fontsize=11)
-    try:
-        save_figure(fig, path, dpi=100)
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=100)
     return path
