@@ -20,6 +20,7 @@ from warpsph.kernels.spline import KernelParams, cubic_spline
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
 
+
 DAMAGE_NONE = wp.constant(0)
 DAMAGE_MODEL_1 = wp.constant(1)
 DAMAGE_MODEL_2 = wp.constant(2)

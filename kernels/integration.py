@@ -11,6 +11,7 @@ import warp as wp
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
 
+
 @wp.kernel
 def integrate_particles(
     positions: wp.array(dtype=wp.vec3),

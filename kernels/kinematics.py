@@ -15,6 +15,7 @@ from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
 
+
 MIN_JACOBIAN = wp.constant(1.0e-3)
 """det(I - H) below this means an inverted or torn neighbourhood; F is then left at I."""
 

@@ -51,6 +51,7 @@ from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
 
+
 MOMENTUM_DIFFERENCE = wp.constant(0)
 MOMENTUM_SYMMETRIC = wp.constant(1)
 MOMENTUM_VARIATIONAL = wp.constant(2)
