@@ -15,6 +15,7 @@ Damage is irreversible (D never decreases) and only tension drives it.
 
 import warp as wp
 
+from warpsph.kernels.neighbours import Neighbours
 from warpsph.kernels.spline import KernelParams, cubic_spline
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
@@ -111,7 +112,7 @@ def evaluate_damage_law(
 
 @wp.kernel
 def update_damage_and_stress(
-    grid: wp.uint64,
+    neighbours: Neighbours,
     positions: wp.array(dtype=wp.vec3),
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
@@ -141,9 +142,19 @@ def update_damage_and_stress(
     i = wp.tid()
     x_i = positions[i]
     average = wp.float32(0.0)
-    query = wp.hash_grid_query(grid, x_i, kernel.support_radius)
+    listed = neighbours.count[i]
+    from_table = listed > 0 and listed <= neighbours.table.shape[0]
+    query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
+    k = int(0)
     j = int(0)
-    while wp.hash_grid_query_next(query, j):
+    while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
+        if from_table:
+            if k == listed:
+                break
+            j = neighbours.table[k, i]
+            k += 1
+        elif not wp.hash_grid_query_next(query, j):
+            break
         r = wp.length(x_i - positions[j])
         if r < kernel.support_radius:
             average += (masses[j] / densities[j]) * equivalent_strain[j] * cubic_spline(r, kernel)

@@ -10,6 +10,7 @@ Displacements are carried as their own field (not x - X) to keep float32 digits 
 import warp as wp
 
 from warpsph.kernels.correction import invert_moment
+from warpsph.kernels.neighbours import Neighbours
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
@@ -66,7 +67,7 @@ def tensile_equivalent_strain(strain: wp.mat33):
 
 @wp.kernel
 def compute_deformation(
-    grid: wp.uint64,
+    neighbours: Neighbours,
     positions: wp.array(dtype=wp.vec3),
     displacements: wp.array(dtype=wp.vec3),
     velocities: wp.array(dtype=wp.vec3),
@@ -113,9 +114,19 @@ def compute_deformation(
     smoothing = wp.vec3(0.0)
     count = int(0)
 
-    query = wp.hash_grid_query(grid, x_i, kernel.support_radius)
+    listed = neighbours.count[i]
+    from_table = listed > 0 and listed <= neighbours.table.shape[0]
+    query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
+    k = int(0)
     j = int(0)
-    while wp.hash_grid_query_next(query, j):
+    while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
+        if from_table:
+            if k == listed:
+                break
+            j = neighbours.table[k, i]
+            k += 1
+        elif not wp.hash_grid_query_next(query, j):
+            break
         x_ij = x_i - positions[j]
         r = wp.length(x_ij)
         if r < kernel.support_radius:

@@ -46,6 +46,7 @@ is pairwise antisymmetric (momentum is conserved) and scaled by the same remaini
 import warp as wp
 
 from warpsph.kernels.damage import DamageParams, stiffness_ratio
+from warpsph.kernels.neighbours import Neighbours
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
@@ -111,7 +112,7 @@ def pair_stabilisation(
 
 @wp.kernel
 def compute_acceleration(
-    grid: wp.uint64,
+    neighbours: Neighbours,
     positions: wp.array(dtype=wp.vec3),
     current_positions: wp.array(dtype=wp.vec3),
     reference_positions: wp.array(dtype=wp.vec3),
@@ -151,9 +152,19 @@ def compute_acceleration(
     neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
     total = wp.vec3(0.0)
 
-    query = wp.hash_grid_query(grid, x_i, h)
+    listed = neighbours.count[i]
+    from_table = listed > 0 and listed <= neighbours.table.shape[0]
+    query = wp.hash_grid_query(neighbours.grid, x_i, h)
+    k = int(0)
     j = int(0)
-    while wp.hash_grid_query_next(query, j):
+    while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
+        if from_table:
+            if k == listed:
+                break
+            j = neighbours.table[k, i]
+            k += 1
+        elif not wp.hash_grid_query_next(query, j):
+            break
         x_ij = x_i - positions[j]
         r = wp.length(x_ij)
         if r < h and j != i:
@@ -173,7 +184,7 @@ def compute_acceleration(
 
 @wp.kernel
 def compute_acceleration_collocated(
-    grid: wp.uint64,
+    neighbours: Neighbours,
     positions: wp.array(dtype=wp.vec3),
     current_positions: wp.array(dtype=wp.vec3),
     reference_positions: wp.array(dtype=wp.vec3),
@@ -209,9 +220,19 @@ def compute_acceleration_collocated(
     neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
     total = wp.vec3(0.0)
 
-    query = wp.hash_grid_query(grid, x_i, h)
+    listed = neighbours.count[i]
+    from_table = listed > 0 and listed <= neighbours.table.shape[0]
+    query = wp.hash_grid_query(neighbours.grid, x_i, h)
+    k = int(0)
     j = int(0)
-    while wp.hash_grid_query_next(query, j):
+    while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
+        if from_table:
+            if k == listed:
+                break
+            j = neighbours.table[k, i]
+            k += 1
+        elif not wp.hash_grid_query_next(query, j):
+            break
         x_ij = x_i - positions[j]
         r = wp.length(x_ij)
         if r < h and j != i:

@@ -8,6 +8,7 @@ from conftest import jittered_lattice
 from reference import shepard_and_correction
 from warpsph.kernels.kinematics import compute_deformation
 from warpsph.model import kernel_params
+from warpsph.neighbours import NeighbourSearch
 
 SPACING = 1.0e-3
 SUPPORT = 2.1 * SPACING
@@ -15,31 +16,30 @@ DENSITY = 1550.0
 
 
 def launch_kinematics(device, x, displacements, total_lagrangian=False):
-    """The solver's kinematics pass on positions x [m] with displacements u [m]: (grid, device
-    inputs, host outputs by name)."""
+    """The solver's kinematics pass on positions x [m] with displacements u [m]: (neighbour
+    search, device inputs, host outputs by name)."""
     n = x.shape[0]
     positions = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
     masses = wp.full(n, DENSITY * SPACING**3, dtype=wp.float32, device=device)
     densities = wp.full(n, DENSITY, dtype=wp.float32, device=device)
-    grid = wp.HashGrid(16, 16, 16, device=device)
-    grid.build(positions, SUPPORT)
+    search = NeighbourSearch(positions, SUPPORT)
     names = ["shepard_sum", "correction", "neighbour_count", "deformation_gradient", "strain", "equivalent_strain",
              "density", "xsph"]
     dtypes = [wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3]
     outputs = [wp.zeros(n, dtype=t, device=device) for t in dtypes]
     wp.launch(compute_deformation, dim=n, device=device,
-              inputs=[grid.id, positions, wp.array(np.asarray(displacements, np.float32), dtype=wp.vec3, device=device),
+              inputs=[search.neighbours, positions, wp.array(np.asarray(displacements, np.float32), dtype=wp.vec3, device=device),
                       wp.zeros(n, dtype=wp.vec3, device=device), masses, densities, DENSITY, kernel_params(SUPPORT),
                       0.0, int(total_lagrangian), 0],
               outputs=outputs)
-    return (grid, positions, masses, densities), dict(zip(names, outputs))
+    return (search, positions, masses, densities), dict(zip(names, outputs))
 
 
 def launch_correction(device, x):
     """Shepard sums, correction matrices and neighbour counts of particles at rest, with the
     device inputs the other passes' tests reuse."""
-    (grid, positions, masses, densities), out = launch_kinematics(device, x, np.zeros_like(x))
-    return grid, positions, masses, densities, out["shepard_sum"], out["correction"], out["neighbour_count"]
+    (search, positions, masses, densities), out = launch_kinematics(device, x, np.zeros_like(x))
+    return search, positions, masses, densities, out["shepard_sum"], out["correction"], out["neighbour_count"]
 
 
 def test_shepard_and_correction_match_reference(device, rng):

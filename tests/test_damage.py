@@ -80,7 +80,7 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
     from warpsph.model import kernel_params, material_params
 
     n = x.shape[0]
-    grid, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
+    search, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
     outputs = [wp.zeros(n, dtype=wp.float32, device=device), wp.zeros(n, dtype=wp.float32, device=device),
                wp.zeros(n, dtype=wp.mat33, device=device), wp.zeros(n, dtype=wp.mat33, device=device),
                wp.zeros(n, dtype=wp.mat33, device=device)]
@@ -89,7 +89,7 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
         return wp.array(np.asarray(a, np.float32 if dtype != wp.int32 else np.int32), dtype=dtype, device=device)
 
     wp.launch(update_damage_and_stress, dim=n, device=device,
-              inputs=[grid.id, positions, masses, densities, shepard, arr(equivalent, wp.float32),
+              inputs=[search.neighbours, positions, masses, densities, shepard, arr(equivalent, wp.float32),
                       arr(strain, wp.mat33), arr(deformation, wp.mat33), arr(old_damage, wp.float32),
                       arr(allowed, wp.int32), correction, kernel_params(SUPPORT), material_params(material),
                       damage_params(material, model), 0],

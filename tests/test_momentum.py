@@ -18,7 +18,7 @@ FORMS = {"difference": 0, "symmetric": 1, "variational": 2}
 def accelerations(device, x, stress, *, form, velocities=None, damage=None, deformation=None, reference=None,
                   viscosity=0.0, hourglass=0.0):
     n = x.shape[0]
-    grid, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
+    search, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
     params = MomentumParams()
     params.form = FORMS[form]
     params.viscosity_alpha = viscosity
@@ -35,7 +35,7 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
     out = wp.zeros(n, dtype=wp.vec3, device=device)
     kernel = compute_acceleration if form == "variational" else compute_acceleration_collocated
     wp.launch(kernel, dim=n, device=device,
-              inputs=[grid.id, positions, positions, vec(x if reference is None else reference),
+              inputs=[search.neighbours, positions, positions, vec(x if reference is None else reference),
                       vec(np.zeros((n, 3)) if velocities is None else velocities), masses, densities, correction,
                       shepard,
                       mat(np.broadcast_to(np.eye(3), (n, 3, 3)) if deformation is None else deformation), mat(stress),

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import json
 import time as wallclock
+from contextlib import nullcontext
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +38,7 @@ FLOPS_PER_NEIGHBOUR = 272
 FLOPS_PER_CANDIDATE = 30
 CANDIDATES_PER_NEIGHBOUR = 27.0 / (4.0 * 3.14159265 / 3.0)
 FLOPS_PER_PARTICLE = 300
+TABLE_ACCESSES = 4  # the neighbour table: written once, read by the three passes
 PHASES = ("neighbours", "kinematics", "damage", "momentum", "integration")
 
 
@@ -97,12 +100,15 @@ def _array_bytes(*holders) -> int:
     return total
 
 
-def step_work(particles: int, neighbours: float) -> tuple[float, float]:
-    """(bytes, flops) one step must at least move and compute, by the counts above."""
-    bytes_moved = particles * sum(BYTES_PER_PARTICLE_STEP.values())
+def step_work(particles: int, neighbours: float, table: bool = True) -> tuple[float, float]:
+    """(bytes, flops) one step must at least move and compute, by the counts above. With a
+    neighbour table the grid's candidates are tested once, not in each pass, and the table's
+    entries are written once and read by the three passes (4 B each time)."""
+    per_particle = sum(BYTES_PER_PARTICLE_STEP.values()) + (TABLE_ACCESSES * 4 * neighbours if table else 0)
+    candidate_flops = FLOPS_PER_CANDIDATE / 3 if table else FLOPS_PER_CANDIDATE
     flops = particles * (FLOPS_PER_PARTICLE + neighbours * (FLOPS_PER_NEIGHBOUR
-                                                            + FLOPS_PER_CANDIDATE * CANDIDATES_PER_NEIGHBOUR))
-    return float(bytes_moved), float(flops)
+                                                            + candidate_flops * CANDIDATES_PER_NEIGHBOUR))
+    return float(particles * per_particle), float(flops)
 
 
 def device_limits(device: str) -> dict:
@@ -162,29 +168,56 @@ def _timed_steps(solver: Solver, state, spare, dt: float, steps: int, graph):
     return state, spare
 
 
-def bench_case(particles_total: int, support_over_dx: float, device: str, steps: int, repeats: int,
-               warmup: int = 4, formulation: str = "ulsph", particle_order: str = "cell",
-               cuda_graph: bool = False, max_registers: int | None = None, keep_subnormals: bool = False,
-               block_dim: int | None = None) -> dict:
-    """Time one bar size on one device; returns one row of the results.
+@dataclass(frozen=True)
+class BenchSettings:
+    """How the timed step runs; the defaults are the solver's own settings."""
 
-    particle_order: "cell" (the solver's numbering) or "lattice" (to measure what ordering buys).
-    cuda_graph: replay the step as a captured CUDA graph of two steps (no per-launch host cost).
-    max_registers: CUDA register cap of the neighbour-pass kernels (None: the compiler's choice).
-    block_dim: CUDA threads per block of the neighbour passes (None: Warp's 256).
-    keep_subnormals: leave the CPU's subnormal arithmetic on (kernels/fpenv.py; it is only
-    switched on, never off, so use a fresh process).
-    """
-    setup = bar_for(particles_total, support_over_dx, formulation)
-    setup.validate()
+    formulation: str = "ulsph"
+    """"ulsph" or "tlsph"."""
+    particle_order: str = "cell"
+    """"cell" (the solver's numbering) or "lattice" (to measure what ordering buys)."""
+    neighbour_search: str = "table"
+    """"table" (the solver's: a neighbour table filled once per step) or "grid" (every pass walks
+    the hash grid)."""
+    cuda_graph: bool = False
+    """Replay the step as a captured CUDA graph of two steps (no per-launch host cost)."""
+    max_registers: int | None = None
+    """CUDA register cap of the neighbour-pass kernels (None: the compiler's choice)."""
+    block_dim: int | None = None
+    """CUDA threads per block of the neighbour passes (None: Warp's 256)."""
+    keep_subnormals: bool = False
+    """Leave the CPU's subnormal arithmetic on (kernels/fpenv.py; it is only switched on, never
+    off, so use a fresh process)."""
+
+    def on(self, device) -> "BenchSettings":
+        """These settings as they apply on device: the CUDA ones dropped on a CPU."""
+        if device.is_cuda:
+            return self
+        return replace(self, cuda_graph=False, max_registers=None, block_dim=None)
+
+    def record(self, device) -> dict:
+        """The settings as the JSON records them."""
+        applied = self.on(device)
+        record = asdict(applied)
+        del record["keep_subnormals"]
+        record["subnormals_flushed"] = device.is_cpu and not applied.keep_subnormals
+        return record
+
+
+def bench_case(particles_total: int, support_over_dx: float, device: str, steps: int, repeats: int,
+               warmup: int = 4, settings: BenchSettings = BenchSettings()) -> dict:
+    """Time one bar size on one device; returns one row of the results."""
     dev = wp.get_device(device)
+    settings = settings.on(dev)
+    setup = bar_for(particles_total, support_over_dx, settings.formulation)
+    setup.validate()
     load_kernels(dev)
     wp.synchronize_device(dev)
     in_use_before = _device_bytes_in_use(dev)
-    geometry = build_geometry(setup, particle_order)
+    geometry = build_geometry(setup, settings.particle_order)
     model = build_model(setup, geometry, dev)
-    solver = Solver(model, max_registers if dev.is_cuda else None, flush_subnormals=not keep_subnormals,
-                    block_dim=block_dim if dev.is_cuda else None)
+    solver = Solver(model, settings.max_registers, flush_subnormals=not settings.keep_subnormals,
+                    block_dim=settings.block_dim, neighbour_table=settings.neighbour_search == "table")
     state, spare = model.state(), model.state()
     solver.initialise(state)
     dt = setup.time_step_cfl
@@ -196,7 +229,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     neighbours = float(solver.fields.neighbour_count.numpy().mean())
 
     graph = None
-    if cuda_graph and dev.is_cuda:
+    if settings.cuda_graph:
         with wp.ScopedCapture(device=dev) as capture:
             solver.step(state, spare, dt)
             solver.step(spare, state, dt)
@@ -215,22 +248,21 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     solver.phase = clock
     state, spare = _timed_steps(solver, state, spare, dt, steps, None)
     phases = {name: t / steps for name, t in clock.collect().items()}
-    solver.phase = lambda name: __import__("contextlib").nullcontext()
+    solver.phase = lambda name: nullcontext()
 
     n = model.particle_count
-    bytes_ours = _array_bytes(model, state, spare, solver.fields)
-    work_bytes, work_flops = step_work(n, neighbours)
+    table_arrays = (solver.search.neighbours.table, solver.search.neighbours.count)
+    bytes_ours = _array_bytes(model, state, spare, solver.fields) + sum(a.size * 4 for a in table_arrays)
+    table = solver.search.capacity > 0
+    work_bytes, work_flops = step_work(n, neighbours, table)
     memory = (in_use_after - in_use_before) if in_use_before is not None else bytes_ours
     return {
         "particles": n,
         "bar": f"{setup.particles} x {setup.resolved_layers} x {setup.resolved_layers}",
         "support_over_dx": support_over_dx,
-        "formulation": formulation,
-        "particle_order": particle_order,
+        **settings.record(dev),
         "cuda_graph": graph is not None,
-        "max_registers": max_registers if dev.is_cuda else None,
-        "subnormals_flushed": dev.is_cpu and not keep_subnormals,
-        "block_dim": block_dim if dev.is_cuda else None,
+        "neighbour_table_capacity": solver.search.capacity,
         "kernel_resources": _kernel_resources(solver, dev),
         "neighbours_per_particle": neighbours,
         "time_per_step_s": per_step,
@@ -247,9 +279,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
 
 
 def run_bench(device: str, particles_totals: list[int], ratios: list[float], steps: int, repeats: int,
-              log=print, formulation: str = "ulsph", particle_order: str = "cell", cuda_graph: bool = False,
-              max_registers: int | None = None, keep_subnormals: bool = False,
-              block_dim: int | None = None) -> dict:
+              log=print, settings: BenchSettings = BenchSettings()) -> dict:
     """Every (size, ratio) pair on one device; returns the JSON document."""
     dev = wp.get_device(device)
     load_kernels(dev)
@@ -261,9 +291,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         f"{'pairs/s':>10} {'B/particle':>10}  " + " ".join(f"{p[:6]:>7}" for p in PHASES))
     for total in particles_totals:
         for ratio in ratios:
-            row = bench_case(total, ratio, device, steps, repeats, formulation=formulation,
-                             particle_order=particle_order, cuda_graph=cuda_graph, max_registers=max_registers,
-                             keep_subnormals=keep_subnormals, block_dim=block_dim)
+            row = bench_case(total, ratio, device, steps, repeats, settings=settings)
             rows.append(row)
             share = row["phase_time_per_step_s"]
             log(f"{row['particles']:>11} {row['bar']:>17} {ratio:>5.3g} {row['neighbours_per_particle']:>6.1f} "
@@ -277,12 +305,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         "warp_version": wp.config.version,
         "steps": steps,
         "repeats": repeats,
-        "formulation": formulation,
-        "particle_order": particle_order,
-        "cuda_graph": cuda_graph and dev.is_cuda,
-        "max_registers": max_registers if dev.is_cuda else None,
-        "subnormals_flushed": dev.is_cpu and not keep_subnormals,
-        "block_dim": block_dim if dev.is_cuda else None,
+        **settings.record(dev),
         "limits": limits,
         "phases": list(PHASES),
         "rows": rows,
@@ -340,7 +363,8 @@ def benchmark_markdown(results: Path) -> str:
     for path in sorted(results.glob("bench_*.json")):
         doc = json.loads(path.read_text())
         limits = doc.get("limits")
-        setting = [doc.get("formulation", "ulsph"), f"{doc.get('particle_order', 'lattice')} order"]
+        setting = [doc.get("formulation", "ulsph"), f"{doc.get('particle_order', 'lattice')} order",
+                   "neighbour table" if doc.get("neighbour_search") == "table" else "grid walk"]
         if doc.get("cuda_graph"):
             setting.append("CUDA graph")
         if doc["device"] == "cpu" and not doc.get("subnormals_flushed"):

@@ -184,6 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--formulation", choices=FORMULATIONS, default="ulsph", help="which formulation to time")
     bench.add_argument("--particle-order", choices=("cell", "lattice"), default="cell",
                        help="particle numbering: hash-grid cell order (the solver's) or lattice order")
+    bench.add_argument("--neighbour-search", choices=("table", "grid"), default="table",
+                       help="table: neighbours listed once per step (the solver's); grid: every pass walks the hash grid")
     bench.add_argument("--cuda-graph", action="store_true",
                        help="replay the step as a captured CUDA graph (ignored on a CPU)")
     bench.add_argument("--max-registers", metavar="N", type=_number("int", 16, integer=True, high=255), default=None,
@@ -447,15 +449,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "bench":
             import warp as wp
 
-            from warpsph.bench import default_sizes, run_bench, write_bench
+            from warpsph.bench import BenchSettings, default_sizes, run_bench, write_bench
 
             device = resolve_device(args.device)
             sizes = args.particles_total or default_sizes(wp.get_device(device))
             document = run_bench(device, sizes, args.h_over_dx, args.steps, args.repeats,
-                                 log=lambda msg: print(msg, flush=True), formulation=args.formulation,
-                                 particle_order=args.particle_order, cuda_graph=args.cuda_graph,
-                                 max_registers=args.max_registers, keep_subnormals=args.keep_subnormals,
-                                 block_dim=args.block_dim)
+                                 log=lambda msg: print(msg, flush=True),
+                                 settings=BenchSettings(formulation=args.formulation, particle_order=args.particle_order,
+                                                        neighbour_search=args.neighbour_search,
+                                                        cuda_graph=args.cuda_graph, max_registers=args.max_registers,
+                                                        block_dim=args.block_dim,
+                                                        keep_subnormals=args.keep_subnormals))
             if args.json:
                 print(write_bench(document, args.json))
             return EXIT_OK

@@ -10,7 +10,7 @@ Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are a
 
 1. momentum: accelerations from the stress of state_in (kernels.momentum)
 2. integration: v, x, u of state_out, driven layers prescribed (kernels.integration)
-3. neighbours: hash grid rebuilt on the new positions
+3. neighbours: hash grid and neighbour table rebuilt on the new positions (kernels.neighbours)
 4. one neighbour loop: Shepard sum, correction matrix (kernels.correction), deformation
    gradient, strain, density, XSPH velocity (kernels.kinematics)
 5. non-local damage and stress (kernels.damage)
@@ -20,7 +20,6 @@ so every state handed back carries fields consistent with its positions.
 
 from __future__ import annotations
 
-import math
 from contextlib import nullcontext
 
 import numpy as np
@@ -32,9 +31,11 @@ import warpsph.kernels.fpenv as fpenv
 import warpsph.kernels.integration as integration
 import warpsph.kernels.kinematics as kinematics
 import warpsph.kernels.momentum as momentum
+import warpsph.kernels.neighbours as neighbours_kernels
 from warpsph.model import Fields, Model, State
+from warpsph.neighbours import NeighbourSearch
 
-KERNEL_MODULES = (kinematics, damage, momentum, integration, diagnostics, fpenv)
+KERNEL_MODULES = (neighbours_kernels, kinematics, damage, momentum, integration, diagnostics, fpenv)
 
 
 class InstabilityError(RuntimeError):
@@ -43,21 +44,6 @@ class InstabilityError(RuntimeError):
     def __init__(self, step: int, time: float, particle: int, quantity: str):
         self.step, self.time, self.particle, self.quantity = step, time, particle, quantity
         super().__init__(f"run went unstable at step {step} (t = {time:.6g} s): particle {particle} has {quantity}")
-
-
-MAX_GRID_CELLS = 1 << 26
-"""Hash-grid cells at most (two int32 per cell: 512 MiB); beyond it cells alias (still correct,
-every query tests the distance, but slower)."""
-
-
-def _grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
-    """Hash-grid resolution covering the body with a margin for its stretching, shrunk evenly
-    if it would exceed MAX_GRID_CELLS."""
-    extent = positions.max(axis=0) - positions.min(axis=0)
-    dims = np.array([max(4, math.ceil(1.5 * e / cell) + 3) for e in extent], dtype=np.float64)
-    if dims.prod() > MAX_GRID_CELLS:
-        dims = np.maximum(4, np.floor(dims * (MAX_GRID_CELLS / dims.prod()) ** (1.0 / 3.0)))
-    return tuple(int(d) for d in dims)
 
 
 def neighbour_pass_kernels(numerics, max_registers: int | None = None) -> dict:
@@ -86,11 +72,13 @@ class Solver:
     """Runs the pipeline of BAR.md section 3 on a :class:`Model`."""
 
     def __init__(self, model: Model, max_registers: int | None = None, flush_subnormals: bool = True,
-                 block_dim: int | None = None):
+                 block_dim: int | None = None, neighbour_table: bool = True):
         """max_registers: CUDA register cap of the neighbour passes (None: the compiler's choice).
         flush_subnormals: on a CPU, flush subnormal floats to zero in this thread (kernels/fpenv.py).
         block_dim: CUDA threads per block of the neighbour passes (None: Warp's 256); a small bar
         fills more SMs with smaller blocks (24k particles are 95 blocks of 256 on a 132-SM card).
+        neighbour_table: list each particle's neighbours once per step (kernels/neighbours.py)
+        instead of walking the hash grid in each of the three passes.
         The defaults are what the solver runs with; the others exist for ``warpsph bench``."""
         self.model = model
         self.block_dim = block_dim
@@ -100,13 +88,11 @@ class Solver:
             wp.launch(fpenv.flush_subnormals_to_zero, dim=1, device=model.device)
         self.device = model.device
         self.fields = Fields(model.particle_count, model.device)
-        dims = _grid_dims(model.reference_positions.numpy(), model.numerics.support_radius)
-        self.grid = wp.HashGrid(*dims, device=model.device)
         self.total_lagrangian = model.numerics.formulation == "tlsph"
         self._reference_normalised = False
+        # total-Lagrangian: neighbours, volumes and gradients of the reference configuration, found once
+        self.search = NeighbourSearch(model.reference_positions, model.numerics.support_radius, neighbour_table)
         if self.total_lagrangian:
-            # neighbours, volumes and gradients of the reference configuration, built once
-            self.grid.build(model.reference_positions, model.numerics.support_radius)
             self.reference_densities = wp.full(model.particle_count, model.material.density, dtype=wp.float32,
                                                device=model.device)
         self.phase = lambda name: nullcontext()
@@ -127,10 +113,10 @@ class Solver:
         volumes_from = self.reference_densities if tl else previous_densities
         if not tl:
             with self.phase("neighbours"):
-                self.grid.build(state.positions, model.numerics.support_radius)
+                self.search.build(state.positions)
         with self.phase("kinematics"):
             wp.launch(self.kernels["kinematics"], dim=n, device=dev, block_dim=self.block_dim,
-                      inputs=[self.grid.id, where, state.displacements, state.velocities, model.masses,
+                      inputs=[self.search.neighbours, where, state.displacements, state.velocities, model.masses,
                               volumes_from, model.material.density, model.kernel, model.numerics.xsph, int(tl),
                               int(tl and self._reference_normalised)],
                       outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
@@ -141,7 +127,7 @@ class Solver:
         self._reference_normalised = tl
         with self.phase("damage"):
             wp.launch(self.kernels["damage"], dim=n, device=dev, block_dim=self.block_dim,
-                      inputs=[self.grid.id, where, model.masses, self.reference_densities if tl else state.densities,
+                      inputs=[self.search.neighbours, where, model.masses, self.reference_densities if tl else state.densities,
                               fields.shepard_sum, fields.equivalent_strain, fields.strain, fields.deformation_gradient,
                               previous_damage, model.damage_allowed, fields.correction, model.kernel,
                               model.material_constants, model.damage_constants, int(tl)],
@@ -157,7 +143,7 @@ class Solver:
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
         with self.phase("momentum"):
             wp.launch(self.kernels["momentum"], dim=n, device=dev, block_dim=self.block_dim,
-                      inputs=[self.grid.id, model.reference_positions if self.total_lagrangian else state_in.positions,
+                      inputs=[self.search.neighbours, model.reference_positions if self.total_lagrangian else state_in.positions,
                               state_in.positions, model.reference_positions, state_in.velocities, model.masses,
                               self.reference_densities if self.total_lagrangian else state_in.densities,
                               fields.correction, fields.shepard_sum,
