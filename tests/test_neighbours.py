@@ -52,10 +52,10 @@ def test_a_full_row_keeps_the_true_count_and_no_table_lists_nobody(device, rng):
     assert none.capacity == 0 and not none.neighbours.count.numpy().any()  # count 0: every pass walks the grid
 
 
-def damaged_bar_run(device, formulation: str, search: str, steps: int = 40) -> dict:
+def damaged_bar_run(device, formulation: str, search: str, skin: float = 0.0, steps: int = 40) -> dict:
     """Final state of a free 61 x 3 x 3 bar stretched until it damages, with the neighbours from
-    the table ("table"), from the grid ("grid"), or from a table too small for half the rows
-    ("overflow": those particles walk the grid)."""
+    the table ("table", of this skin over the support), from the grid ("grid"), or from a table
+    too small for half the rows ("overflow": those particles walk the grid)."""
     setup = BarSetup(particles=61, layers=3, velocity=0.0,
                      numerics=Numerics(formulation=formulation, kernel_support="2h", viscosity_alpha=1.0))
     setup.validate()
@@ -63,13 +63,15 @@ def damaged_bar_run(device, formulation: str, search: str, steps: int = 40) -> d
     n = x.shape[0]
     model = Model.from_particles(x, np.full(n, setup.spacing**3), np.zeros(n, np.int32), np.zeros((n, 3)),
                                  np.ones(n, np.int32), setup.spacing, setup.material, setup.numerics, device)
-    solver = Solver(model, neighbour_table=search != "grid")
+    solver = Solver(model, neighbour_table=search != "grid", table_skin=skin)
     if search == "overflow":
         counts = solver.search.neighbours.count.numpy()
         solver.search = NeighbourSearch(model.reference_positions, setup.numerics.support_radius,
                                         capacity=int(np.median(counts)))
     v0 = np.zeros((n, 3))
-    v0[:, 0] = 6.0 * setup.material.initial_failure_strain * setup.material.wave_speed * x[:, 0] / setup.half_length
+    stretch = 6.0 * setup.material.initial_failure_strain * setup.material.wave_speed
+    v0[:, 0] = stretch * x[:, 0] / setup.half_length
+    v0[:, 1] = 0.2 * stretch * np.cos(np.pi * x[:, 0] / setup.length)  # bending: some pairs close in
     state, spare = model.state(), model.state()
     state.velocities.assign(v0.astype(np.float32))
     solver.initialise(state)
@@ -78,6 +80,7 @@ def damaged_bar_run(device, formulation: str, search: str, steps: int = 40) -> d
         state, spare = spare, state
     result = {name: getattr(state, name).numpy() for name in ("positions", "velocities", "damage")}
     result["stress"] = solver.fields.stress_cauchy.numpy()
+    result["fills"] = solver.search.fills
     if search == "overflow":
         assert (solver.search.neighbours.count.numpy() > solver.search.capacity).any()
     return result
@@ -86,10 +89,59 @@ def damaged_bar_run(device, formulation: str, search: str, steps: int = 40) -> d
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("formulation", ["ulsph", "tlsph"])
 def test_table_grid_walk_and_overflowing_rows_give_bit_identical_runs(device, formulation):
-    """The table lists the neighbours in the grid's order, so every sum adds the same terms in
-    the same order: equal to the last bit, not just to round-off."""
+    """Without a skin the table lists the neighbours in the grid's order, so every sum adds the
+    same terms in the same order: equal to the last bit, not just to round-off."""
     runs = {search: damaged_bar_run(device, formulation, search) for search in ("table", "grid", "overflow")}
     assert runs["table"]["damage"].max() > 0.1  # the damage pass and the stiffness scaling take part
+    assert runs["table"]["fills"] == (41 if formulation == "ulsph" else 1)  # refilled whenever anything moved
     for search in ("grid", "overflow"):
-        for name, value in runs["table"].items():
-            np.testing.assert_array_equal(runs[search][name], value, err_msg=f"{search}: {name}")
+        for name in ("positions", "velocities", "damage", "stress"):
+            np.testing.assert_array_equal(runs[search][name], runs["table"][name], err_msg=f"{search}: {name}")
+
+
+def test_a_table_stands_until_some_particle_has_moved_half_its_skin(device, rng):
+    """Verlet's criterion: a block compressed towards its centre until its corners have moved
+    0.9 skin/2 keeps its table, and the table still lists every pair now inside the support
+    (pairs that were outside it at the fill included); compressed on to 1.2 skin/2, it is refilled."""
+    x = jittered_lattice(rng, spacing=SPACING)
+    skin = 0.2 * SUPPORT
+    search = NeighbourSearch(wp.array(x.astype(np.float32), dtype=wp.vec3, device=device), SUPPORT, skin=skin)
+    centre = x.mean(axis=0)
+    reach = np.linalg.norm(x - centre, axis=1).max()
+    filled_inside, _ = brute_force_neighbours(x, SUPPORT)
+
+    moved = centre + (x - centre) * (1.0 - 0.9 * 0.5 * skin / reach)
+    search.build(wp.array(moved.astype(np.float32), dtype=wp.vec3, device=device))
+    assert search.fills == 1
+    inside, ambiguous = brute_force_neighbours(moved, SUPPORT)
+    assert any(inside[i] - filled_inside[i] for i in range(x.shape[0]))  # pairs did close in
+    table, count = search.neighbours.table.numpy(), search.neighbours.count.numpy()
+    for i in range(x.shape[0]):
+        assert inside[i] - ambiguous[i] <= set(table[: count[i], i])
+
+    moved = centre + (x - centre) * (1.0 - 1.2 * 0.5 * skin / reach)
+    search.build(wp.array(moved.astype(np.float32), dtype=wp.vec3, device=device))
+    assert search.fills == 2
+    listed, ambiguous = brute_force_neighbours(moved, SUPPORT + skin)
+    table, count = search.neighbours.table.numpy(), search.neighbours.count.numpy()
+    for i in range(x.shape[0]):
+        assert abs(count[i] - len(listed[i])) <= len(ambiguous[i])
+        if count[i] <= search.capacity:  # compressed rows may outgrow the table: the grid serves those
+            assert set(table[: count[i], i]) ^ listed[i] <= ambiguous[i]
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_a_run_with_a_skinned_table_equals_the_grid_walk_to_round_off(device):
+    """This bar's particles move about 1% of the support per step: a table with a skin of 5% or
+    10% of the support is refilled about every second or fourth step, and the passes, which skip
+    the entries beyond the support, give the grid walk's run to round-off (the terms come in
+    another order)."""
+    grid = damaged_bar_run(device, "ulsph", "grid")
+    for skin, fills in ((0.05, (12, 30)), (0.1, (6, 16))):
+        run = damaged_bar_run(device, "ulsph", "table", skin=skin)
+        assert fills[0] <= run["fills"] < fills[1], (skin, run["fills"])
+        for name in ("positions", "velocities", "damage", "stress"):
+            scale = np.abs(grid[name]).max()
+            # float32 sums in another order, grown by the softening over 40 steps: measured up to
+            # 5e-5 of the stress scale, as particle renumbering gives (test_bar_verification)
+            np.testing.assert_allclose(run[name], grid[name], rtol=0, atol=1e-4 * scale, err_msg=f"skin {skin}: {name}")

@@ -8,6 +8,7 @@
 #   CAPS="80 64" register caps to benchmark beside the compiler's choice
 #   QUICK=1      only 24k and 8.3M particles, no default bar, no h/dx sweep, no 100M (a short lease)
 #   REST=1       only what QUICK leaves out (a second call on the same warm machine)
+#   NO_TUNING=1  skip the block-size and register-cap runs
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 out=${OUT:-gpu-out}
@@ -22,6 +23,8 @@ sizes="24321 194568 1556544 8342103"
 if [ -z "${REST:-}" ]; then
 step "bench ulsph"
 bench 150 --particles-total $sizes --json "$res/bench_cuda.json"
+step "bench ulsph, table refilled every step (no skin)"
+bench 100 --particles-total 24321 8342103 --table-skin 0 --json "$res/bench_cuda_skin0.json"
 step "bench ulsph, grid walk in every pass (before the neighbour table)"
 bench 100 --particles-total 24321 8342103 --neighbour-search grid --json "$res/bench_cuda_grid.json"
 if [ -n "${BEFORE:-}" ]; then
@@ -39,7 +42,8 @@ if [ -n "${BEFORE:-}" ]; then
   step "bench before, tlsph ($BEFORE)"
   (cd "$BEFORE" && bench 60 --formulation tlsph --particles-total 8342103 --json "$res/bench_cuda_before_tlsph.json")
 fi
-for threads in 64 128; do  # smaller blocks spread the 24k bar over every SM
+[ -n "${NO_TUNING:-}" ] && CAPS=" " TUNE_BLOCKS="" || TUNE_BLOCKS="64 128"
+for threads in $TUNE_BLOCKS; do  # smaller blocks spread the 24k bar over every SM
   step "bench ulsph, $threads threads per block"
   bench 100 --particles-total 24321 1556544 --block-dim $threads --json "$res/bench_cuda_block$threads.json"
 done

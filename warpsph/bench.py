@@ -22,6 +22,7 @@ import warp as wp
 from warpsph.params import BarSetup, Numerics
 from warpsph.runner import host_cpu
 from warpsph.scenarios.bar import build_geometry, build_model
+from warpsph.neighbours import TABLE_SKIN
 from warpsph.solver import Solver, load_kernels
 
 PAPER_PARTICLES = 201 * 11 * 11
@@ -177,8 +178,9 @@ class BenchSettings:
     particle_order: str = "cell"
     """"cell" (the solver's numbering) or "lattice" (to measure what ordering buys)."""
     neighbour_search: str = "table"
-    """"table" (the solver's: a neighbour table filled once per step) or "grid" (every pass walks
-    the hash grid)."""
+    """"table" (the solver's: a neighbour table) or "grid" (every pass walks the hash grid)."""
+    table_skin: float = TABLE_SKIN
+    """The table's skin over the support radius (0: refilled whenever a particle moved)."""
     cuda_graph: bool = False
     """Replay the step as a captured CUDA graph of two steps (no per-launch host cost)."""
     max_registers: int | None = None
@@ -217,7 +219,8 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     geometry = build_geometry(setup, settings.particle_order)
     model = build_model(setup, geometry, dev)
     solver = Solver(model, settings.max_registers, flush_subnormals=not settings.keep_subnormals,
-                    block_dim=settings.block_dim, neighbour_table=settings.neighbour_search == "table")
+                    block_dim=settings.block_dim, neighbour_table=settings.neighbour_search == "table",
+                    table_skin=settings.table_skin)
     state, spare = model.state(), model.state()
     solver.initialise(state)
     dt = setup.time_step_cfl
@@ -263,6 +266,8 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
         **settings.record(dev),
         "cuda_graph": graph is not None,
         "neighbour_table_capacity": solver.search.capacity,
+        "neighbour_table_fills": solver.search.fills,  # the first included
+        "steps_run": warmup + steps * (repeats + 1),
         "kernel_resources": _kernel_resources(solver, dev),
         "neighbours_per_particle": neighbours,
         "time_per_step_s": per_step,

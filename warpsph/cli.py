@@ -185,7 +185,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--particle-order", choices=("cell", "lattice"), default="cell",
                        help="particle numbering: hash-grid cell order (the solver's) or lattice order")
     bench.add_argument("--neighbour-search", choices=("table", "grid"), default="table",
-                       help="table: neighbours listed once per step (the solver's); grid: every pass walks the hash grid")
+                       help="table: neighbours listed in a table (the solver's); grid: every pass walks the hash grid")
+    bench.add_argument("--table-skin", metavar="F", type=_number("float", 0.0, low_open=False, high=0.5),
+                       default=None, help="the table's skin over the support radius (default: the solver's, "
+                       "0.05; 0: refilled whenever a particle moved)")
     bench.add_argument("--cuda-graph", action="store_true",
                        help="replay the step as a captured CUDA graph (ignored on a CPU)")
     bench.add_argument("--max-registers", metavar="N", type=_number("int", 16, integer=True, high=255), default=None,
@@ -457,6 +460,8 @@ def main(argv: list[str] | None = None) -> int:
                                  log=lambda msg: print(msg, flush=True),
                                  settings=BenchSettings(formulation=args.formulation, particle_order=args.particle_order,
                                                         neighbour_search=args.neighbour_search,
+                                                        **({} if args.table_skin is None
+                                                           else {"table_skin": args.table_skin}),
                                                         cuda_graph=args.cuda_graph, max_registers=args.max_registers,
                                                         block_dim=args.block_dim,
                                                         keep_subnormals=args.keep_subnormals))

@@ -15,9 +15,14 @@ every query tests the distance, but slower)."""
 
 TABLE_MARGIN = 1.1
 """Table rows hold this many times the most neighbours any particle has at set-up [-]. An elastic
-solid's neighbourhoods barely change (at R = 2.5 the next lattice shell lies 13% beyond the
-support), and a particle that outgrows its row is still served, by the grid; 1.1 keeps the
-99.6M bar's table within an 80 GB card."""
+solid's neighbourhoods barely change, and a particle that outgrows its row is still served, by
+the grid; 1.1 keeps the 99.6M bar's table within an 80 GB card."""
+
+TABLE_SKIN = 0.05
+"""Skin of the updated-Lagrangian table, as a fraction of the support radius [-]: the table
+stands until some particle has moved 2.5% of the support (0.06 dx at support 2.5 dx; the bar's
+fastest particles take about 200 steps for that). On the bar's lattice it adds no entry: the
+next lattice shell lies 13% beyond a support of 2.5 dx and 5% beyond one of 1.89 dx."""
 
 
 def grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
@@ -31,30 +36,41 @@ def grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
 
 
 class NeighbourSearch:
-    """A hash grid of cell width = support radius and, with ``table``, a neighbour table whose
+    """A hash grid and, with ``table``, a neighbour table of search radius support + skin whose
     rows hold ``TABLE_MARGIN`` times the largest neighbourhood of ``positions``.
 
-    ``build(positions)`` rebuilds both on new positions; ``neighbours`` is the struct the
-    neighbour passes take. Without a table every pass walks the grid (``warpsph bench
-    --neighbour-search grid``, and the fallback for a particle whose neighbourhood outgrows its row).
+    ``build(positions)`` rebuilds the grid on new positions and refills the table if some
+    particle has moved more than skin/2 since its last fill (kernels/neighbours.py), deciding on
+    the device; ``neighbours`` is the struct the neighbour passes take. Without a table every
+    pass walks the grid (``warpsph bench --neighbour-search grid``, and the fallback for a
+    particle whose neighbourhood outgrows its row).
     """
 
-    def __init__(self, positions: wp.array, support_radius: float, table: bool = True, capacity: int | None = None):
+    def __init__(self, positions: wp.array, support_radius: float, table: bool = True, capacity: int | None = None,
+                 skin: float = 0.0):
         """positions: the configuration the passes search in [m]; support_radius [m]; capacity:
-        entries per table row (None: TABLE_MARGIN times the largest neighbourhood)."""
+        entries per table row (None: TABLE_MARGIN times the largest neighbourhood); skin [m]:
+        0 refills the table whenever a particle has moved, bit-identical to a grid walk."""
         self.device = positions.device
         self.support_radius = float(support_radius)
+        self.skin = float(skin)
+        self.search_radius = self.support_radius + self.skin
         self.particle_count = positions.shape[0]
-        dims = grid_dims(positions.numpy(), self.support_radius)
+        dims = grid_dims(positions.numpy(), self.search_radius)
         self.grid = wp.HashGrid(*dims, device=self.device)
         self.neighbours = neighbours_kernels.Neighbours()
         self.neighbours.grid = self.grid.id
         self.neighbours.count = wp.zeros(self.particle_count, dtype=wp.int32, device=self.device)
         self.neighbours.table = self._allocate_table(0)
+        self._filled_positions = wp.zeros_like(positions)
+        self._stale = wp.ones(1, dtype=wp.int32, device=self.device)
+        self._fills = wp.zeros(1, dtype=wp.int32, device=self.device)
         if table and capacity is None:
-            self.grid.build(positions, self.support_radius)
+            self.grid.build(positions, self.search_radius)
             self._fill(positions)  # counts only: a table of capacity 0 lists nobody
             capacity = math.ceil(TABLE_MARGIN * int(self.neighbours.count.numpy().max()))
+            self._stale.fill_(1)
+            self._fills.zero_()
         if table:
             self.neighbours.table = self._allocate_table(capacity)
         self.build(positions)
@@ -64,20 +80,49 @@ class NeighbourSearch:
         """Entries per table row (0: no table)."""
         return self.neighbours.table.shape[0]
 
+    @property
+    def fills(self) -> int:
+        """How many times the table has been filled, the first included (a copy from the device)."""
+        return int(self._fills.numpy()[0])
+
     def _allocate_table(self, capacity: int) -> wp.array:
         """A [capacity, particles] table stored as the GPU reads it best: entry k of consecutive
         particles contiguous (a warp's loads coalesce); on a CPU, whose one thread reads a whole
         row before the next, each row contiguous instead (a transposed view, same indexing)."""
         if self.device.is_cuda or capacity == 0:
-            return wp.zeros((capacity, self.particle_count), dtype=wp.int32, device=self.device)
-        return wp.zeros((self.particle_count, capacity), dtype=wp.int32, device=self.device).transpose()
+            self._table_storage = wp.zeros((capacity, self.particle_count), dtype=wp.int32, device=self.device)
+            return self._table_storage
+        self._table_storage = wp.zeros((self.particle_count, capacity), dtype=wp.int32, device=self.device)
+        return self._table_storage.transpose()
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """The table's state, for a checkpoint: a run resumed with :meth:`restore` adds its
+        neighbours' terms in the same order as the uninterrupted run (bit-identical)."""
+        return {"neighbour_table": self._table_storage.numpy(), "neighbour_table_count": self.neighbours.count.numpy(),
+                "neighbour_table_filled_at": self._filled_positions.numpy(), "neighbour_table_fills": self._fills.numpy()}
+
+    def restore(self, arrays: dict) -> None:
+        """Take back a :meth:`snapshot` of a search with the same capacity (else keep this one)."""
+        if "neighbour_table" not in arrays or tuple(arrays["neighbour_table"].shape) != self._table_storage.shape:
+            return
+        self._table_storage.assign(arrays["neighbour_table"])
+        self.neighbours.count.assign(arrays["neighbour_table_count"])
+        self._filled_positions.assign(arrays["neighbour_table_filled_at"])
+        self._fills.assign(arrays["neighbour_table_fills"])
+        self._stale.zero_()
 
     def build(self, positions: wp.array) -> None:
-        """Rebuild the grid on positions [m] and, if there is a table, fill it."""
-        self.grid.build(positions, self.support_radius)
-        if self.capacity > 0:
-            self._fill(positions)
+        """Rebuild the grid on positions [m] and, if there is a table and some particle has moved
+        more than skin/2 since it was filled, refill it."""
+        self.grid.build(positions, self.search_radius)
+        if self.capacity == 0:
+            return
+        wp.launch(neighbours_kernels.mark_stale_table, dim=self.particle_count, device=self.device,
+                  inputs=[positions, self._filled_positions, 0.5 * self.skin], outputs=[self._stale])
+        self._fill(positions)
 
     def _fill(self, positions: wp.array) -> None:
         wp.launch(neighbours_kernels.build_neighbour_table, dim=self.particle_count, device=self.device,
-                  inputs=[self.neighbours, positions, self.support_radius])
+                  inputs=[self.neighbours, positions, self.search_radius, self._stale],
+                  outputs=[self._filled_positions])
+        wp.launch(neighbours_kernels.finish_table_fill, dim=1, device=self.device, outputs=[self._stale, self._fills])

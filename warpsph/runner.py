@@ -136,7 +136,8 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     ``checkpoint_every`` steps, and when ``stop_requested()`` turns true (checked at each step
     boundary; the run then ends early), the whole state is written to ``checkpoint_path``.
     A run resumed from a checkpoint continues bit for bit on the same CPU: the checkpoint keeps
-    the previous step's densities and damage, from which the fields are re-evaluated exactly.
+    the previous step's densities and damage, from which the fields are re-evaluated exactly,
+    and the neighbour table, whose order the sums follow.
     """
     load_kernels(model.device)
     solver = Solver(model)
@@ -150,6 +151,7 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
         spare.densities.assign(restart["previous_densities"])
         spare.damage.assign(restart["previous_damage"])
         state.time = float(restart["time"])
+        solver.search.restore(restart)
         solver.evaluate(state, spare.densities, spare.damage)
         initial_neighbours = np.asarray(restart["initial_neighbour_count"])
     limit = speed_limit if speed_limit is not None else 0.5 * model.material.wave_speed
@@ -187,7 +189,7 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
                       time=np.float64(state.time), step=np.int64(n), history=history.numpy()[: n + 1],
                       energy=np.array(energy_rows, dtype=np.float64).reshape(-1, 5), work=work.numpy()[0],
                       frames=json.dumps(series.frames if series is not None else []),
-                      initial_neighbour_count=initial_neighbours)
+                      initial_neighbour_count=initial_neighbours, **solver.search.snapshot())
 
         def write(tmp):
             with open(tmp, "wb") as f:

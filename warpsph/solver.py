@@ -10,7 +10,8 @@ Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are a
 
 1. momentum: accelerations from the stress of state_in (kernels.momentum)
 2. integration: v, x, u of state_out, driven layers prescribed (kernels.integration)
-3. neighbours: hash grid and neighbour table rebuilt on the new positions (kernels.neighbours)
+3. neighbours: hash grid rebuilt on the new positions, the neighbour table refilled if some
+   particle has moved more than half its skin (kernels.neighbours)
 4. one neighbour loop: Shepard sum, correction matrix (kernels.correction), deformation
    gradient, strain, density, XSPH velocity (kernels.kinematics)
 5. non-local damage and stress (kernels.damage)
@@ -33,7 +34,7 @@ import warpsph.kernels.kinematics as kinematics
 import warpsph.kernels.momentum as momentum
 import warpsph.kernels.neighbours as neighbours_kernels
 from warpsph.model import Fields, Model, State
-from warpsph.neighbours import NeighbourSearch
+from warpsph.neighbours import TABLE_SKIN, NeighbourSearch
 
 KERNEL_MODULES = (neighbours_kernels, kinematics, damage, momentum, integration, diagnostics, fpenv)
 
@@ -72,13 +73,14 @@ class Solver:
     """Runs the pipeline of BAR.md section 3 on a :class:`Model`."""
 
     def __init__(self, model: Model, max_registers: int | None = None, flush_subnormals: bool = True,
-                 block_dim: int | None = None, neighbour_table: bool = True):
+                 block_dim: int | None = None, neighbour_table: bool = True, table_skin: float = TABLE_SKIN):
         """max_registers: CUDA register cap of the neighbour passes (None: the compiler's choice).
         flush_subnormals: on a CPU, flush subnormal floats to zero in this thread (kernels/fpenv.py).
         block_dim: CUDA threads per block of the neighbour passes (None: Warp's 256); a small bar
         fills more SMs with smaller blocks (24k particles are 95 blocks of 256 on a 132-SM card).
-        neighbour_table: list each particle's neighbours once per step (kernels/neighbours.py)
-        instead of walking the hash grid in each of the three passes.
+        neighbour_table: list each particle's neighbours (kernels/neighbours.py) instead of
+        walking the hash grid in each of the three passes. table_skin: the table's skin as a
+        fraction of the support radius (updated-Lagrangian; 0: refilled whenever a particle moved).
         The defaults are what the solver runs with; the others exist for ``warpsph bench``."""
         self.model = model
         self.block_dim = block_dim
@@ -91,7 +93,9 @@ class Solver:
         self.total_lagrangian = model.numerics.formulation == "tlsph"
         self._reference_normalised = False
         # total-Lagrangian: neighbours, volumes and gradients of the reference configuration, found once
-        self.search = NeighbourSearch(model.reference_positions, model.numerics.support_radius, neighbour_table)
+        support = model.numerics.support_radius
+        self.search = NeighbourSearch(model.reference_positions, support, neighbour_table,
+                                      skin=0.0 if self.total_lagrangian else table_skin * support)
         if self.total_lagrangian:
             self.reference_densities = wp.full(model.particle_count, model.material.density, dtype=wp.float32,
                                                device=model.device)
