@@ -49,7 +49,7 @@ class Neighbours:
     """Where the neighbours of each particle are found."""
 
     grid: wp.uint64
-    """Id of the hash grid built on the positions the passes use (cell width = search radius)."""
+    """Id of the hash grid built on the positions the passes use (cell width = support radius)."""
     table: wp.array2d(dtype=wp.int32)
     """[capacity, particles]: table[k, i] is the k-th particle within the search radius of i
     (itself included), k < count[i]; entry k of consecutive particles is contiguous, so a GPU warp's

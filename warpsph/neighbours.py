@@ -36,7 +36,8 @@ def grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
 
 
 class NeighbourSearch:
-    """A hash grid and, with ``table``, a neighbour table of search radius support + skin whose
+    """A hash grid (cell width = support radius) and, with ``table``, a neighbour table of
+    search radius support + skin whose
     rows hold ``TABLE_MARGIN`` times the largest neighbourhood of ``positions``.
 
     ``build(positions)`` rebuilds the grid on new positions and refills the table if some
@@ -56,7 +57,9 @@ class NeighbourSearch:
         self.skin = float(skin)
         self.search_radius = self.support_radius + self.skin
         self.particle_count = positions.shape[0]
-        dims = grid_dims(positions.numpy(), self.search_radius)
+        # cells of the support's width: a skinned table lists rows in the same order as a table
+        # without skin, the order the particles are numbered in (model.cell_order)
+        dims = grid_dims(positions.numpy(), self.support_radius)
         self.grid = wp.HashGrid(*dims, device=self.device)
         self.neighbours = neighbours_kernels.Neighbours()
         self.neighbours.grid = self.grid.id
@@ -66,7 +69,7 @@ class NeighbourSearch:
         self._stale = wp.ones(1, dtype=wp.int32, device=self.device)
         self._fills = wp.zeros(1, dtype=wp.int32, device=self.device)
         if table and capacity is None:
-            self.grid.build(positions, self.search_radius)
+            self.grid.build(positions, self.support_radius)
             self._fill(positions)  # counts only: a table of capacity 0 lists nobody
             capacity = math.ceil(TABLE_MARGIN * int(self.neighbours.count.numpy().max()))
             self._stale.fill_(1)
@@ -114,7 +117,7 @@ class NeighbourSearch:
     def build(self, positions: wp.array) -> None:
         """Rebuild the grid on positions [m] and, if there is a table and some particle has moved
         more than skin/2 since it was filled, refill it."""
-        self.grid.build(positions, self.search_radius)
+        self.grid.build(positions, self.support_radius)
         if self.capacity == 0:
             return
         wp.launch(neighbours_kernels.mark_stale_table, dim=self.particle_count, device=self.device,
