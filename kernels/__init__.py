@@ -4,7 +4,8 @@ Installed as ``warpsph.kernels``. Modules, in the order a time step calls them:
 
 - :mod:`~warpsph.kernels.spline`      cubic spline of eq. (4), its gradient, the kernel constants
 - :mod:`~warpsph.kernels.correction`  inversion of the corrected-gradient matrix (BAR.md 3.3)
-- :mod:`~warpsph.kernels.neighbours`  the neighbour table, filled from the hash grid once per step
+- :mod:`~warpsph.kernels.neighbours`  the neighbour table, refilled from the hash grid when particles
+                                      have moved half its skin
 - :mod:`~warpsph.kernels.kinematics`  one neighbour loop: Shepard sum, correction matrix,
                                       deformation gradient, strain, density, XSPH velocity
 - :mod:`~warpsph.kernels.damage`      PCW damage (eqs. 9-12), non-local strain, damaged stress

@@ -20,8 +20,8 @@ the grid; 1.1 keeps the 99.6M bar's table within an 80 GB card."""
 
 TABLE_SKIN = 0.05
 """Skin of the updated-Lagrangian table, as a fraction of the support radius [-]: the table
-stands until some particle has moved 2.5% of the support (0.06 dx at support 2.5 dx; the bar's
-fastest particles take about 200 steps for that). On the bar's lattice it adds no entry: the
+stands until some particle has moved 2.5% of the support (0.06 dx at support 2.5 dx, which the
+bar's driven ends, at 111 m/s, cover in about 20 steps). On the bar's lattice it adds no entry: the
 next lattice shell lies 13% beyond a support of 2.5 dx and 5% beyond one of 1.89 dx."""
 
 
@@ -37,8 +37,8 @@ def grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
 
 class NeighbourSearch:
     """A hash grid (cell width = support radius) and, with ``table``, a neighbour table of
-    search radius support + skin whose
-    rows hold ``TABLE_MARGIN`` times the largest neighbourhood of ``positions``.
+    search radius support + skin whose rows hold ``TABLE_MARGIN`` times the largest
+    neighbourhood of ``positions``.
 
     ``build(positions)`` rebuilds the grid on new positions and refills the table if some
     particle has moved more than skin/2 since its last fill (kernels/neighbours.py), deciding on
