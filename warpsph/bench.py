@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from warpsph.neighbours import TABLE_SKIN
 from warpsph.params import BarSetup, Numerics
 from warpsph.runner import host_cpu
 from warpsph.scenarios.bar import build_geometry, build_model
-from warpsph.neighbours import TABLE_SKIN
 from warpsph.solver import Solver, load_kernels
 
 PAPER_PARTICLES = 201 * 11 * 11
@@ -265,7 +265,6 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
         "bar": f"{setup.particles} x {setup.resolved_layers} x {setup.resolved_layers}",
         "support_over_dx": support_over_dx,
         **settings.record(dev),
-        "cuda_graph": graph is not None,
         "neighbour_table_capacity": solver.search.capacity,
         "neighbour_table_fills": solver.search.fills,  # the first included
         "steps_run": warmup + steps * (repeats + 1),

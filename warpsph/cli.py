@@ -453,6 +453,7 @@ def main(argv: list[str] | None = None) -> int:
             import warp as wp
 
             from warpsph.bench import BenchSettings, default_sizes, run_bench, write_bench
+            from warpsph.neighbours import TABLE_SKIN
 
             device = resolve_device(args.device)
             sizes = args.particles_total or default_sizes(wp.get_device(device))
@@ -460,8 +461,8 @@ def main(argv: list[str] | None = None) -> int:
                                  log=lambda msg: print(msg, flush=True),
                                  settings=BenchSettings(formulation=args.formulation, particle_order=args.particle_order,
                                                         neighbour_search=args.neighbour_search,
-                                                        **({} if args.table_skin is None
-                                                           else {"table_skin": args.table_skin}),
+                                                        table_skin=TABLE_SKIN if args.table_skin is None
+                                                        else args.table_skin,
                                                         cuda_graph=args.cuda_graph, max_registers=args.max_registers,
                                                         block_dim=args.block_dim,
                                                         keep_subnormals=args.keep_subnormals))
