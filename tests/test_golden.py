@@ -36,6 +36,14 @@ RUN_JSON_VOLATILE = {"source_commit", "loop_wall_time_s", "total_wall_time_s", "
 ROUND_OFF_RTOL = 1e-4
 
 
+def _assert_round_off(new: np.ndarray, old: np.ndarray, name: str, axis=None) -> None:
+    """Every entry within ROUND_OFF_RTOL of its column's (axis=0) or the array's largest magnitude."""
+    assert new.shape == old.shape, name
+    scale = np.abs(old).max(axis=axis, keepdims=axis is not None)
+    worst = float(np.max(np.abs(new - old) - ROUND_OFF_RTOL * scale))
+    assert worst <= 0.0, f"{name}: beyond round-off by {worst:.3g}"
+
+
 def _run(out: Path) -> None:
     from warpsph.cli import main
 
@@ -104,8 +112,7 @@ def test_csv_files_match_the_golden_run(fresh_run, golden_meta):
         else:
             new = np.genfromtxt(fresh_run / name, delimiter=",", skip_header=1)
             old = np.genfromtxt(GOLDEN / name, delimiter=",", skip_header=1)
-            scale = np.abs(old).max(axis=0)
-            np.testing.assert_array_less(np.abs(new - old), ROUND_OFF_RTOL * scale + 1e-300, err_msg=name)
+            _assert_round_off(new, old, name, axis=0)
 
 
 def test_vtu_arrays_match_the_golden_run(fresh_run, golden_meta):
@@ -121,8 +128,7 @@ def test_vtu_arrays_match_the_golden_run(fresh_run, golden_meta):
         with np.load(GOLDEN / "last_frame.npz") as old:
             new = frames[golden_meta["last_frame"]]
             for key in old.files:
-                scale = max(float(np.abs(old[key]).max()), 1e-30)
-                np.testing.assert_array_less(np.abs(new[key] - old[key]), ROUND_OFF_RTOL * scale + 1e-300, err_msg=key)
+                _assert_round_off(new[key].astype(np.float64), old[key].astype(np.float64), key)
 
 
 def _flatten(record, prefix=""):
