@@ -9,8 +9,22 @@ eq. (12a) (model 1) or (12b) (model 2) the criterion at equality has a closed fo
 - model 2, ``alpha = 1, beta = eps_tu/eps_t0 - 1``:  ``D = (eps - eps_t0) / (eps_tu - eps_t0)``
 
 Both give the same bilinear stress-strain law. Non-locality (the role of the kernel averages of
-eq. 8): D is driven by the Shepard average of the tensile equivalent strain over the support.
-Damage is irreversible (D never decreases) and only tension drives it.
+eq. 8) has three forms (``DamageParams.nonlocal_average``), each over the support, self included,
+and normalised by the Shepard sum S_i (the paper's normalised kernel, section 2.2), with eps_j the
+Mazars tensile equivalent strain:
+
+- strain (the default): ``eps_bar_i = sum_j V_j eps_j W_ij / S_i``, then D_i = D(eps_bar_i).
+- energy, eq. (8c) as the paper writes it: each neighbour's energy release of eq. (10) with its own
+  damage of the previous step, ``Y_j = (alpha + beta) E0 eps_j^2 / (2 (1 + beta D_j)^2)``, is
+  averaged, ``Y_bar_i = sum_j V_j Y_j W_ij / S_i``, and eq. (11) at equality with i's own D in the
+  (1 + beta D)^2 factor gives the strain that the closed form takes,
+  ``eps_bar_i = sqrt(2 Y_bar_i (1 + beta D_i)^2 / ((alpha + beta) E0))``. E0 and alpha + beta cancel,
+  so the kernel sums ``(eps_j / (1 + beta D_j))^2``; for model 1 (beta = 0) eps_bar_i is the
+  root-mean-square average of eps_j.
+- none: local damage, eps_bar_i = eps_i.
+
+Damage is irreversible (D never decreases) and only tension drives it. Eq. (8b), the stress as a
+kernel average, is :func:`smooth_stress` (off by default).
 """
 
 import warp as wp
@@ -26,6 +40,10 @@ DAMAGE_NONE = wp.constant(0)
 DAMAGE_MODEL_1 = wp.constant(1)
 DAMAGE_MODEL_2 = wp.constant(2)
 
+NONLOCAL_STRAIN = wp.constant(0)
+NONLOCAL_ENERGY = wp.constant(1)
+NONLOCAL_NONE = wp.constant(2)
+
 
 @wp.struct
 class DamageParams:
@@ -37,6 +55,9 @@ class DamageParams:
     """eps_t0: strain at which damage starts [-]."""
     critical_failure_strain: wp.float32
     """eps_tu: strain at which the stress reaches zero [-]."""
+    nonlocal_average: wp.int32
+    """What the kernel average of eq. (8) acts on: 0 the equivalent strain, 1 the energy release
+    Y of eq. (8c), 2 nothing (local damage)."""
 
 
 @wp.struct
@@ -134,14 +155,88 @@ def update_damage_and_stress(
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
 ):
-    """Non-local strain ``sum_j V_j eps_j W_ij / S_i`` [-], D_i = max(D_i_old, D(eps_i_bar)),
+    """Non-local strain eps_bar_i [-] by ``damage.nonlocal_average`` (module docstring; the default
+    ``sum_j V_j eps_j W_ij / S_i``), D_i = max(D_i_old, D(eps_bar_i)),
     the first Piola-Kirchhoff stress P_i (the paper's measure), Cauchy sigma_i = P F^T / J [Pa],
     and the per-particle factor of the variational momentum form [Pa]: sigma_i L_i
     (updated-Lagrangian: current configuration) or P_i L_i (total-Lagrangian: reference).
     """
     i = wp.tid()
     x_i = positions[i]
-    average = wp.float32(0.0)
+    mode = damage.nonlocal_average
+    beta = pcw_beta(damage)
+    average = equivalent_strain[i]
+    if mode != NONLOCAL_NONE:
+        average = wp.float32(0.0)
+        listed = neighbours.count[i]
+        from_table = listed > 0 and listed <= neighbours.table.shape[0]
+        query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
+        k = int(0)
+        j = int(0)
+        while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
+            if from_table:
+                if k == listed:
+                    break
+                j = neighbours.table[k, i]
+                k += 1
+            elif not wp.hash_grid_query_next(query, j):
+                break
+            r = wp.length(x_i - positions[j])
+            if r < kernel.support_radius:
+                if mode == NONLOCAL_ENERGY:
+                    # Y_j / ((alpha + beta) E0 / 2), with D_j of the previous step
+                    scaled = equivalent_strain[j] / (1.0 + beta * old_damage[j])
+                    average += (masses[j] / densities[j]) * scaled * scaled * cubic_spline(r, kernel)
+                else:
+                    average += (masses[j] / densities[j]) * equivalent_strain[j] * cubic_spline(r, kernel)
+        average = average / shepard_sum[i]
+        if mode == NONLOCAL_ENERGY:
+            # eq. (11) at equality, i's own D in (1 + beta D)^2: the strain whose Y is Y_bar_i
+            average = (1.0 + beta * old_damage[i]) * wp.sqrt(average)
+
+    d = old_damage[i]
+    if damage_allowed[i] != 0:
+        d = wp.max(d, damage_from_strain(average, damage))
+
+    p = damaged_stress(strain[i], d, material, damage)
+    f = deformation_gradient[i]
+    nonlocal_strain[i] = average
+    new_damage[i] = d
+    sigma = p * wp.transpose(f) / wp.determinant(f)
+    stress_pk1[i] = p
+    stress_cauchy[i] = sigma
+    if total_lagrangian != 0:
+        stress_correction[i] = p * correction[i]
+    else:
+        stress_correction[i] = sigma * correction[i]
+
+
+@wp.kernel
+def smooth_stress(
+    neighbours: Neighbours,
+    positions: wp.array(dtype=wp.vec3),
+    masses: wp.array(dtype=wp.float32),
+    densities: wp.array(dtype=wp.float32),
+    shepard_sum: wp.array(dtype=wp.float32),
+    local_pk1: wp.array(dtype=wp.mat33),
+    local_cauchy: wp.array(dtype=wp.mat33),
+    correction: wp.array(dtype=wp.mat33),
+    kernel: KernelParams,
+    total_lagrangian: wp.int32,
+    # outputs
+    stress_pk1: wp.array(dtype=wp.mat33),
+    stress_cauchy: wp.array(dtype=wp.mat33),
+    stress_correction: wp.array(dtype=wp.mat33),
+):
+    """Eq. (8b): each particle's stress replaced by its Shepard-normalised kernel average,
+    ``sigma_i = sum_j V_j sigma_j W_ij / S_i`` (self included) [Pa], for the Cauchy stress and the
+    first Piola-Kirchhoff stress alike, then the variational form's factor from the averaged
+    stress (sigma_i L_i, or P_i L_i in the total-Lagrangian form). A separate pass because every
+    sigma_j must be known before any average is formed."""
+    i = wp.tid()
+    x_i = positions[i]
+    average_pk1 = wp.mat33(0.0)
+    average_cauchy = wp.mat33(0.0)
     listed = neighbours.count[i]
     from_table = listed > 0 and listed <= neighbours.table.shape[0]
     query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
@@ -157,18 +252,11 @@ def update_damage_and_stress(
             break
         r = wp.length(x_i - positions[j])
         if r < kernel.support_radius:
-            average += (masses[j] / densities[j]) * equivalent_strain[j] * cubic_spline(r, kernel)
-    average = average / shepard_sum[i]
-
-    d = old_damage[i]
-    if damage_allowed[i] != 0:
-        d = wp.max(d, damage_from_strain(average, damage))
-
-    p = damaged_stress(strain[i], d, material, damage)
-    f = deformation_gradient[i]
-    nonlocal_strain[i] = average
-    new_damage[i] = d
-    sigma = p * wp.transpose(f) / wp.determinant(f)
+            weight = (masses[j] / densities[j]) * cubic_spline(r, kernel)
+            average_pk1 += weight * local_pk1[j]
+            average_cauchy += weight * local_cauchy[j]
+    p = average_pk1 / shepard_sum[i]
+    sigma = average_cauchy / shepard_sum[i]
     stress_pk1[i] = p
     stress_cauchy[i] = sigma
     if total_lagrangian != 0:

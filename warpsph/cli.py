@@ -16,7 +16,8 @@ import sys
 from pathlib import Path
 
 from warpsph import __version__
-from warpsph.params import DAMAGE_MODELS, FORMULATIONS, KERNEL_SUPPORTS, MOMENTUM_FORMS, BarSetup, Material, Numerics, ParameterError
+from warpsph.params import (DAMAGE_MODELS, FORMULATIONS, KERNEL_SUPPORTS, MOMENTUM_FORMS, NONLOCAL_AVERAGES, BarSetup,
+                            Material, Numerics, ParameterError)
 
 EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 2, 3, 130
 OUTPUT_NAMES = ("run.json", "profile.csv", "centre.csv", "energy.csv", "bar.pvd", "checkpoint.npz")
@@ -53,7 +54,8 @@ FLAGS = {"particles": "--particles", "layers": "--layers", "velocity": "--veloci
          "courant": "--courant", "viscosity_alpha": "--viscosity", "hourglass": "--hourglass", "xsph": "--xsph",
          "momentum_form": "--momentum-form", "youngs_modulus": "--youngs-modulus", "density": "--density",
          "poisson_ratio": "--poisson-ratio", "initial_failure_strain": "--initial-failure-strain",
-         "critical_failure_strain": "--critical-failure-strain", "checkpoint_every": "--checkpoint-every", "formulation": "--formulation"}
+         "critical_failure_strain": "--critical-failure-strain", "checkpoint_every": "--checkpoint-every", "formulation": "--formulation",
+         "nonlocal_average": "--nonlocal", "smooth_stress": "--smooth-stress"}
 
 
 def _number(kind, low=None, low_open=True, integer=False, high=None):
@@ -120,6 +122,11 @@ def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
     n.add_argument("--momentum-form", choices=MOMENTUM_FORMS, default="variational", help="momentum balance form")
     n.add_argument("--formulation", choices=FORMULATIONS, default="ulsph",
                    help="ulsph: updated-Lagrangian (the paper's); tlsph: total-Lagrangian (the reference study's)")
+    n.add_argument("--nonlocal", dest="nonlocal_average", choices=NONLOCAL_AVERAGES, default="strain",
+                   help="what eq. (8)'s kernel average acts on: strain (the tensile equivalent strain), energy "
+                   "(the energy release Y of eq. 8c, as the paper writes it) or none (local damage)")
+    n.add_argument("--smooth-stress", action="store_true",
+                   help="eq. (8b): replace the stress by its kernel average before the momentum balance")
     r = p.add_argument_group("run")
     r.add_argument("--device", metavar="DEVICE", default=None,
                    help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
@@ -313,7 +320,8 @@ def apply_config(bar_parser: argparse.ArgumentParser, path: Path) -> None:
 def _bar_setup(args) -> BarSetup:
     numerics = Numerics(smoothing_length=args.h, kernel_support=args.kernel_support, damage_model=args.damage_model,
                         courant=args.courant, viscosity_alpha=args.viscosity, hourglass=args.hourglass, xsph=args.xsph,
-                        momentum_form=args.momentum_form, formulation=args.formulation)
+                        momentum_form=args.momentum_form, formulation=args.formulation,
+                        nonlocal_average=args.nonlocal_average, smooth_stress=args.smooth_stress)
     material = Material(youngs_modulus=args.youngs_modulus, density=args.density, poisson_ratio=args.poisson_ratio,
                         initial_failure_strain=args.initial_failure_strain,
                         critical_failure_strain=args.critical_failure_strain)

@@ -22,6 +22,7 @@ from warpsph.params import Material, Numerics
 
 _DAMAGE_CODES = {"none": 0, "1": 1, "2": 2}
 _MOMENTUM_CODES = {"difference": 0, "symmetric": 1, "variational": 2}
+_NONLOCAL_CODES = {"strain": 0, "energy": 1, "none": 2}
 
 
 def cell_order(positions: np.ndarray, cell_width: float) -> np.ndarray:
@@ -57,9 +58,10 @@ def material_params(material: Material) -> MaterialParams:
     return params
 
 
-def damage_params(material: Material, damage_model: str) -> DamageParams:
+def damage_params(material: Material, damage_model: str, nonlocal_average: str = "strain") -> DamageParams:
     params = DamageParams()
     params.model = _DAMAGE_CODES[damage_model]
+    params.nonlocal_average = _NONLOCAL_CODES[nonlocal_average]
     params.initial_failure_strain = material.initial_failure_strain
     params.critical_failure_strain = material.critical_failure_strain
     return params
@@ -122,7 +124,7 @@ class Model:
             numerics=numerics,
             kernel=kernel_params(numerics.support_radius),
             material_constants=material_params(material),
-            damage_constants=damage_params(material, numerics.damage_model),
+            damage_constants=damage_params(material, numerics.damage_model, numerics.nonlocal_average),
             momentum_constants=momentum_params(material, numerics),
         )
 
@@ -184,6 +186,10 @@ class Fields:
         """Cauchy stress sigma [Pa], used in the momentum balance."""
         self.stress_correction = zeros(wp.mat33)
         """sigma L [Pa], the per-particle factor of the variational momentum form."""
+        self.local_stress_pk1 = None
+        """P before the kernel average of eq. (8b) [Pa]; allocated by a solver that smooths the stress."""
+        self.local_stress_cauchy = None
+        """sigma before the kernel average of eq. (8b) [Pa]; likewise."""
         self.xsph_velocity = zeros(wp.vec3)
         """XSPH velocity correction [m/s]."""
         self.acceleration = zeros(wp.vec3)

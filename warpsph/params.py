@@ -95,6 +95,7 @@ DAMAGE_MODELS = ("1", "2", "none")
 KERNEL_SUPPORTS = ("h", "2h")
 MOMENTUM_FORMS = ("variational", "difference", "symmetric")
 FORMULATIONS = ("ulsph", "tlsph")
+NONLOCAL_AVERAGES = ("strain", "energy", "none")
 
 
 @dataclass(frozen=True)
@@ -121,6 +122,13 @@ class Numerics:
     study's: neighbours, volumes and gradients of the reference configuration, computed once)."""
     momentum_form: str = "variational"
     """'variational' (energy-consistent, conserves momentum), 'difference' or 'symmetric' (BAR.md 3.7)."""
+    nonlocal_average: str = "strain"
+    """What eq. (8)'s kernel average acts on (kernels.damage): 'strain', the tensile equivalent
+    strain; 'energy', the energy release Y of eq. (8c) as the paper writes it; 'none', nothing
+    (local damage)."""
+    smooth_stress: bool = False
+    """Eq. (8b): replace each particle's stress by its Shepard-normalised kernel average before the
+    momentum balance uses it."""
 
     def validate(self) -> None:
         _finite_positive("h", self.smoothing_length)
@@ -140,6 +148,10 @@ class Numerics:
             raise ParameterError("momentum_form", self.momentum_form, f"one of {MOMENTUM_FORMS}")
         if self.formulation not in FORMULATIONS:
             raise ParameterError("formulation", self.formulation, f"one of {FORMULATIONS}")
+        if self.nonlocal_average not in NONLOCAL_AVERAGES:
+            raise ParameterError("nonlocal_average", self.nonlocal_average, f"one of {NONLOCAL_AVERAGES}")
+        if not isinstance(self.smooth_stress, bool):
+            raise ParameterError("smooth_stress", self.smooth_stress, "true or false")
         if self.formulation == "tlsph" and self.momentum_form != "variational":
             raise ParameterError("momentum_form", self.momentum_form,
                                  "'variational' with --formulation tlsph (the other forms are updated-Lagrangian)")

@@ -14,7 +14,8 @@ Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are a
    particle has moved more than half its skin (kernels.neighbours)
 4. one neighbour loop: Shepard sum, correction matrix (kernels.correction), deformation
    gradient, strain, density, XSPH velocity (kernels.kinematics)
-5. non-local damage and stress (kernels.damage)
+5. non-local damage and stress (kernels.damage); with ``Numerics.smooth_stress``, a second pass
+   replaces the stress by its kernel average (eq. 8b)
 
 so every state handed back carries fields consistent with its positions.
 """
@@ -90,6 +91,10 @@ class Solver:
             wp.launch(fpenv.flush_subnormals_to_zero, dim=1, device=model.device)
         self.device = model.device
         self.fields = Fields(model.particle_count, model.device)
+        self.smooth_stress = model.numerics.smooth_stress
+        if self.smooth_stress:
+            self.fields.local_stress_pk1 = wp.zeros(model.particle_count, dtype=wp.mat33, device=model.device)
+            self.fields.local_stress_cauchy = wp.zeros(model.particle_count, dtype=wp.mat33, device=model.device)
         self.total_lagrangian = model.numerics.formulation == "tlsph"
         self._reference_normalised = False
         # total-Lagrangian: neighbours, volumes and gradients of the reference configuration, found once
@@ -129,14 +134,24 @@ class Solver:
         # total-Lagrangian: the Shepard sums, corrections and neighbour counts just computed are
         # those of the reference configuration for the whole run; later evaluations reuse them
         self._reference_normalised = tl
+        densities = self.reference_densities if tl else state.densities
+        smooth = self.smooth_stress
         with self.phase("damage"):
             wp.launch(self.kernels["damage"], dim=n, device=dev, block_dim=self.block_dim,
-                      inputs=[self.search.neighbours, where, model.masses, self.reference_densities if tl else state.densities,
+                      inputs=[self.search.neighbours, where, model.masses, densities,
                               fields.shepard_sum, fields.equivalent_strain, fields.strain, fields.deformation_gradient,
                               previous_damage, model.damage_allowed, fields.correction, model.kernel,
                               model.material_constants, model.damage_constants, int(tl)],
-                      outputs=[fields.nonlocal_strain, state.damage, fields.stress_pk1, fields.stress_cauchy,
+                      outputs=[fields.nonlocal_strain, state.damage,
+                               fields.local_stress_pk1 if smooth else fields.stress_pk1,
+                               fields.local_stress_cauchy if smooth else fields.stress_cauchy,
                                fields.stress_correction])
+            if smooth:
+                wp.launch(damage.smooth_stress, dim=n, device=dev, block_dim=self.block_dim,
+                          inputs=[self.search.neighbours, where, model.masses, densities, fields.shepard_sum,
+                                  fields.local_stress_pk1, fields.local_stress_cauchy, fields.correction,
+                                  model.kernel, int(tl)],
+                          outputs=[fields.stress_pk1, fields.stress_cauchy, fields.stress_correction])
 
     def initialise(self, state: State) -> None:
         """Evaluate the fields of the initial state (densities and damage are their own previous)."""
