@@ -74,7 +74,8 @@ def test_both_models_give_the_same_bilinear_stress(device):
     np.testing.assert_allclose(sigma2, sigma1, atol=1e-7)  # same
 
 
-def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, allowed, material, model):
+def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, allowed, material, model,
+                       nonlocal_average="strain"):
     from test_correction import SPACING, SUPPORT, launch_correction
     from warpsph.kernels.damage import update_damage_and_stress
     from warpsph.model import kernel_params, material_params
@@ -92,7 +93,7 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
               inputs=[search.neighbours, positions, masses, densities, shepard, arr(equivalent, wp.float32),
                       arr(strain, wp.mat33), arr(deformation, wp.mat33), arr(old_damage, wp.float32),
                       arr(allowed, wp.int32), correction, kernel_params(SUPPORT), material_params(material),
-                      damage_params(material, model), 0],
+                      damage_params(material, model, nonlocal_average), 0],
               outputs=outputs)
     return [o.numpy().astype(np.float64) for o in outputs[:4]] + [outputs[4].numpy().astype(np.float64),
                                                                    correction.numpy().astype(np.float64)], SPACING, SUPPORT
@@ -152,3 +153,97 @@ def test_damage_is_irreversible_and_grip_particles_never_damage(device, rng):
     reloaded, *_ = launch_damage_pass(device, x, np.full(n, 0.05), zeros, identity, np.zeros(n), np.zeros(n),
                                       MATERIAL, "2")
     assert np.all(reloaded[1] == 0.0)
+
+
+def _random_damage_inputs(rng, n):
+    equivalent = rng.uniform(0.0, 0.07, n)
+    strain = rng.normal(size=(n, 3, 3)) * 1e-2
+    strain = 0.5 * (strain + strain.transpose(0, 2, 1))
+    deformation = np.eye(3) + rng.normal(size=(n, 3, 3)) * 1e-2
+    old = rng.uniform(0, 1, n) * (rng.uniform(size=n) < 0.5)
+    allowed = (rng.uniform(size=n) < 0.8).astype(int)
+    return equivalent, strain, deformation, old, allowed
+
+
+def _closed_form(eps, model):
+    """D(eps) of eqs. (12a)/(12b) in float64 (BAR.md 3.5)."""
+    if model == "1":
+        d = (1 / eps - 1 / EPS_T0) / (1 / EPS_TU - 1 / EPS_T0)
+    else:
+        d = (eps - EPS_T0) / (EPS_TU - EPS_T0)
+    return np.where(eps <= EPS_T0, 0.0, np.where(eps >= EPS_TU, 1.0, np.clip(d, 0, 1)))
+
+
+@pytest.mark.parametrize("model", ["1", "2"])
+def test_energy_average_of_eq_8c_against_float64_reference(device, rng, model):
+    """--nonlocal energy: Y_j of eq. (10) with D_j of the previous step, Y_bar_i its Shepard
+    average, eq. (11) at equality with D_i in (1 + beta D)^2 gives eps_bar_i and then D_i. The
+    reference forms Y with E0 and alpha + beta as the paper writes it; the kernel's cancelled form
+    must agree. Model 2 (beta = eps_tu/eps_t0 - 1 = 1.73) exercises the (1 + beta D) factors."""
+    from conftest import jittered_lattice
+    from reference import pair_geometry
+
+    x = jittered_lattice(rng, spacing=1.0e-3)
+    n = x.shape[0]
+    equivalent, strain, deformation, old, allowed = _random_damage_inputs(rng, n)
+    (average, new, *_), spacing, support = launch_damage_pass(device, x, equivalent, strain, deformation, old,
+                                                              allowed, MATERIAL, model, "energy")
+    e0 = MATERIAL.youngs_modulus
+    alpha, beta = 1.0, (0.0 if model == "1" else EPS_TU / EPS_T0 - 1.0)
+    y = (alpha + beta) * e0 * equivalent**2 / (2.0 * (1.0 + beta * old) ** 2)  # eq. (10) at each j
+    _, _, _, w, _ = pair_geometry(x, support)
+    weights = w * np.full(n, spacing**3)[None, :]
+    y_bar = (weights * y[None, :]).sum(1) / weights.sum(1)
+    ref_average = np.sqrt(2.0 * y_bar * (1.0 + beta * old) ** 2 / ((alpha + beta) * e0))
+    np.testing.assert_allclose(average, ref_average, rtol=3e-5)  # float32 sums of squares, then a square root
+    ref_d = np.where(allowed == 1, np.maximum(old, _closed_form(ref_average, model)), old)
+    np.testing.assert_allclose(new, ref_d, atol=2e-4)  # float32 eps_bar through the closed form's slope
+    if model == "1":  # beta = 0: the root-mean-square average of the equivalent strain
+        rms = np.sqrt((weights * equivalent[None, :] ** 2).sum(1) / weights.sum(1))
+        np.testing.assert_allclose(average, rms, rtol=3e-5)  # float32, as above
+        linear = (weights * equivalent[None, :]).sum(1) / weights.sum(1)
+        assert np.all(average >= linear * (1 - 3e-5))  # RMS >= mean (Jensen), to float32 round-off
+
+
+def test_local_damage_takes_each_particles_own_strain(device, rng):
+    """--nonlocal none: eps_bar_i = eps_i exactly, whatever the neighbours hold."""
+    from conftest import jittered_lattice
+
+    x = jittered_lattice(rng, spacing=1.0e-3)
+    n = x.shape[0]
+    equivalent, strain, deformation, old, allowed = _random_damage_inputs(rng, n)
+    (average, new, *_), _, _ = launch_damage_pass(device, x, equivalent, strain, deformation, old, allowed,
+                                                  MATERIAL, "1", "none")
+    np.testing.assert_array_equal(average, equivalent.astype(np.float32))
+    ref_d = np.where(allowed == 1, np.maximum(old, _closed_form(equivalent.astype(np.float32), "1")), old)
+    np.testing.assert_allclose(new, ref_d, atol=1e-5)  # float32 closed form
+
+
+def test_stress_average_of_eq_8b_against_float64_reference(device, rng):
+    """--smooth-stress: sigma_i and P_i replaced by sum_j V_j s_j W_ij / S_i, then sigma_i L_i."""
+    from conftest import jittered_lattice
+    from reference import pair_geometry
+    from test_correction import SPACING, SUPPORT, launch_correction
+    from warpsph.kernels.damage import smooth_stress
+    from warpsph.model import kernel_params
+
+    x = jittered_lattice(rng, spacing=SPACING)
+    n = x.shape[0]
+    search, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
+    pk1 = rng.normal(size=(n, 3, 3)) * 1e8
+    cauchy = pk1 + rng.normal(size=(n, 3, 3)) * 1e6
+    mats = [wp.array(a.astype(np.float32), dtype=wp.mat33, device=device) for a in (pk1, cauchy)]
+    outputs = [wp.zeros(n, dtype=wp.mat33, device=device) for _ in range(3)]
+    wp.launch(smooth_stress, dim=n, device=device,
+              inputs=[search.neighbours, positions, masses, densities, shepard, *mats, correction,
+                      kernel_params(SUPPORT), 0], outputs=outputs)
+    smoothed_pk1, smoothed_cauchy, product = (o.numpy().astype(np.float64) for o in outputs)
+    _, _, _, w, _ = pair_geometry(x, SUPPORT)
+    weights = w * np.full(n, SPACING**3)[None, :]
+    weights /= weights.sum(1, keepdims=True)
+    scale = np.abs(pk1).max()
+    # float32 weighted sums of ~30 terms of O(1e8) Pa
+    np.testing.assert_allclose(smoothed_pk1, np.einsum("ij,jab->iab", weights, pk1), rtol=0, atol=2e-6 * scale)
+    np.testing.assert_allclose(smoothed_cauchy, np.einsum("ij,jab->iab", weights, cauchy), rtol=0, atol=2e-6 * scale)
+    ref_product = np.einsum("iab,ibc->iac", smoothed_cauchy, correction.numpy().astype(np.float64))
+    np.testing.assert_allclose(product, ref_product, rtol=0, atol=1e-5 * np.abs(ref_product).max())  # float32
