@@ -20,7 +20,8 @@ from warpsph.params import (DAMAGE_MODELS, FORMULATIONS, KERNEL_SUPPORTS, MOMENT
                             Material, Numerics, ParameterError)
 
 EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 2, 3, 130
-OUTPUT_NAMES = ("run.json", "profile.csv", "centre.csv", "energy.csv", "bar.pvd", "checkpoint.npz")
+OUTPUT_NAMES = ("run.json", "profile.csv", "centre.csv", "energy.csv", "bar.pvd", "checkpoint.npz",
+                "profile_at_0.28.csv", "profile_at_time.csv")
 
 
 class UsageError(Exception):
@@ -55,7 +56,7 @@ FLAGS = {"particles": "--particles", "layers": "--layers", "velocity": "--veloci
          "momentum_form": "--momentum-form", "youngs_modulus": "--youngs-modulus", "density": "--density",
          "poisson_ratio": "--poisson-ratio", "initial_failure_strain": "--initial-failure-strain",
          "critical_failure_strain": "--critical-failure-strain", "checkpoint_every": "--checkpoint-every", "formulation": "--formulation",
-         "nonlocal_average": "--nonlocal", "smooth_stress": "--smooth-stress"}
+         "nonlocal_average": "--nonlocal", "smooth_stress": "--smooth-stress", "profile_time": "--profile-at"}
 
 
 def _number(kind, low=None, low_open=True, integer=False, high=None):
@@ -95,6 +96,9 @@ def _add_bar_arguments(p: argparse.ArgumentParser) -> None:
                    help="simulated time [s] (default: 1.5 L/c = 22.2 us)")
     g.add_argument("--frames", metavar="K", type=_number("int", 0, integer=True), default=20,
                    help="VTU frames after t = 0")
+    g.add_argument("--profile-at", metavar="SECONDS", type=_number("float", 0.0), default=None,
+                   help="also write profile_at_time.csv, the profile at this time [s] (the profile when the "
+                   "centre's D first reaches 0.28 is always written, as profile_at_0.28.csv)")
     m = p.add_argument_group("material (defaults: the paper's Table 1)")
     m.add_argument("--youngs-modulus", metavar="PA", type=_number("float", 0.0), default=70.8e9,
                    help="Young's modulus E0 [Pa]")
@@ -326,7 +330,7 @@ def _bar_setup(args) -> BarSetup:
                         initial_failure_strain=args.initial_failure_strain,
                         critical_failure_strain=args.critical_failure_strain)
     setup = BarSetup(particles=args.particles, layers=args.layers, velocity=args.velocity, end_time=args.end_time,
-                     frames=args.frames, material=material, numerics=numerics)
+                     frames=args.frames, profile_time=args.profile_at, material=material, numerics=numerics)
     setup.validate()
     return setup
 

@@ -178,6 +178,9 @@ class BarSetup:
     """Simulated time [s]; None: 1.5 L/c with L the half length."""
     frames: int = 20
     """Output frames after t = 0 [-]."""
+    profile_time: float | None = None
+    """Also record the profile at this time [s] (profile_at_time.csv); None: only at the end and
+    when the centre's D first reaches 0.28."""
     material: Material = field(default_factory=Material)
     numerics: Numerics = field(default_factory=Numerics)
 
@@ -211,6 +214,10 @@ class BarSetup:
             if self.end_time > longest:
                 raise ParameterError("end_time", self.end_time,
                                      f"in (0, {longest:.4g}] s (at most {self.MAX_STEPS} time steps of {self.time_step_cfl:.4g} s)")
+        if self.profile_time is not None and not (isinstance(self.profile_time, (int, float))
+                                                  and 0.0 < self.profile_time <= self.resolved_end_time):
+            raise ParameterError("profile_time", self.profile_time,
+                                 f"a time in (0, {self.resolved_end_time:.6g}] s (the end time)")
         if not isinstance(self.frames, int) or not 1 <= self.frames <= self.MAX_FRAMES:
             raise ParameterError("frames", self.frames, f"an integer in [1, {self.MAX_FRAMES}]")
         if self.frames > self.steps:

@@ -125,7 +125,7 @@ CHECKPOINT_ARRAYS = ("positions", "displacements", "velocities", "densities", "d
 def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
         history_members: np.ndarray, progress: bool = False, on_frame=None, on_history=None,
         speed_limit: float | None = None, checkpoint_path=None, checkpoint_every: int = 0,
-        restart: dict | None = None, stop_requested=None) -> RunResult:
+        restart: dict | None = None, stop_requested=None, observers=()) -> RunResult:
     """Integrate from rest (or from ``restart``, a checkpoint's arrays) to end_time [s] with
     frames + 1 output frames (t = 0 included).
 
@@ -138,6 +138,10 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
     A run resumed from a checkpoint continues bit for bit on the same CPU: the checkpoint keeps
     the previous step's densities and damage, from which the fields are re-evaluated exactly,
     and the neighbour table, whose order the sums follow.
+
+    ``observers`` see every step: ``observe(step, state, fields, history)`` after the station
+    history has recorded it (history is the device array of its rows), ``snapshot()`` gives the
+    arrays a checkpoint keeps for them and ``restore(restart)`` takes them back.
     """
     load_kernels(model.device)
     solver = Solver(model)
@@ -153,6 +157,8 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
         state.time = float(restart["time"])
         solver.search.restore(restart)
         solver.evaluate(state, spare.densities, spare.damage)
+        for observer in observers:
+            observer.restore(restart)
         initial_neighbours = np.asarray(restart["initial_neighbour_count"])
     limit = speed_limit if speed_limit is not None else 0.5 * model.material.wave_speed
 
@@ -190,6 +196,8 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
                       energy=np.array(energy_rows, dtype=np.float64).reshape(-1, 5), work=work.numpy()[0],
                       frames=json.dumps(series.frames if series is not None else []),
                       initial_neighbour_count=initial_neighbours, **solver.search.snapshot())
+        for observer in observers:
+            arrays.update(observer.snapshot())
 
         def write(tmp):
             with open(tmp, "wb") as f:
@@ -241,6 +249,8 @@ def run(model: Model, end_time: float, frames: int, series: PvdSeries | None,
                       outputs=[work])
             state, spare = spare, state
             record(n)
+            for observer in observers:
+                observer.observe(n, state, solver.fields, history)
             done = n
             if n % energy_every == 0 or n == steps:
                 sample_energy()
