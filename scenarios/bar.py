@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warpsph.analysis import PAPER_PEAK_DAMAGE, crossing_time, damage_summary
+from warpsph.analysis import PAPER_PEAK_DAMAGE, crossing_time, damage_peaks, damage_summary
 from warpsph.model import Model, cell_order
 from warpsph.params import BarSetup
 
@@ -87,6 +87,89 @@ def profile_columns(geometry: BarGeometry, damage, displacement, velocity, strai
             avg(stress_xx)]
 
 
+class ProfileRecorder:
+    """The end-time profile's columns at one moment of the run: the first time the centre
+    station's damage reaches ``level``, or the time ``at`` [s]. The moment falls between two steps;
+    the recorder keeps the profile of each step once it is near (the centre damaged, or within a
+    step of ``at``) and interpolates the two that bracket the moment linearly in time, so the
+    recorded centre damage is the level itself. If the centre jumps from no damage past the level
+    in one step, the step past it is taken as it is (``interpolated`` False).
+
+    Reading the centre's damage costs one device-to-host copy of one row per step."""
+
+    def __init__(self, geometry: BarGeometry, name: str, dt: float, level: float | None = None,
+                 at: float | None = None):
+        """dt: the run's time step [s]; exactly one of level [-] and at [s]."""
+        self.geometry, self.name, self.dt, self.level, self.at = geometry, name, dt, level, at
+        self.previous = None
+        """(time [s], centre D, columns) of the last step kept."""
+        self.captured = None
+        """(time [s], interpolated, columns) once the moment has passed."""
+
+    def _columns(self, state, fields) -> np.ndarray:
+        return np.asarray(profile_columns(self.geometry, state.damage.numpy(), state.displacements.numpy(),
+                                          state.velocities.numpy(), fields.strain.numpy()[:, 0, 0],
+                                          fields.stress_pk1.numpy()[:, 0, 0]), dtype=np.float64)
+
+    def observe(self, step: int, state, fields, history) -> None:
+        if self.captured is not None:
+            return
+        t = state.time
+        if self.level is not None:
+            centre = float(history[step: step + 1].numpy()[0][2])
+            near, passed = centre > 0.0, centre >= self.level
+            where = lambda prev: (self.level - prev[1]) / (centre - prev[1])  # noqa: E731
+        else:
+            centre = 0.0
+            # the step's time carries the round-off of its sum of time steps
+            near, passed = t >= self.at - 1.5 * self.dt, t >= self.at - 1e-6 * self.dt
+            where = lambda prev: (self.at - prev[0]) / (t - prev[0])  # noqa: E731
+        if not near:
+            self.previous = None
+            return
+        columns = self._columns(state, fields)
+        if passed:
+            if self.previous is None:
+                self.captured = (t, False, columns)
+            else:
+                f = where(self.previous)
+                self.captured = (self.previous[0] + f * (t - self.previous[0]), True,
+                                 self.previous[2] + f * (columns - self.previous[2]))
+        else:
+            self.previous = (t, centre, columns)
+
+    def snapshot(self) -> dict:
+        empty = np.zeros((0, 0))
+        return {f"{self.name}_previous": np.array([]) if self.previous is None else np.array(self.previous[:2]),
+                f"{self.name}_previous_columns": empty if self.previous is None else self.previous[2],
+                f"{self.name}_captured": np.array([]) if self.captured is None else np.array(self.captured[:2], float),
+                f"{self.name}_captured_columns": empty if self.captured is None else self.captured[2]}
+
+    def restore(self, restart: dict) -> None:
+        previous, captured = restart.get(f"{self.name}_previous"), restart.get(f"{self.name}_captured")
+        if previous is not None and previous.size:
+            self.previous = (float(previous[0]), float(previous[1]), restart[f"{self.name}_previous_columns"])
+        if captured is not None and captured.size:
+            self.captured = (float(captured[0]), bool(captured[1]), restart[f"{self.name}_captured_columns"])
+
+    def summary(self) -> dict | None:
+        """The moment's time, centre damage, zone widths and peaks, for run.json; None if it never came."""
+        if self.captured is None:
+            return None
+        t, interpolated, columns = self.captured
+        x, d = columns[0], columns[1]
+        centre_stations = np.unique(self.geometry.station[self.geometry.centre_members])
+        return {"time": t, "interpolated": interpolated, "centre_damage": float(d[centre_stations].mean()),
+                **damage_summary(x, d), **damage_peaks(x, d)}
+
+    def write(self, path: Path) -> None:
+        """The recorded profile as a CSV of profile.csv's columns (nothing if it never came)."""
+        from warpsph.output import write_csv
+
+        if self.captured is not None:
+            write_csv(path, PROFILE_HEADER, list(self.captured[2]))
+
+
 def simulate_bar(setup: BarSetup, device, frames: int | None = None, on_frame=None, particle_order: str = "cell"):
     """Run the bar without writing files: (geometry, RunResult). For tests and studies."""
     from warpsph.runner import run
@@ -100,6 +183,11 @@ def simulate_bar(setup: BarSetup, device, frames: int | None = None, on_frame=No
 
 
 CHECKPOINT_NAME = "checkpoint.npz"
+PROFILE_AT_LEVEL = "at_0.28"
+"""Name of the recorder (run.json key, profile_<name>.csv) of the moment the centre's D first
+reaches the paper's 0.28."""
+PROFILE_AT_TIME = "at_time"
+"""Name of the recorder of the moment --profile-at names."""
 
 
 def setup_from_record(parameters: dict) -> BarSetup:
@@ -107,6 +195,7 @@ def setup_from_record(parameters: dict) -> BarSetup:
     from warpsph.params import Material, Numerics
 
     fields = {k: parameters[k] for k in ("particles", "layers", "length", "velocity", "end_time", "frames")}
+    fields["profile_time"] = parameters.get("profile_time")
     return BarSetup(**fields, material=Material(**parameters["material"]), numerics=Numerics(**parameters["numerics"]))
 
 
@@ -132,6 +221,7 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
 
     from warpsph import __version__
     from warpsph.output import PvdSeries, write_csv, write_json
+    from warpsph.params import plan_steps
     from warpsph.runner import host_cpu, run, source_commit, time_step
 
     started = wallclock.perf_counter()
@@ -184,9 +274,14 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
     def write_history(times, rows):
         write_csv(out_dir / "centre.csv", CENTRE_HEADER, [times, rows[:, 0], rows[:, 1], rows[:, 2]])
 
+    dt = plan_steps(end_time, dt_cfl)[1]
+    recorders = [ProfileRecorder(geometry, PROFILE_AT_LEVEL, dt, level=PAPER_PEAK_DAMAGE)]
+    if setup.profile_time is not None:
+        recorders.append(ProfileRecorder(geometry, PROFILE_AT_TIME, dt, at=setup.profile_time))
     result = run(model, end_time, setup.frames, series, geometry.centre_members, progress=progress,
                  on_history=write_history, speed_limit=setup.speed_limit, checkpoint_path=out_dir / CHECKPOINT_NAME,
-                 checkpoint_every=checkpoint_every, restart=restart, stop_requested=stop_requested)
+                 checkpoint_every=checkpoint_every, restart=restart, stop_requested=stop_requested,
+                 observers=recorders)
 
     counts = result.initial_neighbour_count
     record["status"] = "unstable" if result.failure is not None else "interrupted" if result.interrupted else "completed"
@@ -219,7 +314,10 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
                                   state.velocities.numpy(), fields.strain.numpy()[:, 0, 0],
                                   fields.stress_pk1.numpy()[:, 0, 0])
         write_csv(out_dir / "profile.csv", PROFILE_HEADER, columns)
-        record["damage"] = damage_summary(columns[0], columns[1])
+        record["damage"] = {**damage_summary(columns[0], columns[1]), **damage_peaks(columns[0], columns[1])}
+        for recorder in recorders:
+            record[recorder.name] = recorder.summary()
+            recorder.write(out_dir / f"profile_{recorder.name}.csv")
         centre_d = result.history[:, 2]
         record["damage"]["centre_final"] = float(centre_d[-1])
         record["damage"]["centre_time_to_0.28"] = crossing_time(result.history_time, centre_d, PAPER_PEAK_DAMAGE)

@@ -35,10 +35,15 @@ def host_cpu() -> str:
 
 def source_commit() -> str | None:
     """The git commit of the warpsph source tree this run uses, if it runs from a checkout
-    (with '+dirty' for uncommitted changes); None for an installed copy."""
+    (with '+dirty' for uncommitted changes); None for an installed copy. WARPSPH_SOURCE_COMMIT,
+    when set, names it instead: a copy of a working tree sent to another machine can carry a
+    stale .git of its own, so the job that sends it says which commit it is."""
+    import os
     import subprocess
     from pathlib import Path
 
+    if os.environ.get("WARPSPH_SOURCE_COMMIT"):
+        return os.environ["WARPSPH_SOURCE_COMMIT"]
     root = Path(__file__).resolve().parent.parent
     if not (root / ".git").exists():
         return None

@@ -94,10 +94,28 @@ def study_cases(name: str, size: str = "paper", formulation: str = "ulsph") -> l
                      ["--particles", str(z.h_bar), "--h", f"{h:.9g}", "--kernel-support", convention],
                      N=z.h_bar, convention=convention, h=h, model="1", group=f"N = {z.h_bar}, support {convention}")
                 for convention in ("h", "2h") for h in z.h_values]
-    if name == "models":
-        return [case(f"N{n}_model{m}", ["--particles", str(n), "--h", f"{z.fixed_h:.9g}", "--damage-model", m],
-                     N=n, convention="h", h=z.fixed_h, model=m, group=f"model {m}")
-                for m in ("1", "2") for n in z.bars]
+    if name == "models":  # model 2's cases come in a second phase (time_matched_cases)
+        return [case(f"N{n}_model1", ["--particles", str(n), "--h", f"{z.fixed_h:.9g}", "--damage-model", "1"],
+                     N=n, convention="h", h=z.fixed_h, model="1", group="model 1")
+                for n in z.bars]
+    if name == "ablation":
+        cases = []
+        for convention in ("h", "2h"):
+            for variant, flags in ABLATION_VARIANTS.items():
+                for n in z.bars:
+                    cases.append(case(f"N{n}_support-{convention}_{variant}",
+                                      ["--particles", str(n), "--h", f"{z.fixed_h:.9g}", "--kernel-support",
+                                       convention, *flags],
+                                      N=n, convention=convention, h=z.fixed_h, model="1", variant=variant,
+                                      group=f"{variant}, support {convention}"))
+        for variant in ABLATION_CONTROLS:
+            for n in z.bars:
+                h = z.control_ratio * 0.2 / n
+                cases.append(case(f"N{n}_fixed-ratio_{variant}", ["--particles", str(n), "--h", f"{h:.9g}",
+                                                                  *ABLATION_VARIANTS[variant]],
+                                  N=n, convention="h", h=h, model="1", variant=variant,
+                                  group=f"control ({variant}): support/dx = {z.control_ratio:g} fixed"))
+        return cases
     if name == "table1":
         n = z.bars[len(z.bars) // 2]
         return [case(f"N{n}_v7", ["--particles", str(n), "--h", f"{z.fixed_h:.9g}", "--velocity", "7"],
@@ -105,21 +123,40 @@ def study_cases(name: str, size: str = "paper", formulation: str = "ulsph") -> l
     raise ValueError(f"unknown study {name!r}")
 
 
+ABLATION_VARIANTS = {
+    "strain": [],
+    "none": ["--nonlocal", "none"],
+    "energy": ["--nonlocal", "energy"],
+    "energy-smooth": ["--nonlocal", "energy", "--smooth-stress"],
+    "no-viscosity": ["--viscosity", "0"],
+    "no-hourglass": ["--hourglass", "0"],
+}
+"""The ablation study's mechanisms, each switched off or replaced, against the default (strain)."""
+ABLATION_CONTROLS = ("strain", "none")
+"""Variants also run with support/dx fixed: the mesh-dependent control to compare spreads with."""
+
 STUDIES = {
     "mesh": "Fig. 4: model 1, h = 2.5 mm, N = 101/151/201, both support conventions, and a fixed-h/dx control",
     "h": "Fig. 5: model 1, N = 201, h = 1.25/2.25/3.25 mm, both support conventions",
     "models": "Fig. 6: models 1 and 2, N = 101/151/201, compared at the end and when model 1's centre D = 0.28",
+    "ablation": "what sets the width: local damage, eq. (8c)'s energy average (with and without eq. 8b), no "
+                "viscosity, no hourglass control, at h = 2.5 mm, N = 101/151/201, both supports; fixed-h/dx controls",
     "table1": "Table 1's literal 7 m/s load: an elastic bar",
 }
 
 
+EXIT_UNSTABLE = 3
+"""The exit code of a bar run that went unstable (warpsph.cli)."""
+
+
 def _completed(case_dir: Path, args: list[str]) -> bool:
+    """A finished run of these arguments: completed, or (an ablation) recorded as unstable."""
     try:
         record = json.loads((case_dir / "run.json").read_text())
         stored = json.loads((case_dir / "case.json").read_text())
     except (OSError, ValueError):
         return False
-    return record.get("status") == "completed" and stored.get("args") == args
+    return record.get("status") in ("completed", "unstable") and stored.get("args") == args
 
 
 def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Case, str]:
@@ -132,6 +169,10 @@ def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Cas
                "--overwrite"]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     done = subprocess.run(command, capture_output=True, text=True, env=env)
+    if done.returncode == EXIT_UNSTABLE and case.labels.get("variant") is not None:
+        # an ablation that makes the bar unstable is a finding, not a failure of the study
+        write_json(case_dir / "case.json", {"name": case.name, "args": args, "labels": case.labels})
+        return case, "unstable"
     if done.returncode != 0:
         return case, f"failed (exit {done.returncode}): {done.stderr.strip().splitlines()[-1:] or ''}"
     write_json(case_dir / "case.json", {"name": case.name, "args": args, "labels": case.labels})
@@ -151,7 +192,9 @@ def estimated_cost(case: Case) -> float:
 def run_cases(cases: list[Case], directory: Path, device: str, rerun: bool, jobs: int | None, log) -> list[str]:
     """Run cases in parallel processes on the CPU, one at a time on a GPU; returns failures."""
     directory.mkdir(parents=True, exist_ok=True)
-    workers = 1 if device.startswith("cuda") else (jobs or os.cpu_count() or 1)
+    # a GPU runs one case at a time unless told otherwise: the paper's bars are small for a GPU,
+    # so a few at once can share it (--jobs)
+    workers = (jobs or 1) if device.startswith("cuda") else (jobs or os.cpu_count() or 1)
     cases = sorted(cases, key=estimated_cost, reverse=True)
     failures = []
     with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -159,7 +202,7 @@ def run_cases(cases: list[Case], directory: Path, device: str, rerun: bool, jobs
         for k, future in enumerate(as_completed(futures), 1):
             case, status = future.result()
             log(f"  [{k}/{len(cases)}] {case.name}: {status}")
-            if status not in ("ran", "reused"):
+            if status not in ("ran", "reused", "unstable"):
                 failures.append(f"{case.name}: {status}")
     return failures
 
@@ -168,21 +211,29 @@ def summarise(cases: list[Case], directory: Path) -> list[dict]:
     """summary.csv of a study: one row per case, the labels then every measured quantity."""
     rows = []
     for case in cases:
-        run = load_run(directory / case.name)
-        row = {"case": case.name, **case.labels, "support": run.derived["support_radius"],
-               "support_over_dx": run.derived["support_over_spacing"], **measure(run)}
+        record = json.loads((directory / case.name / "run.json").read_text())
+        row = {"case": case.name, **case.labels, "status": record["status"],
+               "support": record["derived"]["support_radius"],
+               "support_over_dx": record["derived"]["support_over_spacing"]}
+        if record["status"] == "unstable":
+            row["failure"] = record["failure"]
+        else:
+            row.update(measure(load_run(directory / case.name)))
         rows.append(row)
-    keys = list(rows[0].keys())
-    numeric = [k for k in keys if k not in ("case", "convention", "group", "model", "broken", "formulation")]
+    text_keys = ("case", "convention", "group", "model", "broken", "formulation", "variant", "status", "failure")
+    numeric = []
+    for row in rows:
+        numeric += [k for k, v in row.items() if k not in text_keys and k not in numeric and not isinstance(v, list)]
 
     def cell(value):
         return np.nan if value is None else float(value)
 
-    header = ["case", "convention", "model"] + numeric
+    header = ["case", "convention", "model", "status"] + numeric
     with open(directory / "summary.csv.tmp", "w", encoding="utf-8") as f:
         f.write(",".join(header) + "\n")
         for row in rows:
-            values = [row["case"], row["convention"], row["model"]] + [f"{cell(row[k]):.6g}" for k in numeric]
+            values = ([row["case"], row["convention"], row["model"], row["status"]]
+                      + [f"{cell(row.get(k)):.6g}" for k in numeric])
             f.write(",".join(values) + "\n")
     os.replace(directory / "summary.csv.tmp", directory / "summary.csv")
     return rows
@@ -194,22 +245,20 @@ def study_directory(out: Path, name: str, formulation: str = "ulsph") -> Path:
 
 
 def time_matched_cases(directory: Path, size: str = "paper", formulation: str = "ulsph") -> list[Case]:
-    """Models study, phase 2: both models run to the time model 1's centre first reaches the
-    paper's D = 0.28 (the same time for both: their stress histories are identical)."""
+    """Models study, phase 2: model 2 on each bar, its profile also recorded (--profile-at) at the
+    time model 1's centre first reached the paper's D = 0.28, so that the two compare at the
+    paper's moment without a second run of either."""
     cases = []
     for base in study_cases("models", size, formulation):
-        if base.labels["model"] != "1":
-            continue
         run = load_run(directory / base.name)
         t = crossing_time(run.centre["t"], run.centre["damage"], PAPER_PEAK_DAMAGE)
-        if t is None:
-            continue
-        for m in ("1", "2"):
-            flags = [("--damage-model" if a == "--damage-model" else a) for a in base.args]
-            flags[flags.index("--damage-model") + 1] = m
-            n = base.labels["N"]
-            cases.append(Case(f"N{n}_model{m}_at-0.28", flags + ["--end-time", f"{t:.9g}"],
-                              {**base.labels, "model": m, "group": f"model {m} at t(D_centre = 0.28)"}))
+        flags = list(base.args)
+        flags[flags.index("--damage-model") + 1] = "2"
+        if t is not None:
+            flags += ["--profile-at", f"{t:.9g}"]
+        n = base.labels["N"]
+        cases.append(Case(f"N{n}_model2", flags, {**base.labels, "model": "2", "group": "model 2",
+                                                  "model1_time_to_0.28": t}))
     return cases
 
 
@@ -224,7 +273,7 @@ def run_study(name: str, out: Path, device: str, rerun: bool = False, jobs: int 
     failures = run_cases(cases, directory, device, rerun, jobs, log)
     if name == "models" and not failures:
         extra = time_matched_cases(directory, size, formulation)
-        log(f"study {name}: {len(extra)} time-matched cases")
+        log(f"study {name}: {len(extra)} model-2 cases, their profiles recorded when model 1's centre reached 0.28")
         failures += run_cases(extra, directory, device, rerun, jobs, log)
         cases = cases + extra
     if failures:
