@@ -24,6 +24,13 @@ FRONT_CLEARANCE = 0.2
 """Regions compared with the exact solution stay this fraction of L (20 mm) clear of a wave
 front: the viscosity and the dispersion of the scheme smear a step over about +-15 mm (the
 elastic bar at N = 151 is still 18% off its plateau 7 mm behind the nominal front)."""
+PEAK_PROMINENCE = 0.05
+"""A damage peak (:func:`damage_peaks`) is a local maximum of the station damage profile whose
+topographic prominence exceeds this: a bump of a few hundredths on the flank of the central zone
+is the front's ripple, not a second zone."""
+PLATEAU_TOLERANCE = 1.0e-6
+"""Station damage values within this of each other are equal for :func:`damage_peaks` (a zone
+saturated at D = 1 over several stations is one plateau, hence one peak)."""
 
 
 @dataclass
@@ -98,6 +105,62 @@ def damage_summary(x: np.ndarray, damage: np.ndarray) -> dict:
         "width_half_peak": zone_width(x, damage, WIDTH_FRACTION * peak) if peak > 0.0 else 0.0,
         "width_above_1e-3": zone_width(x, damage, WIDTH_THRESHOLD),
     }
+
+
+def damage_peaks(x: np.ndarray, damage: np.ndarray, prominence: float = PEAK_PROMINENCE) -> dict:
+    """The damage peaks along the bar: local maxima of the station profile whose topographic
+    prominence exceeds ``prominence``.
+
+    Consecutive stations whose values lie within PLATEAU_TOLERANCE of each other form one plateau
+    (one peak at most, at the middle of its first and last station, with the plateau's largest
+    value). A local maximum is a plateau (or station) higher than both its neighbours; the first
+    and last stations of the profile are never peaks (as in scipy.signal.find_peaks), since a
+    maximum there has no lower neighbour on one side. Its prominence is its height above the
+    higher of the two minima between it and the nearest higher point on each side, a side with no
+    higher point taking the minimum down to the profile's end ("higher" meaning by more than the
+    tolerance). Stations may come in any order (they are sorted by x).
+
+    Returns ``peak_count``, ``largest_peak_x`` [m] (the highest peak's position; of peaks equal
+    in height within the tolerance, the one nearest x = 0, then the one at lower x; None without
+    a peak), ``peaks_x`` [m] and ``peaks_damage``, both in x order."""
+    x = np.asarray(x, dtype=np.float64)
+    damage = np.asarray(damage, dtype=np.float64)
+    order = np.argsort(x, kind="stable")
+    x, damage = x[order], damage[order]
+    none = {"peak_count": 0, "largest_peak_x": None, "peaks_x": [], "peaks_damage": []}
+    if damage.size < 3 or not damage.max() > 0.0:
+        return none
+    # runs of consecutive stations whose values all lie within the tolerance of each other:
+    # (first station, last station, largest value)
+    runs = []
+    first, lo, hi = 0, damage[0], damage[0]
+    for i in range(1, damage.size):
+        if max(hi, damage[i]) - min(lo, damage[i]) > PLATEAU_TOLERANCE:
+            runs.append((first, i - 1, hi))
+            first, lo, hi = i, damage[i], damage[i]
+        else:
+            lo, hi = min(lo, damage[i]), max(hi, damage[i])
+    runs.append((first, damage.size - 1, hi))
+    starts, ends, h = (np.asarray(column) for column in zip(*runs))
+    peaks_x, peaks_d = [], []
+    for k in range(1, h.size - 1):
+        if not (h[k] > h[k - 1] and h[k] > h[k + 1]):
+            continue
+        higher = np.flatnonzero(h > h[k] + PLATEAU_TOLERANCE)
+        left = higher[higher < k]
+        right = higher[higher > k]
+        left_min = h[(left[-1] if left.size else 0): k + 1].min()
+        right_min = h[k: (right[0] + 1 if right.size else h.size)].min()
+        if h[k] - max(left_min, right_min) > prominence:
+            peaks_x.append(float(0.5 * (x[starts[k]] + x[ends[k]])))
+            peaks_d.append(float(h[k]))
+    if not peaks_x:
+        return none
+    top = max(peaks_d)
+    candidates = [j for j, d in enumerate(peaks_d) if d >= top - PLATEAU_TOLERANCE]
+    best = min(candidates, key=lambda j: (abs(peaks_x[j]), peaks_x[j]))
+    return {"peak_count": len(peaks_x), "largest_peak_x": peaks_x[best], "peaks_x": peaks_x,
+            "peaks_damage": peaks_d}
 
 
 def bilinear_stress(strain, youngs_modulus: float, eps_t0: float, eps_tu: float) -> np.ndarray:
