@@ -75,6 +75,48 @@ def bar_run(tmp_path_factory) -> Run:
     return Run(out, code, stdout, stderr, record)
 
 
+# A second, elastic bar, long enough for the energy and wave checks: 41 x 3 x 3 = 369 particles,
+# dx = 4.88 mm, support h = 12.5 mm = 2.56 dx (3 driven layers at each end), 154 steps, an energy
+# sample every step; about half a second.
+ELASTIC_PARTICLES, ELASTIC_LAYERS, ELASTIC_H = 41, 3, 0.0125
+
+
+def _elastic_argv(out, *extra) -> list[str]:
+    return ["scenario", "bar", "--particles", str(ELASTIC_PARTICLES), "--layers", str(ELASTIC_LAYERS),
+            "--h", str(ELASTIC_H), "--damage-model", "none", "--frames", "1", "--device", "cpu",
+            "--out", str(out), "--quiet", *extra]
+
+
+@pytest.fixture(scope="module")
+def elastic_run(tmp_path_factory) -> Run:
+    """The elastic bar with the default stabilisation (viscosity, hourglass control, XSPH)."""
+    out = tmp_path_factory.mktemp("cli_elastic") / "bar"
+    code, stdout, stderr = _run_quietly(_elastic_argv(out))
+    assert code == 0, stderr
+    return Run(out, code, stdout, stderr, json.loads((out / "run.json").read_text()))
+
+
+@pytest.fixture(scope="module")
+def conservative_run(tmp_path_factory) -> Run:
+    """The same elastic bar with viscosity and XSPH off (hourglass control kept: it is a pair force
+    that restores the affine separation)."""
+    out = tmp_path_factory.mktemp("cli_conservative") / "bar"
+    code, stdout, stderr = _run_quietly(_elastic_argv(out, "--viscosity", "0", "--xsph", "0"))
+    assert code == 0, stderr
+    return Run(out, code, stdout, stderr, json.loads((out / "run.json").read_text()))
+
+
+def _assert_run_files(out: Path, expected) -> None:
+    """The directory holds exactly the expected files, plus one profile_<name>.csv for each moment
+    run.json records under <name> (a profile recorder's output): no temporary files, no strays."""
+    names = {p.name for p in out.iterdir()}
+    assert set(expected) <= names, sorted(set(expected) - names)
+    record = json.loads((out / "run.json").read_text())
+    extra = names - set(expected)
+    recorded = {f"profile_{key}.csv" for key, value in record.items() if isinstance(value, dict) and "time" in value}
+    assert extra <= recorded, sorted(extra - recorded)
+
+
 def _csv(path: Path) -> tuple[str, np.ndarray]:
     lines = path.read_text().split("\n")
     assert lines[-1] == ""  # ends with a newline
@@ -96,7 +138,7 @@ def test_run_succeeds_quietly(bar_run):
 
 def test_run_writes_exactly_its_files(bar_run):
     # exact listing: no temporary files, no stray outputs
-    assert sorted(p.name for p in bar_run.out.iterdir()) == RUN_FILES
+    _assert_run_files(bar_run.out, RUN_FILES)
 
 
 def test_pvd_series_times(bar_run):
@@ -146,10 +188,16 @@ def test_run_json_record(bar_run):
     p = r["parameters"]
     assert (p["particles"], p["layers"], p["frames"]) == (PARTICLES, LAYERS, FRAMES)
     assert p["numerics"]["smoothing_length"] == H
-    assert p["velocity"] > 0.0
-    for key in ("wave_speed", "time_step", "steps", "support_over_spacing", "neighbours_min", "neighbours_max"):
-        assert key in r["derived"], key
-    assert isinstance(r["derived"]["steps"], int)
+    c = math.sqrt(E0 / RHO0)
+    d = r["derived"]
+    # the default load 0.75 eps_t0 c (README), its wave strain v/c, float64 arithmetic
+    assert p["velocity"] == pytest.approx(0.75 * 0.022 * c, rel=1e-12)
+    assert d["wave_strain"] == pytest.approx(0.75 * 0.022, rel=1e-12)
+    # support h (eq. 4 as written) and ceil(support / dx) = ceil(2.625) = 3 driven layers each end
+    assert d["support_radius"] == H
+    assert d["spacing"] == pytest.approx(LENGTH / PARTICLES, rel=1e-12)
+    assert d["driven_layers_each_end"] == 3
+    assert isinstance(d["steps"], int)
     assert r["device"] == "cpu"
     assert r["warp_version"] == wp.config.version
     assert r["loop_wall_time_s"] > 0.0
@@ -185,6 +233,21 @@ def test_vtu_point_data(bar_run):
     last = pv.read(bar_run.out / f"bar_{FRAMES:04d}.vtu").point_data
     assert int(last["neighbour_count"].min()) == bar_run.record["derived"]["neighbours_min"]
     assert int(last["neighbour_count"].max()) == bar_run.record["derived"]["neighbours_max"]
+    # neighbour_count is the number of other particles closer than the support, counted here by
+    # brute force over all pairs of each frame's points; a pair within 1e-5 of the support (float32
+    # positions) may fall either way
+    support = bar_run.record["derived"]["support_radius"]
+    for k in (0, FRAMES):
+        mesh = pv.read(bar_run.out / f"bar_{k:04d}.vtu")
+        points = mesh.points.astype(np.float64)
+        r = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
+        surely = (r < support * (1 - 1e-5)).sum(axis=1) - 1
+        maybe = (r < support * (1 + 1e-5)).sum(axis=1) - 1
+        count = mesh.point_data["neighbour_count"]
+        assert np.all((surely <= count) & (count <= maybe)), k
+    # the reference lattice of 21 x 2 x 2 with support 2.625 dx: |i| <= 2 along x for every
+    # transverse offset (sqrt(4 + 2) < 2.625 < sqrt(9)), 4 x 5 - 1 = 19 inside, 4 x 3 - 1 = 11 at an end
+    assert (int(first["neighbour_count"].min()), int(first["neighbour_count"].max())) == (11, 19)
 
 
 def test_profile_csv(bar_run):
@@ -225,15 +288,114 @@ def test_centre_csv(bar_run):
     assert rows[-1, 3] == pytest.approx(bar_run.record["damage"]["centre_final"], rel=1e-8)  # 9 digits
 
 
-def test_energy_csv_balances(bar_run):
+def test_centre_history_of_the_elastic_bar(elastic_run):
+    """The centre of an elastic bar stays at rest until the two waves arrive, then holds the doubled
+    strain 2 v/c at the stress E0 * strain (nu = 0, undamaged)."""
+    _, rows = _csv(elastic_run.out / "centre.csv")
+    t, strain, stress, damage = rows.T
+    c = elastic_run.record["derived"]["wave_speed"]
+    v = elastic_run.record["parameters"]["velocity"]
+    half = LENGTH / 2
+    assert np.all(damage == 0.0)
+    # float32 stress from the float32 strain of the same particles, averaged and written with 9
+    # digits: a few 1e-7 of the stress scale (measured 3e-7)
+    np.testing.assert_allclose(stress, E0 * strain, rtol=0.0, atol=2e-6 * RHO0 * c * v)
+    # before t = L/(2c) the exact fronts are 50 mm (4 supports) away: only the kernel's precursor
+    # of the smeared front reaches the centre (measured 0.25% of v/c)
+    assert np.abs(strain[t < 0.5 * half / c]).max() < 0.01 * v / c
+    # after they met: 2 v/c, averaged over the last 0.2 L/c to smooth the ringing of the coarse
+    # front (+-5% at 2.56 dx); 3% for that average (measured 1.0%)
+    late = t > 1.3 * half / c
+    assert strain[late].mean() == pytest.approx(2 * v / c, rel=0.03)
+
+
+def test_energy_csv(bar_run):
     header, rows = _csv(bar_run.out / "energy.csv")
     assert header == "t,external_work,kinetic,elastic,dissipated"
     t, work, kinetic, elastic, dissipated = rows.T
     assert t[0] == 0.0 and np.all(rows[0, 1:] == 0.0)  # at rest before the grip starts
     assert t[-1] == pytest.approx(bar_run.record["parameters"]["end_time"], rel=1e-8)  # 9 digits
     assert np.all(np.diff(work) > 0.0)  # the ends pull outward against a tensile bar: work only grows
-    assert np.all(kinetic >= 0.0)
-    np.testing.assert_allclose(dissipated, work - kinetic - elastic, atol=1e-8 * work.max())  # 9-digit columns
+    # the last row is the final state: its kinetic energy sum m v^2 / 2 (m = rho dx^3) and elastic
+    # energy sum V0 P:eps / 2 (V0 = dx^3) recomputed from the last frame's float32 fields, in
+    # float64; 1e-6 for float32 fields summed two ways and 9 digits
+    last = pv.read(bar_run.out / f"bar_{FRAMES:04d}.vtu").point_data
+    cell = (LENGTH / PARTICLES) ** 3
+    vel = last["velocity"].astype(np.float64)
+    assert kinetic[-1] == pytest.approx(0.5 * RHO0 * cell * np.sum(vel * vel), rel=1e-6)
+    p_eps = np.sum(last["stress"].astype(np.float64) * last["strain"].astype(np.float64))
+    assert elastic[-1] == pytest.approx(0.5 * cell * p_eps, rel=1e-6)
+    # the damaged bar has lost energy: a softened zone does not return what loaded it. Measured: 34%
+    # of the work here, against 3.5% for the same tiny bar kept elastic (the v = 7 m/s run below),
+    # which the stabilisation alone takes; 10% separates the two
+    assert dissipated[-1] > 0.1 * work[-1]
+
+
+def _end_power(run: Run) -> float:
+    """2 A sigma0 v [W]: the two driven ends' power in the exact solution (before any wave comes
+    back to them, t < 2 L/c), A = (layers dx)^2 and sigma0 = rho c v."""
+    d, p = run.record["derived"], run.record["parameters"]
+    area = (p["layers"] * d["spacing"]) ** 2
+    return 2.0 * area * RHO0 * d["wave_speed"] * p["velocity"] ** 2
+
+
+def _start_energy(run: Run) -> float:
+    """The kinetic energy the grip's driven layers get at t = 0, which the runner counts as work:
+    2 ends x layers_each_end x layers^2 particles of mass rho dx^3 at v."""
+    d, p = run.record["derived"], run.record["parameters"]
+    mass = 2 * d["driven_layers_each_end"] * p["layers"] ** 2 * RHO0 * d["spacing"] ** 3
+    return 0.5 * mass * p["velocity"] ** 2
+
+
+def test_external_work_is_the_ends_force_times_their_displacement(elastic_run):
+    """The work the driven ends do, against an independent estimate: each end pulls with
+    A sigma0 while it moves at v (until a wave comes back, t < 2 L/c), plus the grip's start."""
+    _, rows = _csv(elastic_run.out / "energy.csv")
+    t, work = rows[:, 0], rows[:, 1]
+    c = elastic_run.record["derived"]["wave_speed"]
+    power = _end_power(elastic_run)
+    expected = power * t + np.where(t > 0.0, _start_energy(elastic_run), 0.0)
+    # once the front has left the grip (t > L/(2c)) the ends' force is steady: the slope of the work
+    # is 2 A sigma0 v within 1%, the ringing behind the coarse front (measured 0.3%)
+    late = t > 0.5 * (LENGTH / 2) / c
+    slope = np.polyfit(t[late], work[late], 1)[0]
+    assert slope == pytest.approx(power, rel=0.01)
+    # the discrete front is spread over about one support, so the force at the grip reaches
+    # A sigma0 about support/c late: the work stays within power * support / c (103 J here; measured
+    # 30 J of 1300 J at the end)
+    lag = power * elastic_run.record["derived"]["support_radius"] / c
+    assert np.all(np.abs(work[1:] - expected[1:]) <= lag)
+
+
+def test_energy_only_leaves_a_stabilised_elastic_bar(elastic_run):
+    """Viscosity, hourglass control and XSPH may only take energy out of an elastic bar: the
+    dissipated column (work - kinetic - elastic) never decreases, and ends a visible part of the work."""
+    _, rows = _csv(elastic_run.out / "energy.csv")
+    d = elastic_run.record["derived"]
+    work, dissipated = rows[:, 1], rows[:, 4]
+    # the work is summed with each step's force from the step's start (zero at t = 0), so the first
+    # step's elastic energy (0.37 J) arrives with no work counted: at most one step of the full power
+    assert dissipated[1] >= -d["time_step"] * _end_power(elastic_run)
+    # from then on non-decreasing to round-off: float32 fields summed in float64 and 9 digits, 1e-6
+    # of the work (1.3e-3 J; the smallest step's increase measured is 0.13 J)
+    assert np.diff(dissipated[1:]).min() >= -1e-6 * work.max()
+    # viscosity and XSPH remove about 3% of the work here (measured 37 J of 1269 J): more than the
+    # 1% that would leave the conservative run's test below unable to tell them apart
+    assert dissipated[-1] > 0.01 * work[-1]
+
+
+def test_energy_is_conserved_without_viscosity_and_xsph(conservative_run):
+    """With viscosity and XSPH off the elastic bar keeps what the ends put in: kinetic + elastic
+    equals the external work."""
+    _, rows = _csv(conservative_run.out / "energy.csv")
+    d = conservative_run.record["derived"]
+    work, kinetic, elastic = rows[:, 1], rows[:, 2], rows[:, 3]
+    # bound: one step of the ends' full power, dt 2 A sigma0 v = 8.0 J (0.6% of the final work):
+    # the work sum's lag (each step's force from its start, under a rising force), the symplectic
+    # step's energy error and the hourglass pair forces' uncounted energy (measured 4.0 J at most,
+    # where the stabilised run above is 37 J off at the end)
+    bound = d["time_step"] * _end_power(conservative_run)
+    assert np.abs(kinetic + elastic - work).max() <= bound
 
 
 # ---- bad input -----------------------------------------------------------------------------------
@@ -305,7 +467,8 @@ def test_overwrite_replaces_the_old_run(bar_run, tmp_path, capsys):
     # fewer frames than the old run: its bar_0003.vtu must not survive as a stale frame
     assert main(bar_argv(out, frames="2") + ["--overwrite"]) == 0
     assert capsys.readouterr().err == ""
-    assert sorted(p.name for p in out.iterdir()) == sorted(set(RUN_FILES) - {"bar_0003.vtu"})
+    _assert_run_files(out, set(RUN_FILES) - {"bar_0003.vtu"})
+    assert not (out / "bar_0003.vtu").exists()
     assert len(pv.get_reader(out / "bar.pvd").time_values) == 3
     assert json.loads((out / "run.json").read_text())["parameters"]["frames"] == 2
 
@@ -379,7 +542,13 @@ def test_an_unstable_run_stops_with_exit_3_and_valid_frames(tmp_path, capsys):
         assert np.all(np.isfinite(mesh.points)) and np.all(np.isfinite(mesh.point_data["velocity"]))
         assert np.abs(mesh.point_data["velocity"]).max() <= record["derived"]["speed_limit"]
     assert not (out / "profile.csv").exists()  # no numbers from a broken state
-    assert (out / "centre.csv").exists()  # the history up to the last good frame
+    # centre.csv holds the history of every step up to the one that failed: t = n dt, n = 0..step
+    _, centre = _csv(out / "centre.csv")
+    step, dt = record["failure"]["step"], record["derived"]["time_step"]
+    assert centre.shape == (step + 1, 4)
+    np.testing.assert_allclose(centre[:, 0], np.arange(step + 1) * dt, rtol=NINE_DIGITS_RTOL)  # 9 digits
+    assert centre[-1, 0] == pytest.approx(record["failure"]["time"], rel=1e-8)  # 9 digits
+    assert np.all(centre[:, 3] == 0.0)  # --damage-model none
 
 
 def test_an_absurd_time_step_is_caught_by_the_guard(tmp_path, capsys):
