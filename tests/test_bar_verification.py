@@ -232,3 +232,53 @@ def test_particle_numbering_changes_the_bar_only_by_round_off(device):
         a, b = results["cell"][name], results["lattice"][name]
         # float32 sums in another order through the softening branch: measured up to 5e-5 (stress)
         assert np.abs(a - b).max() <= 1e-3 * np.abs(b).max(), name
+
+
+def plateau_strains(setup, geometry, result):
+    """Mean section strain [v/c] at the end time over the exact solution's two regions of
+    :func:`warpsph.analysis.exact_solution_errors` (clear of the fronts by FRONT_CLEARANCE L, of
+    the grip by three supports): (single wave, exact v/c; doubled, exact 2 v/c)."""
+    from warpsph.analysis import BarRun, exact_solution_errors
+
+    p = profiles(geometry, result.state, result.fields)
+    run = BarRun(profile=dict(x=p["x"], damage=p["damage"], u_x=p["u"], v_x=p["v"], strain_xx=p["strain"],
+                              stress_xx=p["stress"]),
+                 centre={}, energy={},
+                 parameters=dict(end_time=p["time"], length=setup.length, velocity=setup.resolved_velocity,
+                                 material=dict(density=setup.material.density)),
+                 derived=dict(wave_speed=setup.material.wave_speed, support_radius=setup.numerics.support_radius,
+                              driven_layers_each_end=setup.driven_layers, spacing=setup.spacing))
+    regions = exact_solution_errors(run)
+    ax = np.abs(p["x"])
+    means = []
+    for name in ("outer_region", "inner_region"):
+        lo, hi = regions[name]
+        inside = (ax > lo) & (ax < hi)
+        assert inside.sum() >= 20  # whole plateaus, not a station or two (30 and 34 stations here)
+        means.append(float(p["strain"][inside].mean() / setup.wave_strain))
+    return means
+
+
+@pytest.mark.parametrize("device", __import__("conftest").DEVICES)
+def test_hourglass_control_is_what_gives_the_ulsph_bar_its_exact_plateaus(device):
+    """The README's claim: the elastic bar at the default 111.5 m/s (N = 151, 3 x 3 layers,
+    updated-Lagrangian) has the exact plateau strains v/c and 2 v/c with hourglass control and is
+    far off without it, where the tensile instability grows the odd-even mode the corrected
+    gradient cannot see. Measured on the CPU: with gamma = 1, 1.0012 and 1.9989 v/c; with
+    gamma = 0, 0.51 and 0.82 v/c."""
+    measured = {}
+    for gamma in (1.0, 0.0):
+        setup = BarSetup(particles=151, layers=3, frames=1, numerics=Numerics(damage_model="none", hourglass=gamma))
+        geometry, result = simulate_bar(setup, device)
+        assert result.failure is None
+        measured[gamma] = plateau_strains(setup, geometry, result)
+    single, doubled = measured[1.0]
+    # the fronts' ringing left inside the regions, with viscosity 0.5: measured +1.2e-3 and
+    # -1.1e-3 v/c; a tenth of the 5% that test_centre_strain_doubles_after_the_waves_meet allows
+    assert single == pytest.approx(1.0, abs=5e-3)
+    assert doubled == pytest.approx(2.0, abs=5e-3)
+    single, doubled = measured[0.0]
+    # without control both plateaus are far low (measured 0.49 and 1.18 v/c below the exact
+    # values); the grown mode depends on round-off, so the bound is only 50 times the one above
+    assert abs(single - 1.0) > 0.25
+    assert abs(doubled - 2.0) > 0.25
