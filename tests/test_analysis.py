@@ -234,6 +234,8 @@ def test_exact_solution_errors_broken_bar():
     np.testing.assert_allclose(e["inner_region"], [8.25 * MM, 30 * MM], rtol=F64)
     assert e["inner_stress_error"] == pytest.approx(0.1, rel=1e-9)  # float64 differences, as above
     assert e["inner_velocity_error"] == pytest.approx(0.3, rel=1e-9)
+    # stations at 8.5 ... 29.5 mm on each side, 44 in all, one of them at 0.1 sigma0: mean 0.1 / 44
+    assert e["inner_stress_mean"] == pytest.approx(0.1 / 44, rel=1e-9)  # float64 mean
     assert e["outer_strain_error"] == e["outer_stress_error"] == e["outer_velocity_error"] == 0.0
 
 

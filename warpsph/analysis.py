@@ -8,7 +8,7 @@ in-memory run in the test suite.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +47,10 @@ class BarRun:
     """run.json's parameters (material, numerics, velocity, end_time, ...)."""
     derived: dict
     """run.json's derived values (wave_speed, support_radius, spacing, ...)."""
+    moments: dict = field(default_factory=dict)
+    """Profiles (profile.csv's columns) recorded during the run, by name: 'at_0.28', the moment
+    the centre's D first reached 0.28, and 'at_time', a --profile-at time; with their times [s]
+    under 'time'."""
 
     @property
     def half_length(self) -> float:
@@ -74,9 +78,13 @@ def load_run(run_dir: Path) -> BarRun:
     """A finished bar run from its output directory."""
     run_dir = Path(run_dir)
     record = json.loads((run_dir / "run.json").read_text())
+    moments = {}
+    for name in ("at_0.28", "at_time"):
+        if record.get(name) and (run_dir / f"profile_{name}.csv").is_file():
+            moments[name] = {**_read_csv(run_dir / f"profile_{name}.csv"), "time": record[name]["time"]}
     return BarRun(profile=_read_csv(run_dir / "profile.csv"), centre=_read_csv(run_dir / "centre.csv"),
                   energy=_read_csv(run_dir / "energy.csv"), parameters=record["parameters"],
-                  derived=record["derived"])
+                  derived=record["derived"], moments=moments)
 
 
 def zone_width(x: np.ndarray, damage: np.ndarray, threshold: float) -> float:
@@ -202,7 +210,8 @@ def exact_solution_errors(run: BarRun) -> dict:
     Outer region (one wave passed): strain eps0, stress sigma0, speed v. Inner region (the two
     waves met): an elastic bar has strain 2 eps0, stress 2 sigma0, speed 0; a broken bar has
     stress 0 and speed 2v. Strain and stress errors are relative to eps0 and sigma0, speed
-    errors relative to v. NaN where a region is empty."""
+    errors relative to v. NaN where a region is empty. A broken bar's inner region also gets
+    ``inner_stress_mean``, the signed mean stress there over sigma0 (its rebound)."""
     x, t = run.profile["x"], run.parameters["end_time"]
     big_l, c, v = run.half_length, run.wave_speed, run.velocity
     m = run.material
@@ -236,6 +245,9 @@ def exact_solution_errors(run: BarRun) -> dict:
     }
     if not broken:
         out["inner_strain_error"] = err(run.profile["strain_xx"], inner, 2 * eps0, eps0)
+    else:  # the released bar's rebound into compression (exact: 0), signed
+        out["inner_stress_mean"] = (float(np.mean(run.profile["stress_xx"][inner]) / sigma0) if inner.any()
+                                    else float("nan"))
     return out
 
 
@@ -249,8 +261,19 @@ def strain_integral_ratio(run: BarRun) -> float:
 
 
 def measure(run: BarRun) -> dict:
-    """Every quantity of the studies' summaries for one run."""
+    """Every quantity of the studies' summaries for one run: at the end time, and the zone's widths
+    and peaks also at the moment the centre's D first reached 0.28 (keys ending '_at_0.28'; NaN
+    and None if it never did)."""
     summary = damage_summary(run.profile["x"], run.profile["damage"])
+    peaks = damage_peaks(run.profile["x"], run.profile["damage"])
+    summary["peak_count"], summary["largest_peak_x"] = peaks["peak_count"], peaks["largest_peak_x"]
+    at = run.moments.get("at_0.28")
+    at_summary = damage_summary(at["x"], at["damage"]) if at is not None else {}
+    at_peaks = damage_peaks(at["x"], at["damage"]) if at is not None else {}
+    for key in ("width_half_peak", "width_above_1e-3", "peak_damage"):
+        summary[f"{key}_at_0.28"] = at_summary.get(key, float("nan"))
+    summary["peak_count_at_0.28"] = at_peaks.get("peak_count")
+    summary["largest_peak_x_at_0.28"] = at_peaks.get("largest_peak_x")
     summary["centre_final_damage"] = float(run.centre["damage"][-1])
     summary["centre_time_to_0.28"] = crossing_time(run.centre["t"], run.centre["damage"], PAPER_PEAK_DAMAGE)
     summary["softening_deviation"] = softening_deviation(run)

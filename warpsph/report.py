@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from warpsph.analysis import (PAPER_PEAK_DAMAGE, WIDTH_FRACTION, compare_models, linear_fit, load_run, measure,
                               relative_spread)
+from warpsph.report_ablation import ablation_section, peak_flag, peaks_cell
 from warpsph.study import STUDIES, study_cases, time_matched_cases
 
 MESH_TOLERANCE = 0.15
@@ -65,17 +67,24 @@ def _figures(studies: Path, name: str, target: Path) -> list[str]:
     return names
 
 
-def _width_spreads(qs) -> tuple[float, float]:
-    """Spread over N of both width measures (the mesh-independence check)."""
-    return (relative_spread([q["width_half_peak"] for q in qs]), relative_spread([q["width_above_1e-3"] for q in qs]))
+def _width_spreads(qs, suffix: str = "") -> tuple[float, float]:
+    """Spread over N of both width measures (the mesh-independence check), at the end time or,
+    with suffix '_at_0.28', when the centre's D first reached 0.28."""
+    return (relative_spread([q[f"width_half_peak{suffix}"] for q in qs]),
+            relative_spread([q[f"width_above_1e-3{suffix}"] for q in qs]))
 
 
 def _profile_images(studies: Path, name: str, figdir: str, target: Path) -> list[str]:
     """Copy a study's figures beside the report and embed its profile figures."""
-    lines = []
+    lines, others = [], []
     for png in _figures(studies, name, target):
         if png.endswith("_profiles.png"):
             lines += [f"![{png}]({figdir}/{png})", ""]
+        else:
+            others.append(png)
+    if others:  # every figure a study makes is reachable from the report
+        lines += ["Other figures (energy balances normalised by the work of the ends): "
+                  + ", ".join(f"[{n}]({figdir}/{n})" for n in others), ""]
     return lines
 
 
@@ -88,18 +97,52 @@ def _run_device(studies: Path, name: str, case) -> str:
 def _case_rows(measured) -> list[list[str]]:
     rows = []
     for case, run, q in measured:
+        spacing = run.derived["spacing"]
         rows.append([case.name, str(case.labels["N"]), f"{run.derived['support_radius'] * 1e3:g}",
                      f"{run.derived['support_over_spacing']:.3g}", _num(q["peak_damage"]),
+                     _num(q["centre_final_damage"], 3), peaks_cell(q["peak_count"], q["largest_peak_x"], spacing),
                      _mm(q["width_half_peak"]), _mm(q["width_above_1e-3"]), _us(q["centre_time_to_0.28"]),
+                     _mm(q["width_half_peak_at_0.28"]), _mm(q["width_above_1e-3_at_0.28"]),
+                     peaks_cell(q["peak_count_at_0.28"], q["largest_peak_x_at_0.28"], spacing)
+                     if q["peak_count_at_0.28"] is not None else "n/a",
                      _num(q["softening_deviation"], 2), _num(q["inner_velocity_error"], 2),
-                     _num(q["outer_stress_error"], 2), _num(q["strain_integral_ratio"], 3),
-                     _num(q["dissipated_fraction"], 2)])
+                     _num(q["inner_stress_error"], 2), _num(q["outer_stress_error"], 2),
+                     _num(q["strain_integral_ratio"], 3), _num(q["dissipated_fraction"], 2)])
     return rows
 
 
-CASE_HEADER = ["case", "N", "support [mm]", "support/dx", "peak D", f"width D > {WIDTH_FRACTION} peak [mm]",
-               "width D > 1e-3 [mm]", "t(D_c = 0.28) [us]", "softening dev. / E0 eps_t0",
-               "inner speed err. / v", "outer stress err. / sigma0", "sum eps dx / 2vt", "dissipated / work"]
+CASE_HEADER = ["case", "N", "support [mm]", "support/dx", "peak D", "centre D", "peaks: count at largest x [mm]",
+               f"width D > {WIDTH_FRACTION} peak [mm]", "width D > 1e-3 [mm]", "t(D_c = 0.28) [us]",
+               f"at 0.28: width D > {WIDTH_FRACTION} peak [mm]", "at 0.28: width D > 1e-3 [mm]", "at 0.28: peaks",
+               "softening dev. / E0 eps_t0", "inner speed err. / v", "inner stress err. / sigma0",
+               "outer stress err. / sigma0", "sum eps dx / 2vt", "dissipated / work"]
+MOMENT_KEYS = (("end time", ""), ("centre D = 0.28", "_at_0.28"))
+"""The two moments every width is read at: the end, and when the centre's D first reaches 0.28."""
+
+
+def flagged_cases(measured) -> list[str]:
+    """Cases whose profile the widths would hide: more than one peak, or the largest more than one
+    spacing off centre, at either moment (report_ablation.peak_flag)."""
+    out = []
+    for case, run, q in measured:
+        for label, suffix in MOMENT_KEYS:
+            count, x = q[f"peak_count{suffix}"], q[f"largest_peak_x{suffix}"]
+            if suffix and count is None:
+                continue
+            if peak_flag(count, x, run.derived["spacing"]):
+                where = "n/a" if x is None else f"{x * 1e3:+.1f} mm"
+                out.append(f"{case.name} at the {label}: {count} peak(s), the largest at {where} "
+                           f"(spacing {run.derived['spacing'] * 1e3:.2f} mm), centre D {q['centre_final_damage']:.3f}"
+                           if not suffix else f"{case.name} at the {label}: {count} peak(s), the largest at {where}")
+    return out
+
+
+def _flag_lines(measured) -> list[str]:
+    flags = flagged_cases(measured)
+    if not flags:
+        return ["Every case has one damage peak, within a spacing of the centre, at both moments.", ""]
+    return ["**Flagged** (more than one damage peak, or the largest more than one spacing off centre): "
+            + "; ".join(flags) + ".", ""]
 
 
 def _mesh_section(studies: Path, figdir: str, target: Path) -> list[str]:
@@ -117,17 +160,18 @@ def _mesh_section(studies: Path, figdir: str, target: Path) -> list[str]:
         groups.setdefault(case.labels["group"], []).append(q)
     checks = []
     for group, qs in groups.items():
-        s_half, s_low = _width_spreads(qs)
-        control = group.startswith("control")
-        ok = (s_half <= MESH_TOLERANCE and s_low <= MESH_TOLERANCE) if not control else \
-            (s_half > MESH_TOLERANCE or s_low > MESH_TOLERANCE)
-        claim = "widths differ by more than 15% from their mean" if control else "widths within 15% of their mean"
-        checks.append([group, f"{s_half:.1%}", f"{s_low:.1%}", claim, _verdict(ok)])
-    lines += ["Spread of the widths over N = 101, 151, 201 (largest |w - mean| / mean):", ""]
-    lines += _table(["group", f"D > {WIDTH_FRACTION} peak", "D > 1e-3", "claim", "verdict"], checks) + [""]
+        for moment, suffix in MOMENT_KEYS:
+            s_half, s_low = _width_spreads(qs, suffix)
+            control = group.startswith("control")
+            ok = (s_half <= MESH_TOLERANCE and s_low <= MESH_TOLERANCE) if not control else \
+                (s_half > MESH_TOLERANCE or s_low > MESH_TOLERANCE)
+            claim = "widths differ by more than 15% from their mean" if control else "widths within 15% of their mean"
+            checks.append([group, moment, f"{s_half:.1%}", f"{s_low:.1%}", claim, _verdict(ok)])
+    lines += _flag_lines(measured)
+    lines += ["Spread of the widths over N (largest |w - mean| / mean), at the end time and at the paper's moment of "
+              "comparison, when the centre's D first reaches 0.28:", ""]
+    lines += _table(["group", "moment", f"D > {WIDTH_FRACTION} peak", "D > 1e-3", "claim", "verdict"], checks) + [""]
     lines += _profile_images(studies, "mesh", figdir, target)
-    energy = [p.name for p in sorted(target.glob("mesh_*energy.png"))]
-    lines += ["Energy balances: " + ", ".join(f"[{n}]({figdir}/{n})" for n in energy), ""]
     return lines
 
 
@@ -144,57 +188,90 @@ def _h_section(studies: Path, figdir: str, target: Path) -> list[str]:
     for convention in ("h", "2h"):
         qs = [(run.derived["support_radius"], q) for case, run, q in measured if case.labels["convention"] == convention]
         support = [s for s, _ in qs]
-        for key, label in (("width_half_peak", f"D > {WIDTH_FRACTION} peak"), ("width_above_1e-3", "D > 1e-3")):
-            widths = [q[key] for _, q in qs]
-            monotonic = bool(np.all(np.diff(widths) > 0))
-            a, b = linear_fit(support, widths)
-            rows.append([f"support = {convention}", label, ", ".join(_mm(w) for w in widths),
-                         f"{a * 1e3:.2f} mm + {b:.2f} x support", _verdict(monotonic)])
-    lines += ["Widths against the support radius s (fit width = a + b s, least squares); the claim: the width grows "
-              "monotonically with h:", ""]
-    lines += _table(["convention", "measure", "widths [mm]", "fit", "monotonic growth"], rows) + [""]
+        for moment, suffix in MOMENT_KEYS:
+            for key, label in (("width_half_peak", f"D > {WIDTH_FRACTION} peak"), ("width_above_1e-3", "D > 1e-3")):
+                widths = [q[key + suffix] for _, q in qs]
+                monotonic = bool(np.all(np.diff(widths) > 0))
+                a, b = linear_fit(support, widths) if np.all(np.isfinite(widths)) else (np.nan, np.nan)
+                rows.append([f"support = {convention}", moment, label, ", ".join(_mm(w) for w in widths),
+                             f"{a * 1e3:.2f} mm + {b:.2f} x support", _verdict(monotonic)])
+    lines += _flag_lines(measured)
+    lines += ["Widths against the support radius s (fit width = a + b s, least squares), at both moments; the claim: "
+              "the width grows monotonically with h:", ""]
+    lines += _table(["convention", "moment", "measure", "widths [mm]", "fit", "monotonic growth"], rows) + [""]
     lines += _profile_images(studies, "h", figdir, target)
     return lines
 
 
 def _models_section(studies: Path, figdir: str, target: Path) -> list[str]:
+    """Fig. 6. Both models' stresses are equal by construction (their E(D(eps)) is one function,
+    BAR.md 3.5), so what the comparison can test is what differs: model 2's damage, read at the
+    moment model 1's centre reaches 0.28 (model 2's run records its profile then, --profile-at)."""
     directory = studies / "models"
     size = _size(studies, "models")
     cases = study_cases("models", size) + time_matched_cases(directory, size)
     measured = _measured(studies, "models", cases)
     runs = {case.name: run for case, run, _ in measured}
+    bars = sorted({c.labels["N"] for c in cases})
     lines = ["## Damage models (the paper's Fig. 6): `warpsph study models`", "",
              f"Models 1 (eq. 12a) and 2 (eq. 12b), h = {measured[0][1].parameters['numerics']['smoothing_length'] * 1e3:g} mm, "
-             f"N = {', '.join(str(n) for n in sorted({c.labels['N'] for c in cases}))}, at the end time and at the time "
-             f"model 1's centre damage first reaches the paper's {PAPER_PEAK_DAMAGE}. "
-             f"Run on {_run_device(studies, 'models', measured[0][0])}.", ""]
+             f"N = {', '.join(str(n) for n in bars)}, at the end time and at the time model 1's centre damage first "
+             f"reaches the paper's {PAPER_PEAK_DAMAGE} (model 2's run records its profile at that time). "
+             f"Run on {_run_device(studies, 'models', measured[0][0])}.", "",
+             "**Equal by construction.** The two models give the same stress for the same averaged strain: their "
+             "closed forms make E(D(eps))/E0 one function (BAR.md 3.5; the paper says as much under its Fig. 3), and "
+             "the stabilisation is scaled by that stiffness. Every check of stresses, displacements or softening "
+             "curves between the two models therefore passes by algebra whatever the solver does; they are listed "
+             "below only as a consistency check. What the models decide differently is D itself.", ""]
     lines += _table(CASE_HEADER, _case_rows(measured)) + [""]
-    rows = []
-    for n in sorted({case.labels["N"] for case in cases}):
-        end = compare_models(runs[f"N{n}_model1"], runs[f"N{n}_model2"])
-        soft1 = measure(runs[f"N{n}_model1"])["softening_deviation"]
-        soft2 = measure(runs[f"N{n}_model2"])["softening_deviation"]
+    rows, peaks2 = [], []
+    for n in bars:
+        one, two = runs[f"N{n}_model1"], runs[f"N{n}_model2"]
+        end = compare_models(one, two)
         at = None
-        if f"N{n}_model1_at-0.28" in runs:
-            at = compare_models(runs[f"N{n}_model1_at-0.28"], runs[f"N{n}_model2_at-0.28"])
-        rows.append([str(n), _num(end["centre_stress_gap"], 2), f"{_num(soft1, 2)} / {_num(soft2, 2)}",
-                     _num(end["outside_displacement_gap"], 2), _num(end["outside_stress_gap"], 2),
-                     "n/a" if at is None else f"{at['stations_where_model2_not_lower']} of {at['partially_damaged_stations']}",
+        if "at_0.28" in one.moments and "at_time" in two.moments:
+            at = compare_models(replace(one, profile=one.moments["at_0.28"]), replace(two, profile=two.moments["at_time"]))
+            peaks2.append(at["peak_model2"])
+        rows.append([str(n), _num(end["centre_stress_gap"], 2), _num(end["outside_stress_gap"], 2),
                      "n/a" if at is None else f"{at['peak_model1']:.3f} / {at['peak_model2']:.3f}",
+                     "n/a" if at is None else f"{at['stations_where_model2_not_lower']} of {at['partially_damaged_stations']}",
+                     "n/a" if at is None else f"{_mm(at['width_above_half_model1'])} / {_mm(at['width_above_half_model2'])}",
                      f"{_mm(end['width_above_half_model1'])} / {_mm(end['width_above_half_model2'])}"])
-        ok = (end["centre_stress_gap"] <= 0.05 and max(soft1 or 0, soft2 or 0) <= 0.05
-              and end["outside_displacement_gap"] <= 0.02 and end["outside_stress_gap"] <= 0.02
-              and (at is None or at["stations_where_model2_not_lower"] == 0))
-        rows[-1].append(_verdict(ok))
-    lines += ["Claims: centre stress-strain curves within 5% of each other and of the bilinear law (relative to "
-              "E0 eps_t0); displacement and stress within 2% outside the damaged zone; model 2's D below model 1's "
-              "wherever 0 < D1 < 1:", ""]
-    lines += _table(["N", "centre stress gap / E0 eps_t0", "softening dev. model 1 / 2", "u gap outside / max u",
-                     "P gap outside / sigma0", "stations with D2 >= D1 (of 0 < D1 < 1), at t(0.28)",
-                     "peak D, model 1 / 2, at t(0.28)", "width D > 0.5 at the end, model 1 / 2 [mm]", "verdict"],
+    lines += _table(["N", "centre stress gap / E0 eps_t0 (by construction)", "P gap outside / sigma0 (by construction)",
+                     "peak D model 1 / 2 at t(0.28)", "stations with D2 >= D1 (of 0 < D1 < 1) at t(0.28)",
+                     "width D > 0.5 at t(0.28), model 1 / 2 [mm]", "width D > 0.5 at the end, model 1 / 2 [mm]"],
                     rows) + [""]
+    if len(peaks2) == len(bars) and len(bars) >= 3:
+        lines += [_model2_convergence(bars, peaks2, measured[0][1].material), ""]
+    lines += _flag_lines(measured)
     lines += _profile_images(studies, "models", figdir, target)
     return lines
+
+
+MODEL2_CONSTANT = 1.0e-3
+"""Model 2's peak D at model 1's t(0.28) counts as the same at every N within this [-]."""
+
+
+def _model2_convergence(bars, peaks2, material: dict) -> str:
+    """The paper's sentence on model 2's peak (it "stays monotonous and converges with increasing
+    particle density"), measured. While both models' largest D sits at the centre, model 2's peak
+    at model 1's t(0.28) is eq. (12b) at the strain where eq. (12a) gives 0.28, whatever N."""
+    eps_t0, eps_tu = material["initial_failure_strain"], material["critical_failure_strain"]
+    eps = 1.0 / (1.0 / eps_t0 + PAPER_PEAK_DAMAGE * (1.0 / eps_tu - 1.0 / eps_t0))
+    algebra = (eps - eps_t0) / (eps_tu - eps_t0)
+    steps = np.diff(peaks2)
+    text = (f"The paper: model 2's peak \"stays monotonous and converges with increasing particle density\". "
+            f"Model 2's peak D at model 1's t(0.28): {', '.join(f'{p:.4f}' for p in peaks2)} for N = "
+            f"{', '.join(map(str, bars))}; eq. (12b) at the strain where eq. (12a) gives {PAPER_PEAK_DAMAGE} is "
+            f"{algebra:.4f}. ")
+    if np.all(np.abs(steps) < MODEL2_CONSTANT):
+        return text + (f"The peak is the same at every N within {MODEL2_CONSTANT:g}: converged already at the coarsest "
+                       "bar, and by algebra, since both peaks sit at the centre, where model 1's D is the 0.28 that "
+                       "defines the moment; a monotonic approach is not observable. Converges: **holds** (trivially).")
+    monotonic = bool(np.all(steps > 0) or np.all(steps < 0))
+    converging = bool(np.all(np.abs(steps[1:]) < np.abs(steps[:-1])))
+    return text + (f"Monotonic in N: {_verdict(monotonic)}; successive changes "
+                   f"{', '.join(f'{d:+.4f}' for d in steps)}, shrinking: {_verdict(converging)}.")
 
 
 def _formulations_section(studies: Path, figdir: str, target: Path) -> list[str]:
@@ -280,6 +357,9 @@ def write_report(studies: Path, output: Path) -> Path:
     lines += _h_section(studies, figdir, target)
     lines += _models_section(studies, figdir, target)
     lines += _table1_section(studies)
+    if (studies / "ablation" / "study.json").is_file():
+        lines += ablation_section(studies, _run_device(studies, "ablation", study_cases("ablation",
+                                                                                      _size(studies, "ablation"))[0]))
     lines += _formulations_section(studies, figdir, target)
     notes = output.parent / "validation_notes.md"  # the hand-written comparison with the paper
     if notes.is_file():
