@@ -1,6 +1,7 @@
 """PNG figures of the studies, with the paper's panels: damage, strain, displacement and stress
 profiles along the bar at the end time; the centre's stress against strain over the analytical
-bilinear law; the centre's damage history; and the energy balance."""
+bilinear law; the centre's damage history; and the energy balance, as fractions of each case's
+final work of the ends."""
 
 from __future__ import annotations
 
@@ -23,10 +24,14 @@ def _pyplot():
     return plt
 
 
-def _colour(labels: dict, k: int) -> str:
-    if labels.get("group", "").startswith("N = 201"):
+def _colour(labels: dict, k: int, sizes) -> str:
+    """The paper's bars keep their colours across figures; lines of other sizes (the short form's
+    N = 67, 101, 134) or of one size (the h study's) get the cycle's, so no two lines of a figure
+    share one."""
+    sizes = list(sizes)
+    if len(set(sizes)) < len(sizes) or not set(sizes) <= set(COLOURS):
         return f"C{k}"
-    return COLOURS.get(labels.get("N"), f"C{k}")
+    return COLOURS[labels["N"]]
 
 
 def _draw_law(ax, run: BarRun) -> float:
@@ -74,19 +79,33 @@ def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path)
     return path
 
 
+def final_external_work(run: BarRun) -> float:
+    """The work the ends have done on the bar by its end time [J]: the energy figures' unit."""
+    return float(run.energy["external_work"][-1])
+
+
 def energy_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path) -> Path:
-    """Work done by the ends, kinetic, elastic and dissipated energy against time, per case."""
+    """Work done by the ends, kinetic, elastic and dissipated energy against time, per case, each
+    divided by that case's final external work W_end (the ends' work at its end time), so bars of
+    different cross-sections, whose energies in joules differ by their volume, compare on one
+    scale: the work curve ends at 1 and the others are fractions of the work put in. The legend
+    gives each case's W_end in joules; a case whose ends did no work is left out of the panels."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, 4, figsize=(16, 4), constrained_layout=True, sharex=True)
     names = ("external_work", "kinetic", "elastic", "dissipated")
     for label, run, style in runs:
-        for ax, name in zip(axes, names):
-            ax.plot(run.energy["t"] * 1e6, run.energy[name], label=label, **style)
+        work = final_external_work(run)
+        if not np.isfinite(work) or work <= 0.0:
+            continue
+        for k, (ax, name) in enumerate(zip(axes, names)):
+            ax.plot(run.energy["t"] * 1e6, run.energy[name] / work,
+                    label=f"{label} (W_end = {work:.4g} J)" if k == 0 else label, **style)
     for ax, name in zip(axes, names):
-        ax.set(xlabel="t [us]", ylabel=f"{name.replace('_', ' ')} [J]", title=name.replace("_", " "))
+        ax.set(xlabel="t [us]", ylabel=f"{name.replace('_', ' ')} / W_end [-]", title=name.replace("_", " "))
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.suptitle(f"{title}: energy balance (dissipated = work - kinetic - elastic)", fontsize=11)
+    axes[0].legend(fontsize=8, loc="upper left")
+    fig.suptitle(f"{title}: energy balance, each curve over its case's final work of the ends W_end "
+                 "(dissipated = work - kinetic - elastic)", fontsize=11)
     save_figure(fig, path, dpi=100)
     return path
 
@@ -108,7 +127,8 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
             else:
                 label = f"N = {labels['N']}"
             dashed = name == "models" and labels["model"] == "2"
-            lines.append((label, run, {"color": _colour(labels, j), "lw": 1.3, "ls": "--" if dashed else "-"}))
+            sizes = [c.labels.get("N") for c, _ in members]
+            lines.append((label, run, {"color": _colour(labels, j, sizes), "lw": 1.3, "ls": "--" if dashed else "-"}))
         if name == "models":
             continue
         slug = group.split(":")[0].replace(" ", "-").replace(",", "").replace("=", "").replace("/", "")
@@ -118,12 +138,13 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
     if name == "models":
         for suffix, title in (("", "end time"), ("_at-0.28", "when model 1's centre D first reaches 0.28")):
             lines = []
-            for n in (101, 151, 201):
+            sizes = sorted({case.labels["N"] for case, _ in runs.values()})  # the paper's, or the short form's
+            for k, n in enumerate(sizes):
                 for model, ls in (("1", "-"), ("2", "--")):
                     key = f"N{n}_model{model}{suffix}"
                     if key in runs:
                         lines.append((f"N = {n}, model {model}", runs[key][1],
-                                      {"color": COLOURS[n], "lw": 1.3, "ls": ls}))
+                                      {"color": _colour({"N": n}, k, sizes), "lw": 1.3, "ls": ls}))
             if lines:
                 tag = "end" if not suffix else "at-0.28"
                 figures.append(profile_figure(lines, f"study models ({title}): model 1 solid, model 2 dashed",
