@@ -5,6 +5,7 @@ final work of the ends."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -44,14 +45,27 @@ def _draw_law(ax, run: BarRun) -> float:
     return eps_tu
 
 
-def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path) -> Path:
-    """2 x 3 panels for runs given as (legend label, run, line style keywords)."""
+def at_moment(run: BarRun, moment: str) -> BarRun | None:
+    """The run with its profile replaced by the one recorded at a moment ('at_0.28', 'at_time'),
+    or None if the run never reached it."""
+    if moment not in run.moments:
+        return None
+    return replace(run, profile=run.moments[moment])
+
+
+def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path, moment_times=None) -> Path:
+    """2 x 3 panels for runs given as (legend label, run, line style keywords). The profiles are
+    the runs' end-time ones, or, with moment_times (one time [s] per run), those recorded at each
+    case's own moment: each label then says its time, and panel (f) marks it."""
     plt = _pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(15, 8), constrained_layout=True)
     (a_d, a_u, a_e), (a_s, a_ss, a_dt) = axes
     first = runs[0][1]
     eps_t0 = first.material["initial_failure_strain"]
-    for label, run, style in runs:
+    for k, (label, run, style) in enumerate(runs):
+        if moment_times is not None:
+            label = f"{label}, t = {moment_times[k] * 1e6:.3f} us"
+            a_dt.axvline(moment_times[k] * 1e6, lw=0.6, **{key: v for key, v in style.items() if key == "color"})
         x = run.profile["x"] * 1e3
         a_d.plot(x, run.profile["damage"], label=label, **style)
         a_e.plot(x, run.profile["strain_xx"], label=label, **style)
@@ -74,7 +88,9 @@ def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path)
         ax.grid(alpha=0.3)
     a_d.legend(fontsize=8)
     a_ss.legend(fontsize=8)
-    fig.suptitle(f"{title}  (profiles at t = {first.parameters['end_time'] * 1e6:.3g} us)", fontsize=11)
+    when = (f"profiles at t = {first.parameters['end_time'] * 1e6:.3g} us" if moment_times is None
+            else "profiles at each case's own time, in the legend; (e), (f) whole runs")
+    fig.suptitle(f"{title}  ({when})", fontsize=11)
     save_figure(fig, path, dpi=100)
     return path
 
@@ -136,20 +152,43 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
         figures.append(profile_figure(lines, f"study {prefix}: {group}", directory / f"{prefix}_{slug}_profiles.png"))
         figures.append(energy_figure(lines, f"study {prefix}: {group}", directory / f"{prefix}_{slug}_energy.png"))
     if name == "models":
-        for suffix, title in (("", "end time"), ("_at-0.28", "when model 1's centre D first reaches 0.28")):
-            lines = []
-            sizes = sorted({case.labels["N"] for case, _ in runs.values()})  # the paper's, or the short form's
+        sizes = sorted({case.labels["N"] for case, _ in runs.values()})  # the paper's, or the short form's
+        for tag, title in (("end", "end time"), ("at-0.28", "when model 1's centre D first reaches 0.28")):
+            lines, times = [], []
             for k, n in enumerate(sizes):
                 for model, ls in (("1", "-"), ("2", "--")):
-                    key = f"N{n}_model{model}{suffix}"
-                    if key in runs:
-                        lines.append((f"N = {n}, model {model}", runs[key][1],
-                                      {"color": _colour({"N": n}, k, sizes), "lw": 1.3, "ls": ls}))
+                    key = f"N{n}_model{model}"
+                    if key not in runs:
+                        continue
+                    run = runs[key][1]
+                    if tag == "at-0.28":  # model 2's run recorded its profile at model 1's moment
+                        run = at_moment(run, "at_0.28" if model == "1" else "at_time")
+                        if run is None:
+                            continue
+                        times.append(run.moments["at_0.28" if model == "1" else "at_time"]["time"])
+                    lines.append((f"N = {n}, model {model}", run,
+                                  {"color": _colour({"N": n}, k, sizes), "lw": 1.3, "ls": ls}))
             if lines:
-                tag = "end" if not suffix else "at-0.28"
                 figures.append(profile_figure(lines, f"study models ({title}): model 1 solid, model 2 dashed",
-                                              directory / f"models_{tag}_profiles.png"))
-                figures.append(energy_figure(lines, f"study models ({title})", directory / f"models_{tag}_energy.png"))
+                                              directory / f"models_{tag}_profiles.png",
+                                              moment_times=times if tag == "at-0.28" else None))
+        figures.append(energy_figure([(f"N = {n}, model {m}", runs[f"N{n}_model{m}"][1],
+                                       {"color": _colour({"N": n}, k, sizes), "lw": 1.3, "ls": "-" if m == "1" else "--"})
+                                      for k, n in enumerate(sizes) for m in ("1", "2") if f"N{n}_model{m}" in runs],
+                                     "study models", directory / "models_energy.png"))
+    if name == "mesh":  # the paper's moment of comparison: every case at its own t(D_centre = 0.28)
+        for group, members in groups.items():
+            recorded = [(case, at_moment(run, "at_0.28")) for case, run in members]
+            recorded = [(case, run) for case, run in recorded if run is not None]
+            if not recorded:
+                continue
+            sizes = [c.labels.get("N") for c, _ in recorded]
+            lines = [(f"N = {case.labels['N']}", run, {"color": _colour(case.labels, j, sizes), "lw": 1.3})
+                     for j, (case, run) in enumerate(recorded)]
+            slug = group.split(":")[0].replace(" ", "-").replace(",", "").replace("=", "").replace("/", "")
+            figures.append(profile_figure(lines, f"study {directory.name}: {group}, when the centre's D first reaches 0.28",
+                                          directory / f"{directory.name}_{slug}_at-0.28_profiles.png",
+                                          moment_times=[run.moments["at_0.28"]["time"] for _, run in recorded]))
     return figures
 
 
