@@ -112,7 +112,7 @@ def test_ablation_local_damage_is_regularised_by_the_stencil(studies):
         control = [q["width_half_peak"] for case, q in rows if case.name.endswith(f"fixed-ratio_{variant}")]
         assert control[0] > control[1] > control[2] and relative_spread(control) > 0.15  # measured: 27%
     summary = (directory / "summary.csv").read_text().splitlines()
-    assert len(summary) == 1 + 42 and summary[0].split(",")[:4] == ["case", "convention", "model", "status"]
+    assert len(summary) == 1 + 54 and summary[0].split(",")[:4] == ["case", "convention", "model", "status"]
 
 
 def test_table1_load_stays_elastic(studies):

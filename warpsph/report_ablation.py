@@ -35,6 +35,9 @@ MEANING = {
     "energy-smooth": "eq. (8c) and eq. (8b): the stress also averaged",
     "no-viscosity": "artificial viscosity off",
     "no-hourglass": "hourglass control off",
+    "no-xsph": "XSPH velocity smoothing off",
+    "stencil-only": "local damage with viscosity, hourglass control and XSPH all off: only the corrected "
+                    "gradient's stencil spans the support",
 }
 
 
@@ -198,6 +201,20 @@ def answer(table: dict) -> list[str]:
                      f"{MESH_TOLERANCE:.0%} of their mean over N at " + (" and ".join(holds) if holds else "neither moment"))
             text += (f", not at {' and '.join(fails)}." if fails else ".")
         lines += [text, ""]
+    for convention in ("h", "2h"):
+        bare = table.get((convention, "stencil-only"))
+        if bare is None or not bare["stable"]:
+            continue
+        independent, spread = bare["mesh_independent"], bare["spread"]
+        spreads = "; ".join(" / ".join(f"{spread[(m, k)]:.1%}" for k, _ in MEASURES) + f" at the {label}"
+                            for m, label in MOMENTS)
+        within = " and ".join(label for m, label in MOMENTS if independent[m]) or "neither moment"
+        lines += [f"**Only the stencil (support = {convention}).** With local damage and viscosity, hourglass control "
+                  f"and XSPH all off, the fixed-h widths spread over N by {spreads}: within {MESH_TOLERANCE:.0%} at "
+                  f"{within}. "
+                  + ("The one thing left that spans the support is the corrected gradient the strain comes from, and "
+                     "it alone keeps the width set by h." if all(independent.values()) else
+                     "Without any stabilisation the bar does not give one clean zone at every N (see the peaks)."), ""]
     none_control = table[("control", "none")]
     default_control = table[("control", "strain")]
     if none_control["stable"] and default_control["stable"]:

@@ -130,8 +130,12 @@ ABLATION_VARIANTS = {
     "energy-smooth": ["--nonlocal", "energy", "--smooth-stress"],
     "no-viscosity": ["--viscosity", "0"],
     "no-hourglass": ["--hourglass", "0"],
+    "no-xsph": ["--xsph", "0"],
+    "stencil-only": ["--nonlocal", "none", "--viscosity", "0", "--hourglass", "0", "--xsph", "0"],
 }
-"""The ablation study's mechanisms, each switched off or replaced, against the default (strain)."""
+"""The ablation study's mechanisms, each switched off or replaced, against the default (strain);
+'stencil-only' switches off every one of them at once, leaving the corrected gradient's stencil
+as the only thing that spans the support."""
 ABLATION_CONTROLS = ("strain", "none")
 """Variants also run with support/dx fixed: the mesh-dependent control to compare spreads with."""
 
