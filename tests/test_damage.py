@@ -99,6 +99,18 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
                                                                    correction.numpy().astype(np.float64)], SPACING, SUPPORT
 
 
+def _random_damage_inputs(rng, n, damaged_fraction=0.5):
+    """Equivalent strains up to past eps_tu, symmetric strains, deformation gradients near I, old
+    damage on a fraction of the particles, and 80% of them allowed to damage."""
+    equivalent = rng.uniform(0.0, 0.07, n)
+    strain = rng.normal(size=(n, 3, 3)) * 1e-2
+    strain = 0.5 * (strain + strain.transpose(0, 2, 1))
+    deformation = np.eye(3) + rng.normal(size=(n, 3, 3)) * 1e-2
+    old = rng.uniform(0, 1, n) * (rng.uniform(size=n) < damaged_fraction)
+    allowed = (rng.uniform(size=n) < 0.8).astype(int)
+    return equivalent, strain, deformation, old, allowed
+
+
 def test_damage_pass_against_float64_reference(device, rng):
     """Non-local strain = Shepard average (eq. 8), D = max(D_old, D(avg)) where allowed, the
     damaged stress of eq. (9) with the Lame terms (nu = 0.25 here), Cauchy = P F^T / J."""
@@ -108,12 +120,7 @@ def test_damage_pass_against_float64_reference(device, rng):
     material = Material(poisson_ratio=0.25)
     x = jittered_lattice(rng, spacing=1.0e-3)
     n = x.shape[0]
-    equivalent = rng.uniform(0.0, 0.07, n)
-    strain = rng.normal(size=(n, 3, 3)) * 1e-2
-    strain = 0.5 * (strain + strain.transpose(0, 2, 1))
-    deformation = np.eye(3) + rng.normal(size=(n, 3, 3)) * 1e-2
-    old = rng.uniform(0, 1, n) * (rng.uniform(size=n) < 0.3)
-    allowed = (rng.uniform(size=n) < 0.8).astype(int)
+    equivalent, strain, deformation, old, allowed = _random_damage_inputs(rng, n, damaged_fraction=0.3)
     (average, new, pk1, cauchy, stress_correction, correction), spacing, support = launch_damage_pass(device, x, equivalent, strain, deformation,
                                                                        old, allowed, material, "1")
     _, _, _, w, _ = pair_geometry(x, support)
@@ -153,16 +160,6 @@ def test_damage_is_irreversible_and_grip_particles_never_damage(device, rng):
     reloaded, *_ = launch_damage_pass(device, x, np.full(n, 0.05), zeros, identity, np.zeros(n), np.zeros(n),
                                       MATERIAL, "2")
     assert np.all(reloaded[1] == 0.0)
-
-
-def _random_damage_inputs(rng, n):
-    equivalent = rng.uniform(0.0, 0.07, n)
-    strain = rng.normal(size=(n, 3, 3)) * 1e-2
-    strain = 0.5 * (strain + strain.transpose(0, 2, 1))
-    deformation = np.eye(3) + rng.normal(size=(n, 3, 3)) * 1e-2
-    old = rng.uniform(0, 1, n) * (rng.uniform(size=n) < 0.5)
-    allowed = (rng.uniform(size=n) < 0.8).astype(int)
-    return equivalent, strain, deformation, old, allowed
 
 
 def _closed_form(eps, model):
