@@ -150,3 +150,15 @@ def test_bad_nonlocal_input_is_one_line_and_writes_nothing(tmp_path, capsys, fla
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_nonlocal_choices_from_a_scenario_file(tmp_path):
+    config = tmp_path / "case.toml"
+    config.write_text('nonlocal = "energy"\nsmooth-stress = true\nprofile-at = 1.5e-5\n')
+    out = tmp_path / "run"
+    assert main(["scenario", "bar", *SMALL, "--config", str(config), "--out", str(out)]) == 0
+    record = json.loads((out / "run.json").read_text())
+    numerics = record["parameters"]["numerics"]
+    assert numerics["nonlocal_average"] == "energy" and numerics["smooth_stress"] is True
+    assert record["at_time"]["time"] == pytest.approx(1.5e-5, rel=1e-9)  # interpolated to the asked time
+    assert (out / "profile_at_time.csv").is_file()
