@@ -15,7 +15,7 @@ from warpsph.cli import main
 
 # 101 x 5 x 5 particles, 379 steps: a few seconds, long enough to be stopped part-way
 BAR = ["scenario", "bar", "--particles", "101", "--frames", "10", "--device", "cpu", "--quiet"]
-COMPARED = ["profile.csv", "centre.csv", "energy.csv", "bar.pvd"] + [f"bar_{k:04d}.vtu" for k in range(11)]
+COMPARED = ["profile.csv", "profile_at_0.28.csv", "centre.csv", "energy.csv", "bar.pvd"] + [f"bar_{k:04d}.vtu" for k in range(11)]
 
 
 @pytest.fixture(scope="module")
