@@ -45,6 +45,15 @@ def test_study_writes_summary_and_figures(studies):
         assert list(directory.glob("*_profiles.png")) and list(directory.glob("*_energy.png"))
 
 
+def test_identical_cases_of_two_studies_run_once(studies):
+    """The ablation's default bars are the mesh study's: copied, not run again, and the same."""
+    for name in ("N67_support-h", "N134_support-2h", "N101_fixed-ratio"):
+        mesh, ablation = studies / "mesh" / name, studies / "ablation" / f"{name}_strain"
+        for file in ("profile.csv", "profile_at_0.28.csv", "centre.csv", "run.json"):
+            assert (ablation / file).read_bytes() == (mesh / file).read_bytes(), (name, file)
+        assert json.loads((ablation / "case.json").read_text())["name"] == f"{name}_strain"
+
+
 def test_study_reuses_finished_cases(studies, capsys):
     assert main(["study", "table1", "--size", "short", "--device", "cpu", "--out", str(studies)]) == 0
     assert "reused" in capsys.readouterr().err

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -163,12 +164,29 @@ def _completed(case_dir: Path, args: list[str]) -> bool:
     return record.get("status") in ("completed", "unstable") and stored.get("args") == args
 
 
+def _same_run_elsewhere(directory: Path, args: list[str]) -> Path | None:
+    """A finished case of another study under the same root with exactly these arguments (the
+    mesh study's fixed-h bars are the ablation's defaults and the models study's model 1)."""
+    for stored in sorted(directory.parent.glob("*/*/case.json")):
+        if stored.parent.parent != directory and _completed(stored.parent, args):
+            return stored.parent
+    return None
+
+
 def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Case, str]:
-    """Run one case in its own process (or reuse it); returns (case, 'ran'|'reused'|error text)."""
+    """Run one case in its own process, or reuse it: from its own directory, or copied from
+    another study's identical run (a run is bit for bit determined by its arguments and device);
+    returns (case, 'ran'|'reused'|'copied from ...'|'unstable'|error text)."""
     case_dir = directory / case.name
     args = case.args + ["--device", device, "--frames", str(STUDY_FRAMES)]
     if not rerun and _completed(case_dir, args):
         return case, "reused"
+    source = None if rerun else _same_run_elsewhere(directory, args)
+    if source is not None:
+        shutil.rmtree(case_dir, ignore_errors=True)
+        shutil.copytree(source, case_dir)
+        write_json(case_dir / "case.json", {"name": case.name, "args": args, "labels": case.labels})
+        return case, f"copied from {source.parent.name}/{source.name}"
     command = [sys.executable, "-m", "warpsph", "scenario", "bar", *args, "--out", str(case_dir), "--quiet",
                "--overwrite"]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -206,7 +224,7 @@ def run_cases(cases: list[Case], directory: Path, device: str, rerun: bool, jobs
         for k, future in enumerate(as_completed(futures), 1):
             case, status = future.result()
             log(f"  [{k}/{len(cases)}] {case.name}: {status}")
-            if status not in ("ran", "reused", "unstable"):
+            if status not in ("ran", "reused", "unstable") and not status.startswith("copied from"):
                 failures.append(f"{case.name}: {status}")
     return failures
 
