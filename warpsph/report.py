@@ -88,10 +88,15 @@ def _profile_images(studies: Path, name: str, figdir: str, target: Path) -> list
     return lines
 
 
-def _run_device(studies: Path, name: str, case) -> str:
-    record = json.loads((studies / name / case.name / "run.json").read_text())
-    name = record["host_cpu"] if record["device"] == "cpu" else record["device_name"]
-    return f"{record['device']} ({name}), Warp {record['warp_version']}"
+def _run_device(studies: Path, name: str, case=None) -> str:
+    """Where a study ran: device, its name, Warp, and the commits of warpsph its cases ran."""
+    records = [json.loads(p.read_text()) for p in sorted((studies / name).glob("*/run.json"))]
+    record = records[0] if case is None else json.loads((studies / name / case.name / "run.json").read_text())
+    device = record["host_cpu"] if record["device"] == "cpu" else record["device_name"]
+    commits = sorted({(r.get("source_commit") or "an installed copy")[:7] + ("+dirty" if (r.get("source_commit") or "")
+                                                                             .endswith("+dirty") else "")
+                      for r in records})
+    return f"{record['device']} ({device}), Warp {record['warp_version']}, warpsph commit {', '.join(commits)}"
 
 
 def _case_rows(measured) -> list[list[str]]:
