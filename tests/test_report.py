@@ -33,3 +33,4 @@ def test_profiles_with_several_peaks_or_an_off_centre_peak_are_flagged():
     assert peak_flag(0, None, spacing)  # no peak where damage was expected
     assert peaks_cell(1, -2e-5, spacing) == "1 at +0.0"  # no '-0.0'
     assert peaks_cell(2, 3e-3, spacing) == "2 at +3.0 **(flag)**"
+    assert peaks_cell(None, None, spacing) == "never"  # the moment (D_centre = 0.28) never came

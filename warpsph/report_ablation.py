@@ -52,9 +52,16 @@ def peak_flag(count, largest_x, spacing: float) -> bool:
 
 
 def peaks_cell(count, largest_x, spacing: float) -> str:
-    """'1 at +0.0 mm', with a flag when peak_flag says so."""
+    """'1 at +0.0 mm', with a flag when peak_flag says so; 'never' for a moment never reached."""
+    if count is None:
+        return "never"
     where = "n/a" if largest_x is None else f"{round(largest_x * 1e3, 1) + 0.0:+.1f}"
     return f"{count} at {where}" + (" **(flag)**" if peak_flag(count, largest_x, spacing) else "")
+
+
+def _percent(value: float) -> str:
+    """A spread or change; 'n/a' where a case has no zone (never damaged, or never at 0.28)."""
+    return f"{value:.1%}" if np.isfinite(value) else "n/a"
 
 
 def case_widths(directory: Path, case) -> dict:
@@ -153,9 +160,9 @@ def ablation_section(studies: Path, run_on: str) -> list[str]:
                 body.append([variant, convention, "-", "-", "-", "-", "-", "-", f"unstable ({failed})"])
                 continue
             for moment, label in MOMENTS:
-                spread = " / ".join(f"{entry['spread'][(moment, k)]:.1%}" for k, _ in MEASURES)
+                spread = " / ".join(_percent(entry["spread"][(moment, k)]) for k, _ in MEASURES)
                 change = "-" if variant == "strain" else " / ".join(
-                    f"{entry['change'][(moment, k)]:+.1%}" for k, _ in MEASURES).replace("+", "")
+                    _percent(entry["change"][(moment, k)]) for k, _ in MEASURES)
                 peaks = " / ".join(peaks_cell(*r["peaks"][moment], r["spacing"]) for r in entry["rows"])
                 verdict = "default" if variant == "strain" else ("**sets**" if entry["sets"][moment] else "does not set")
                 body.append([variant, convention, label, _widths_cell(entry["rows"], moment, "width_half_peak"),
@@ -163,7 +170,7 @@ def ablation_section(studies: Path, run_on: str) -> list[str]:
     for variant in ABLATION_CONTROLS:
         entry = table[("control", variant)]
         for moment, label in MOMENTS:
-            spread = " / ".join(f"{entry['spread'][(moment, k)]:.1%}" for k, _ in MEASURES)
+            spread = " / ".join(_percent(entry["spread"][(moment, k)]) for k, _ in MEASURES)
             body.append([f"{variant}, control", "support/dx fixed", label,
                          _widths_cell(entry["rows"], moment, "width_half_peak"),
                          _widths_cell(entry["rows"], moment, "width_above_1e-3"), spread, "-", "-", "control"])
@@ -199,14 +206,14 @@ def answer(table: dict) -> list[str]:
             fails = [label for m, label in MOMENTS if not energy["mesh_independent"][m]]
             text += (f" With eq. (8) as the paper writes it (`energy`), the widths at fixed h stay within "
                      f"{MESH_TOLERANCE:.0%} of their mean over N at " + (" and ".join(holds) if holds else "neither moment"))
-            text += (f", not at {' and '.join(fails)}." if fails else ".")
+            text += (f", not at the {' and '.join(fails)}." if fails and holds else ".")
         lines += [text, ""]
     for convention in ("h", "2h"):
         bare = table.get((convention, "stencil-only"))
         if bare is None or not bare["stable"]:
             continue
         independent, spread = bare["mesh_independent"], bare["spread"]
-        spreads = "; ".join(" / ".join(f"{spread[(m, k)]:.1%}" for k, _ in MEASURES) + f" at the {label}"
+        spreads = "; ".join(" / ".join(_percent(spread[(m, k)]) for k, _ in MEASURES) + f" at the {label}"
                             for m, label in MOMENTS)
         within = " and ".join(label for m, label in MOMENTS if independent[m]) or "neither moment"
         lines += [f"**Only the stencil (support = {convention}).** With local damage and viscosity, hourglass control "
@@ -219,7 +226,7 @@ def answer(table: dict) -> list[str]:
     default_control = table[("control", "strain")]
     if none_control["stable"] and default_control["stable"]:
         lines += ["Local damage with the support tied to dx spreads over N by "
-                  + " / ".join(f"{none_control['spread'][('end', k)]:.1%}" for k, _ in MEASURES)
+                  + " / ".join(_percent(none_control["spread"][("end", k)]) for k, _ in MEASURES)
                   + " at the end time (the default's control: "
-                  + " / ".join(f"{default_control['spread'][('end', k)]:.1%}" for k, _ in MEASURES) + ").", ""]
+                  + " / ".join(_percent(default_control["spread"][("end", k)]) for k, _ in MEASURES) + ").", ""]
     return lines
