@@ -5,6 +5,7 @@ final work of the ends."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -129,7 +130,9 @@ def energy_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path) 
 def study_figures(name: str, cases, directory: Path) -> list[Path]:
     """Every figure of one study, written into its directory."""
     directory = Path(directory)
-    runs = {case.name: (case, load_run(directory / case.name)) for case in cases}
+    finished = [case for case in cases
+                if json.loads((directory / case.name / "run.json").read_text())["status"] == "completed"]
+    runs = {case.name: (case, load_run(directory / case.name)) for case in finished}  # an unstable run has no profile
     groups: dict[str, list] = {}
     for case, run in runs.values():
         groups.setdefault(case.labels["group"], []).append((case, run))
