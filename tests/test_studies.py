@@ -166,3 +166,24 @@ def test_tlsph_mesh_study_short_form(studies):
     assert main(["report", "--studies", str(studies), "--output", str(output)]) == 0
     assert "## Both formulations" in output.read_text()
     assert (directory / "validation" / "fig4_two_columns_support-h.png").is_file()
+
+
+def test_an_unstable_ablation_case_is_a_row_not_a_crash(studies, tmp_path):
+    """A variant that makes the bar unstable leaves a run.json with status 'unstable' and no
+    profile: the summary records it and the figures leave it out."""
+    import shutil
+
+    from warpsph.study import summarise
+    from warpsph.study_figures import study_figures
+
+    directory = tmp_path / "ablation"
+    shutil.copytree(studies / "ablation", directory)
+    cases = study_cases("ablation", "short")
+    broken = directory / cases[0].name
+    record = json.loads((broken / "run.json").read_text())
+    record.update(status="unstable", failure={"step": 7, "time": 1e-6, "particle": 0, "quantity": "speed"})
+    (broken / "run.json").write_text(json.dumps(record))
+    (broken / "profile.csv").unlink()
+    rows = summarise(cases, directory)
+    assert rows[0]["status"] == "unstable" and "width_half_peak" not in rows[0]
+    assert len(study_figures("ablation", cases, directory)) > 0
