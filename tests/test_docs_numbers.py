@@ -121,6 +121,17 @@ def damage_beyond(profile: dict) -> tuple[str, str]:
     return f"{d[np.abs(x) > edge].max():g}", fixed(edge * 1e3, 1)
 
 
+def rebound(profile: dict, record: dict) -> tuple[str, ...]:
+    """The unloaded zone's bounds [mm], mean and most compressive stress over sigma0 (analysis.py)."""
+    from warpsph.analysis import BarRun, exact_solution_errors
+
+    run = BarRun(profile=profile, centre={}, energy={}, parameters=record["parameters"], derived=record["derived"])
+    errors = exact_solution_errors(run)
+    low, high = errors["inner_region"]
+    return (fixed(low * 1e3, 1), fixed(high * 1e3, 1), fixed(errors["inner_stress_mean"], 3),
+            fixed(-errors["inner_stress_error"], 2))
+
+
 def front_overshoot(profile: dict) -> tuple[str, str]:
     """The largest strain where D = 0 at the end time, and where [mm]."""
     undamaged = profile["damage"] == 0.0
@@ -273,8 +284,9 @@ CLAIMS = [
                      sci(number_after(t, r"drift = ([\d.e-]+) of the momentum exchanged"), 2))),
     Claim(r"\(measured up to ([\de.-]+) of\s+the stress scale on a damaged bar:", ("tests/test_bar_verification.py",),
           lambda t: (sci(number_after(t, r"another order through the softening branch: measured up to ([\d.e-]+)"), 1),)),
-    Claim(r"measured on average (-[\d.]+) sigma0 in the unloaded zone", ("tests/test_bar_verification.py",),
-          lambda t: ("{:g}".format(number_after(t, r"measured (-[\d.]+) sigma0 at 1.26 dx")),)),
+    Claim(r"\((\d+\.\d)-(\d+\.\d) mm from the centre,\s+the region `warpsph/analysis.py` compares with the exact "
+          r"solution's zero\) is (-\d\.\d+) sigma0 on\s+average and (-\d\.\d+) sigma0 at its most",
+          (CPU_PROFILE, CPU_RUN), lambda profile, record: rebound(profile, record)),
     Claim(r"the strain where D = 0 reaches ([\d.]+) at the end time, at the unloading front \(x = (-?\d+) mm\), "
           r"against eps_t0 = 0\.022", (CPU_PROFILE,), front_overshoot),
     Claim(r"at N = 201 have by far the most neighbours per particle \(support ([\d.]+) dx, `docs/validation.md`\)",
@@ -406,3 +418,4 @@ def test_readme_commands_parse_and_each_run_has_its_own_directory():
         if words[0] == "plot":
             assert args.run_dir in outs, f"plot {args.run_dir}: no earlier command of the README runs there"
     assert len(outs) >= 3
+
