@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from warpsph.analysis import (PAPER_PEAK_DAMAGE, WIDTH_FRACTION, compare_models, linear_fit, load_run, measure,
-                              relative_spread)
+from warpsph.analysis import (PAPER_PEAK_DAMAGE, WIDTH_FRACTION, compare_models, damage_summary, linear_fit, load_run,
+                              measure, relative_spread)
 from warpsph.report_ablation import ablation_section, peak_flag, peaks_cell
 from warpsph.study import STUDIES, study_cases, time_matched_cases
 
@@ -237,15 +237,19 @@ def _models_section(studies: Path, figdir: str, target: Path) -> list[str]:
         if "at_0.28" in one.moments and "at_time" in two.moments:
             at = compare_models(replace(one, profile=one.moments["at_0.28"]), replace(two, profile=two.moments["at_time"]))
             peaks2.append(at["peak_model2"])
+        widths_at = "n/a"
+        if at is not None:
+            w1 = damage_summary(one.moments["at_0.28"]["x"], one.moments["at_0.28"]["damage"])["width_half_peak"]
+            w2 = damage_summary(two.moments["at_time"]["x"], two.moments["at_time"]["damage"])["width_half_peak"]
+            widths_at = f"{_mm(w1)} / {_mm(w2)}"
         rows.append([str(n), _num(end["centre_stress_gap"], 2), _num(end["outside_stress_gap"], 2),
-                     "n/a" if at is None else f"{at['peak_model1']:.3f} / {at['peak_model2']:.3f}",
+                     "n/a" if at is None else f"{at['peak_model1']:.4f} / {at['peak_model2']:.4f}",
                      "n/a" if at is None else f"{at['stations_where_model2_not_lower']} of {at['partially_damaged_stations']}",
-                     "n/a" if at is None else f"{_mm(at['width_above_half_model1'])} / {_mm(at['width_above_half_model2'])}",
-                     f"{_mm(end['width_above_half_model1'])} / {_mm(end['width_above_half_model2'])}"])
+                     widths_at, f"{_mm(end['width_above_half_model1'])} / {_mm(end['width_above_half_model2'])}"])
     lines += _table(["N", "centre stress gap / E0 eps_t0 (by construction)", "P gap outside / sigma0 (by construction)",
                      "peak D model 1 / 2 at t(0.28)", "stations with D2 >= D1 (of 0 < D1 < 1) at t(0.28)",
-                     "width D > 0.5 at t(0.28), model 1 / 2 [mm]", "width D > 0.5 at the end, model 1 / 2 [mm]"],
-                    rows) + [""]
+                     f"width D > {WIDTH_FRACTION} peak at t(0.28), model 1 / 2 [mm]",
+                     "width D > 0.5 at the end, model 1 / 2 [mm]"], rows) + [""]
     if len(peaks2) == len(bars) and len(bars) >= 3:
         lines += [_model2_convergence(bars, peaks2, measured[0][1].material), ""]
     lines += _flag_lines(measured)
@@ -298,17 +302,21 @@ def _formulations_section(studies: Path, figdir: str, target: Path) -> list[str]
     for (case_u, run_u, q_u), (case_t, run_t, q_t) in zip(ul, tl):
         rows.append([case_u.name, _num(q_u["peak_damage"]), _num(q_t["peak_damage"]), _mm(q_u["width_half_peak"]),
                      _mm(q_t["width_half_peak"]), _mm(q_u["width_above_1e-3"]), _mm(q_t["width_above_1e-3"]),
+                     _mm(q_u["width_half_peak_at_0.28"]), _mm(q_t["width_half_peak_at_0.28"]),
                      _us(q_u["centre_time_to_0.28"]), _us(q_t["centre_time_to_0.28"]),
                      _num(q_u["softening_deviation"], 2), _num(q_t["softening_deviation"], 2)])
     lines += _table(["case", "peak D UL", "peak D TL", "w(D > 0.5 peak) UL [mm]", "w TL [mm]", "w(D > 1e-3) UL [mm]",
-                     "w TL [mm]", "t(0.28) UL [us]", "t TL [us]", "softening dev. UL", "TL"], rows) + [""]
+                     "w TL [mm]", "at 0.28: w(D > 0.5 peak) UL [mm]", "w TL [mm]", "t(0.28) UL [us]", "t TL [us]",
+                     "softening dev. UL", "TL"], rows) + [""]
+    lines += _flag_lines(tl)
     for group in ("fixed h, support h", "fixed h, support 2h"):
         qs = [q for case, _, q in tl if case.labels["group"] == group]
-        s_half, s_low = _width_spreads(qs)
-        checks.append([f"TLSPH, {group}", f"{s_half:.1%}", f"{s_low:.1%}",
-                       _verdict(s_half <= MESH_TOLERANCE and s_low <= MESH_TOLERANCE)])
-    lines += ["Mesh independence in TLSPH (spread of the widths over N, the 15% claim):", ""]
-    lines += _table(["group", "D > 0.5 peak", "D > 1e-3", "within 15%"], checks) + [""]
+        for moment, suffix in MOMENT_KEYS:
+            s_half, s_low = _width_spreads(qs, suffix)
+            checks.append([f"TLSPH, {group}", moment, f"{s_half:.1%}", f"{s_low:.1%}",
+                           _verdict(s_half <= MESH_TOLERANCE and s_low <= MESH_TOLERANCE)])
+    lines += ["Mesh independence in TLSPH (spread of the widths over N, the 15% claim), at both moments:", ""]
+    lines += _table(["group", "moment", "D > 0.5 peak", "D > 1e-3", "within 15%"], checks) + [""]
     target.mkdir(parents=True, exist_ok=True)
     for convention in ("h", "2h"):
         columns = []
@@ -363,8 +371,8 @@ def write_report(studies: Path, output: Path) -> Path:
     lines += _models_section(studies, figdir, target)
     lines += _table1_section(studies)
     if (studies / "ablation" / "study.json").is_file():
-        lines += ablation_section(studies, _run_device(studies, "ablation", study_cases("ablation",
-                                                                                      _size(studies, "ablation"))[0]))
+        lines += ablation_section(studies, _run_device(studies, "ablation"), _figures(studies, "ablation", target),
+                                  figdir)
     lines += _formulations_section(studies, figdir, target)
     notes = output.parent / "validation_notes.md"  # the hand-written comparison with the paper
     if notes.is_file():

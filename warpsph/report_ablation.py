@@ -135,7 +135,7 @@ def _widths_cell(rows: list[dict], moment: str, key: str) -> str:
     return " / ".join(_mm(r[moment][key]) for r in rows)
 
 
-def ablation_section(studies: Path, run_on: str) -> list[str]:
+def ablation_section(studies: Path, run_on: str, figures: list[str] = (), figdir: str = "validation") -> list[str]:
     table = ablation_table(studies)
     bars = sorted({r["N"] for entry in table.values() for r in entry["rows"]})
     lines = ["## What sets the width: `warpsph study ablation`", "",
@@ -177,6 +177,13 @@ def ablation_section(studies: Path, run_on: str) -> list[str]:
     lines += _table(header, body) + [""]
     lines += ["Variants: " + "; ".join(f"`{k}`: {v}" for k, v in MEANING.items()) + ".", ""]
     lines += answer(table)
+    embedded = [f for f in figures if f.endswith("_N201_at-0.28_profiles.png") and "control" not in f]
+    for name in embedded:
+        lines += [f"![{name}]({figdir}/{name})", ""]
+    others = [f for f in figures if f not in embedded]
+    if others:
+        lines += ["Every bar of the ablation, each variant on one figure (profiles at the end and at the paper's moment, "
+                  "energies): " + ", ".join(f"[{n}]({figdir}/{n})" for n in others), ""]
     return lines
 
 

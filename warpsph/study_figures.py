@@ -136,6 +136,8 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
     groups: dict[str, list] = {}
     for case, run in runs.values():
         groups.setdefault(case.labels["group"], []).append((case, run))
+    if name == "ablation":
+        return ablation_figures(runs, directory)
     figures = []
     for k, (group, members) in enumerate(groups.items()):
         lines = []
@@ -192,6 +194,32 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
             figures.append(profile_figure(lines, f"study {directory.name}: {group}, when the centre's D first reaches 0.28",
                                           directory / f"{directory.name}_{slug}_at-0.28_profiles.png",
                                           moment_times=[run.moments["at_0.28"]["time"] for _, run in recorded]))
+    return figures
+
+
+def ablation_figures(runs: dict, directory: Path) -> list[Path]:
+    """The ablation study: one figure per support convention and bar, every variant on it (the
+    default solid and black), profiles at the paper's moment and at the end, and energies."""
+    by_bar: dict[tuple, list] = {}
+    for case, run in runs.values():
+        convention = "control" if "fixed-ratio" in case.name else case.labels["convention"]
+        by_bar.setdefault((convention, case.labels["N"]), []).append((case, run))
+    figures = []
+    for (convention, n), members in sorted(by_bar.items(), key=lambda item: (item[0][0], item[0][1])):
+        members.sort(key=lambda m: m[0].labels["variant"] != "strain")
+        styles = [{"color": "black" if c.labels["variant"] == "strain" else f"C{k}", "lw": 1.6 if k == 0 else 1.1,
+                   "ls": "-" if k < 5 else "--"} for k, (c, _) in enumerate(members)]
+        title = f"study ablation: N = {n}, " + ("support/dx fixed" if convention == "control" else f"support {convention}")
+        slug = f"ablation_{convention if convention == 'control' else 'support-' + convention}_N{n}"
+        lines = [(case.labels["variant"], run, style) for (case, run), style in zip(members, styles)]
+        figures.append(profile_figure(lines, title, directory / f"{slug}_profiles.png"))
+        recorded = [(label, at_moment(run, "at_0.28"), style) for label, run, style in lines]
+        recorded = [line for line in recorded if line[1] is not None]
+        if recorded:
+            figures.append(profile_figure(recorded, f"{title}, when the centre's D first reaches 0.28",
+                                          directory / f"{slug}_at-0.28_profiles.png",
+                                          moment_times=[run.moments["at_0.28"]["time"] for _, run, _ in recorded]))
+        figures.append(energy_figure(lines, title, directory / f"{slug}_energy.png"))
     return figures
 
 
