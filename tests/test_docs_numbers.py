@@ -174,9 +174,9 @@ CLAIMS = [
     Claim(r"Version (0\.1) reproduces", ("pyproject.toml",),
           lambda p: (".".join(re.search(r'version = "([^"]+)"', p).group(1).split(".")[:2]),), cite=False),
     Claim(r"\(its mesh study, run on the (CPU), committed in ([0-9a-f]{7})\)", (VALIDATION,),
-          lambda v: ("CPU" if "Run on cpu" in section(v, "## Mesh study") else "?", "5cd9fde")),
+          lambda v: ("CPU" if "Run on cpu" in section(v, "## Mesh study") else "?", "c788606")),
     Claim(r"the three bars' widths where D > (0\.5) of the peak lie within ([\d.]+)% of their mean", (VALIDATION,),
-          lambda v: (f"{WIDTH_FRACTION:g}", md_column(section(v, "## Mesh study"), "fixed h, support 2h",
+          lambda v: (f"{WIDTH_FRACTION:g}", md_column(section(v, "## Mesh study"), "fixed h, support 2h | end time",
                                                        "D > 0.5 peak").rstrip("%"))),
     Claim(r"is ([\d.]+) mm wide against ([\d.]+) and ([\d.]+) mm", (VALIDATION,),
           lambda v: tuple(md_column(section(v, "## Mesh study"), f"N{n}_support-h", "width D > 0.5 peak [mm]")
