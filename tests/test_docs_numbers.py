@@ -299,6 +299,7 @@ CLAIMS = [
 EXEMPT = [
     (r"eqs\. 9-12", "equation numbers of the paper"),
     (r"eq\. \(4\)", "an equation number"),
+    (r"eq\. \(8c?\)", "equation numbers of the paper"),
     (r"support of 2h", "the name of a support convention"),
     (r"about 10 mm square", "the layer rule's target (flag table: the odd count nearest 10 mm / dx)"),
 ]
