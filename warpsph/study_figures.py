@@ -17,6 +17,11 @@ from warpsph.plotting import save_figure
 COLOURS = {101: "tab:blue", 151: "tab:orange", 201: "tab:green"}
 
 
+STUDY_DPI = 72
+"""Resolution of the studies' figures [dots per inch]: 1080 x 576 pixels for the profile panels.
+docs/validation/ holds some fifty of them, and the tree a GPU job sends must stay small."""
+
+
 def _pyplot():
     import matplotlib
 
@@ -92,7 +97,7 @@ def profile_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path,
     when = (f"profiles at t = {first.parameters['end_time'] * 1e6:.3g} us" if moment_times is None
             else "profiles at each case's own time, in the legend; (e), (f) whole runs")
     fig.suptitle(f"{title}  ({when})", fontsize=11)
-    save_figure(fig, path, dpi=100)
+    save_figure(fig, path, dpi=STUDY_DPI)
     return path
 
 
@@ -123,7 +128,7 @@ def energy_figure(runs: list[tuple[str, BarRun, dict]], title: str, path: Path) 
     axes[0].legend(fontsize=8, loc="upper left")
     fig.suptitle(f"{title}: energy balance, each curve over its case's final work of the ends W_end "
                  "(dissipated = work - kinetic - elastic)", fontsize=11)
-    save_figure(fig, path, dpi=100)
+    save_figure(fig, path, dpi=STUDY_DPI)
     return path
 
 
@@ -248,5 +253,5 @@ def formulation_columns_figure(columns: list[tuple[str, list[tuple[str, BarRun, 
             ax.grid(alpha=0.3)
         a_d.legend(fontsize=8)
     fig.suptitle(title, fontsize=11)
-    save_figure(fig, path, dpi=100)
+    save_figure(fig, path, dpi=STUDY_DPI)
     return path
