@@ -15,22 +15,29 @@ SUPPORT = 2.1 * SPACING
 DENSITY = 1550.0
 
 
-def launch_kinematics(device, x, displacements, total_lagrangian=False):
-    """The solver's kinematics pass on positions x [m] with displacements u [m]: (neighbour
-    search, device inputs, host outputs by name)."""
+def launch_kinematics(device, x, displacements, total_lagrangian=False, *, masses=None, densities=None,
+                      velocities=None, xsph=0.0):
+    """The solver's kinematics pass on positions x [m] with displacements u [m] (and velocities
+    [m/s], per-particle masses [kg] and densities [kg/m^3]; by default at rest, uniform, a
+    spacing's cube of the reference density each): (neighbour search, device inputs, host
+    outputs by name)."""
     n = x.shape[0]
-    positions = wp.array(x.astype(np.float32), dtype=wp.vec3, device=device)
-    masses = wp.full(n, DENSITY * SPACING**3, dtype=wp.float32, device=device)
-    densities = wp.full(n, DENSITY, dtype=wp.float32, device=device)
+
+    def array(a, dtype):
+        return wp.array(np.asarray(a, np.float32), dtype=dtype, device=device)
+
+    positions = array(x, wp.vec3)
+    masses = array(np.full(n, DENSITY * SPACING**3) if masses is None else masses, wp.float32)
+    densities = array(np.full(n, DENSITY) if densities is None else densities, wp.float32)
     search = NeighbourSearch(positions, SUPPORT)
     names = ["shepard_sum", "correction", "neighbour_count", "deformation_gradient", "strain", "equivalent_strain",
              "density", "xsph"]
     dtypes = [wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3]
     outputs = [wp.zeros(n, dtype=t, device=device) for t in dtypes]
     wp.launch(compute_deformation, dim=n, device=device,
-              inputs=[search.neighbours, positions, wp.array(np.asarray(displacements, np.float32), dtype=wp.vec3, device=device),
-                      wp.zeros(n, dtype=wp.vec3, device=device), masses, densities, DENSITY, kernel_params(SUPPORT),
-                      0.0, int(total_lagrangian), 0],
+              inputs=[search.neighbours, positions, array(displacements, wp.vec3),
+                      array(np.zeros((n, 3)) if velocities is None else velocities, wp.vec3), masses, densities,
+                      DENSITY, kernel_params(SUPPORT), xsph, int(total_lagrangian), 0],
               outputs=outputs)
     return (search, positions, masses, densities), dict(zip(names, outputs))
 

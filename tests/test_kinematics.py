@@ -6,37 +6,16 @@ import warp as wp
 
 from conftest import jittered_lattice
 from reference import pair_geometry
-from warpsph.kernels.kinematics import compute_deformation, symmetric_eigenvalues, tensile_equivalent_strain
-from warpsph.model import kernel_params
-from warpsph.neighbours import NeighbourSearch
-
-SPACING = 1.0e-3
-SUPPORT = 2.1 * SPACING
-DENSITY = 1550.0
+from test_correction import DENSITY, SPACING, SUPPORT, launch_kinematics
+from warpsph.kernels.kinematics import symmetric_eigenvalues, tensile_equivalent_strain
 
 
 def kinematics(device, x, *, masses, densities, displacements=None, velocities=None, xsph=0.0):
     """compute_deformation on positions x [m] (the current configuration) with the given per-particle
     masses and densities: its outputs by name, as float64."""
-    n = x.shape[0]
-
-    def vec(a):
-        return wp.array(np.asarray(a, np.float32), dtype=wp.vec3, device=device)
-
-    positions = vec(x)
-    search = NeighbourSearch(positions, SUPPORT)
-    names = ["shepard_sum", "correction", "neighbour_count", "deformation_gradient", "strain", "equivalent_strain",
-             "density", "xsph"]
-    dtypes = [wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3]
-    outputs = [wp.zeros(n, dtype=t, device=device) for t in dtypes]
-    wp.launch(compute_deformation, dim=n, device=device,
-              inputs=[search.neighbours, positions, vec(np.zeros((n, 3)) if displacements is None else displacements),
-                      vec(np.zeros((n, 3)) if velocities is None else velocities),
-                      wp.array(np.asarray(masses, np.float32), dtype=wp.float32, device=device),
-                      wp.array(np.asarray(densities, np.float32), dtype=wp.float32, device=device),
-                      DENSITY, kernel_params(SUPPORT), xsph, 0, 0],
-              outputs=outputs)
-    return {name: out.numpy().astype(np.float64) for name, out in zip(names, outputs)}
+    _, outputs = launch_kinematics(device, x, np.zeros_like(x) if displacements is None else displacements,
+                                   masses=masses, densities=densities, velocities=velocities, xsph=xsph)
+    return {name: out.numpy().astype(np.float64) for name, out in outputs.items()}
 
 
 def as_float32(a):
