@@ -304,7 +304,8 @@ def test_relative_spread():
     assert relative_spread([9e-3, 10e-3, 11e-3]) == pytest.approx(0.1, rel=1e-9)  # 1 mm of a 10 mm mean
     assert relative_spread([1.0, 2.0, 6.0]) == pytest.approx(1.0, rel=F64)  # |6 - 3| / 3
     assert relative_spread([2.0, 2.0, 2.0]) == 0.0
-    assert relative_spread([0.0, 0.0]) == math.inf  # no mean to scale by
+    assert math.isnan(relative_spread([0.0, 0.0]))  # no zone: no mean to scale by, no verdict
+    assert math.isnan(relative_spread([9e-3, float("nan"), 11e-3]))  # a moment one bar never reached
 
 
 def test_linear_fit():
@@ -457,6 +458,18 @@ def test_damage_peaks_ripple_below_the_prominence_is_one_zone():
     p = damage_peaks(XP, d)
     assert p["peak_count"] == 1 and p["largest_peak_x"] == pytest.approx(0.0, abs=1e-15)
     assert damage_peaks(XP, d, prominence=0.02)["peak_count"] > 1  # the ripple is there: 0.03 > 0.02
+
+
+def test_damage_peaks_equal_maxima_with_a_shallow_dip_are_one_zone():
+    # D = 1 at two stations with a 1e-3 dip between them (more than the plateau tolerance): the
+    # right one's prominence is the dip's depth, 1e-3 < 0.05, so one peak, the left one
+    x = np.arange(11) * 1e-3
+    d = np.array([0, 0.2, 0.6, 0.99, 1.0, 0.999, 1.0, 0.99, 0.6, 0.2, 0])
+    p = damage_peaks(x, d)
+    assert p["peak_count"] == 1 and p["peaks_x"] == [4e-3]
+    # a real second zone beyond a dip of 0.3 still counts
+    d2 = np.array([0, 0.2, 0.6, 0.99, 1.0, 0.7, 1.0, 0.99, 0.6, 0.2, 0])
+    assert damage_peaks(x, d2)["peak_count"] == 2
 
 
 def test_damage_peaks_none():

@@ -24,6 +24,13 @@ def test_a_mechanism_sets_the_width_by_its_change_or_by_its_spread():
     assert not sets_width([10.0 * (1 + ABLATION_CHANGE)] * 3, default, control_spread=1.0)
 
 
+def test_no_verdict_where_a_bar_has_no_zone():
+    default = [10.0, 10.0, 10.0]
+    assert sets_width([0.0, 9.0, 10.0], default, control_spread=0.3) is None  # N = 101 never damaged
+    assert sets_width([float("nan"), 9.0, 10.0], default, control_spread=0.3) is None  # never reached 0.28
+    assert sets_width([11.0, 11.0, 11.0], default, control_spread=float("nan")) is None  # no control to compare with
+
+
 def test_profiles_with_several_peaks_or_an_off_centre_peak_are_flagged():
     spacing = 1.0e-3
     assert not peak_flag(1, 0.0, spacing)

@@ -126,7 +126,8 @@ def damage_peaks(x: np.ndarray, damage: np.ndarray, prominence: float = PEAK_PRO
     maximum there has no lower neighbour on one side. Its prominence is its height above the
     higher of the two minima between it and the nearest higher point on each side, a side with no
     higher point taking the minimum down to the profile's end ("higher" meaning by more than the
-    tolerance). Stations may come in any order (they are sorted by x).
+    tolerance on the right, and equal within it or more on the left, so that of two equal maxima
+    with a dip between them only the leftmost can stand on the full height). Stations may come in any order (they are sorted by x).
 
     Returns ``peak_count``, ``largest_peak_x`` [m] (the highest peak's position; of peaks equal
     in height within the tolerance, the one nearest x = 0, then the one at lower x; None without
@@ -154,9 +155,10 @@ def damage_peaks(x: np.ndarray, damage: np.ndarray, prominence: float = PEAK_PRO
     for k in range(1, h.size - 1):
         if not (h[k] > h[k - 1] and h[k] > h[k + 1]):
             continue
-        higher = np.flatnonzero(h > h[k] + PLATEAU_TOLERANCE)
-        left = higher[higher < k]
-        right = higher[higher > k]
+        # two equal maxima with a shallow dip between them are one zone: an equal point counts as
+        # higher on the left, so only the leftmost of equal peaks keeps the prominence to the ends
+        left = np.flatnonzero(h[:k] >= h[k] - PLATEAU_TOLERANCE)
+        right = k + 1 + np.flatnonzero(h[k + 1:] > h[k] + PLATEAU_TOLERANCE)
         left_min = h[(left[-1] if left.size else 0): k + 1].min()
         right_min = h[k: (right[0] + 1 if right.size else h.size)].min()
         if h[k] - max(left_min, right_min) > prominence:
@@ -286,10 +288,14 @@ def measure(run: BarRun) -> dict:
 
 
 def relative_spread(values) -> float:
-    """Largest |value - mean| / mean: the mesh-independence measure of the studies."""
+    """Largest |value - mean| / mean: the mesh-independence measure of the studies. NaN where it
+    means nothing: a value is missing (NaN: a moment never reached) or the mean is not positive
+    (no damaged zone), so that no verdict can be drawn from it."""
     values = np.asarray(values, dtype=np.float64)
     mean = values.mean()
-    return float(np.max(np.abs(values - mean)) / mean) if mean > 0 else float("inf")
+    if not np.all(np.isfinite(values)) or not mean > 0:
+        return float("nan")
+    return float(np.max(np.abs(values - mean)) / mean)
 
 
 def linear_fit(h, widths) -> tuple[float, float]:

@@ -87,10 +87,22 @@ def width_change(widths, default_widths) -> float:
     return float(np.mean([abs(w / d - 1.0) for w, d in zip(widths, default_widths)]))
 
 
-def sets_width(widths, default_widths, control_spread: float) -> bool:
+def sets_width(widths, default_widths, control_spread: float) -> bool | None:
     """The rule of this module's docstring for one width measure at one moment: the change
-    exceeds ABLATION_CHANGE, or the spread over N reaches the fixed-h/dx control's."""
+    exceeds ABLATION_CHANGE, or the spread over N reaches the fixed-h/dx control's. None (no
+    verdict) where a bar has no zone to measure: no damage, or the moment never came."""
+    values = np.asarray(list(widths) + list(default_widths), dtype=np.float64)
+    if not np.all(np.isfinite(values) & (values > 0.0)) or not np.isfinite(control_spread):
+        return None
     return width_change(widths, default_widths) > ABLATION_CHANGE or relative_spread(widths) >= control_spread
+
+
+def _any(verdicts) -> bool | None:
+    """'Sets' if either measure says so; no verdict if neither does and one has none."""
+    verdicts = list(verdicts)
+    if any(v is True for v in verdicts):
+        return True
+    return None if any(v is None for v in verdicts) else False
 
 
 def _spread(rows: list[dict], moment: str, key: str) -> float:
@@ -114,21 +126,30 @@ def ablation_table(studies: Path) -> dict:
     for (convention, variant), entry in result.items():
         if convention == "control" or not entry["stable"]:
             continue
-        default = result[(convention, "strain")]["rows"]
-        control = result[("control", "strain")]
-        widths = {(m, k): ([r[m][k] for r in entry["rows"]], [d[m][k] for d in default])
-                  for m, _ in MOMENTS for k, _ in MEASURES}
-        entry["change"] = {mk: width_change(*pair) for mk, pair in widths.items()}
-        entry["sets"] = {m: any(sets_width(*widths[(m, k)], control["spread"][(m, k)]) for k, _ in MEASURES)
-                         for m, _ in MOMENTS}
         entry["mesh_independent"] = {m: all(entry["spread"][(m, k)] <= MESH_TOLERANCE for k, _ in MEASURES)
                                      for m, _ in MOMENTS}
+        default, control = result[(convention, "strain")], result[("control", "strain")]
+        if not (default["stable"] and control["stable"]):  # nothing to compare with
+            entry["change"] = {(m, k): float("nan") for m, _ in MOMENTS for k, _ in MEASURES}
+            entry["sets"] = {m: None for m, _ in MOMENTS}
+            continue
+        widths = {(m, k): ([r[m][k] for r in entry["rows"]], [d[m][k] for d in default["rows"]])
+                  for m, _ in MOMENTS for k, _ in MEASURES}
+        entry["change"] = {mk: width_change(*pair) for mk, pair in widths.items()}
+        entry["sets"] = {m: _any(sets_width(*widths[(m, k)], control["spread"][(m, k)]) for k, _ in MEASURES)
+                         for m, _ in MOMENTS}
     return result
 
 
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     return ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"] + [
         "| " + " | ".join(row) + " |" for row in rows]
+
+
+def _no_zone(rows: list[dict], moment: str) -> str:
+    """Which bars have no zone to measure at a moment (no damage, or the moment never came)."""
+    missing = [str(r["N"]) for r in rows if not all(np.isfinite(r[moment][k]) and r[moment][k] > 0 for k, _ in MEASURES)]
+    return f"no damaged zone at N = {', '.join(missing)}" if missing else "the default or the control has none"
 
 
 def _widths_cell(rows: list[dict], moment: str, key: str) -> str:
@@ -164,7 +185,9 @@ def ablation_section(studies: Path, run_on: str, figures: list[str] = (), figdir
                 change = "-" if variant == "strain" else " / ".join(
                     _percent(entry["change"][(moment, k)]) for k, _ in MEASURES)
                 peaks = " / ".join(peaks_cell(*r["peaks"][moment], r["spacing"]) for r in entry["rows"])
-                verdict = "default" if variant == "strain" else ("**sets**" if entry["sets"][moment] else "does not set")
+                verdict = "default" if variant == "strain" else {True: "**sets**", False: "does not set",
+                                                                 None: "no verdict: " + _no_zone(entry["rows"], moment)
+                                                                 }[entry["sets"][moment]]
                 body.append([variant, convention, label, _widths_cell(entry["rows"], moment, "width_half_peak"),
                              _widths_cell(entry["rows"], moment, "width_above_1e-3"), spread, change, peaks, verdict])
     for variant in ABLATION_CONTROLS:
@@ -191,22 +214,27 @@ def answer(table: dict) -> list[str]:
     """The section's conclusion in words, from the verdicts (nothing typed in by hand)."""
     lines = []
     for convention in ("h", "2h"):
-        setting, not_setting, unstable = [], [], []
+        setting, not_setting, unstable, undetermined = [], [], [], []
         for variant in ABLATION_VARIANTS:
             if variant == "strain":
                 continue
             entry = table[(convention, variant)]
             if not entry["stable"]:
                 unstable.append(variant)
-            elif any(entry["sets"].values()):
-                moments = [label for m, label in MOMENTS if entry["sets"][m]]
+                continue
+            for m, label in MOMENTS:
+                if entry["sets"][m] is None:
+                    undetermined.append(f"`{variant}` at the {label} ({_no_zone(entry['rows'], m)})")
+            if any(v is True for v in entry["sets"].values()):
+                moments = [label for m, label in MOMENTS if entry["sets"][m] is True]
                 setting.append(f"`{variant}` (at {' and '.join(moments)})")
-            else:
+            elif all(v is False for v in entry["sets"].values()):
                 not_setting.append(f"`{variant}`")
         text = f"**Support = {convention}.** By the rule, "
         text += (", ".join(setting) + " set the width" if setting else "no switched mechanism sets the width")
         text += ("; " + ", ".join(not_setting) + " do not" if not_setting else "")
-        text += ("; " + ", ".join(f"`{v}`" for v in unstable) + " made the bar unstable" if unstable else "") + "."
+        text += ("; " + ", ".join(f"`{v}`" for v in unstable) + " made the bar unstable" if unstable else "")
+        text += ("; no verdict for " + ", ".join(undetermined) if undetermined else "") + "."
         energy = table[(convention, "energy")]
         if energy["stable"]:
             holds = [label for m, label in MOMENTS if energy["mesh_independent"][m]]

@@ -111,9 +111,13 @@ class RunResult:
 
 def energies(masses: np.ndarray, state: State, fields: Fields, rest_volumes: np.ndarray) -> tuple[float, float]:
     """Kinetic sum m v^2 / 2 and stored elastic energy sum V0 P:eps / 2 [J], in float64 on the host
-    (P is the damaged secant stress, so this is the energy a secant unloading would return)."""
+    (P is the damaged secant stress, so this is the energy a secant unloading would return). With
+    eq. (8b) the stress the momentum balance uses is an average; the stored energy is still each
+    particle's own, the local P against its own strain (eq. 8a's average of it sums to the same
+    to within the Shepard normalisation)."""
     v = state.velocities.numpy().astype(np.float64)
-    p = fields.stress_pk1.numpy().astype(np.float64)
+    local = fields.local_stress_pk1 if fields.local_stress_pk1 is not None else fields.stress_pk1
+    p = local.numpy().astype(np.float64)
     e = fields.strain.numpy().astype(np.float64)
     kinetic = 0.5 * float(np.sum(masses * np.einsum("ia,ia->i", v, v)))
     elastic = 0.5 * float(np.sum(rest_volumes * np.einsum("iab,iab->i", p, e)))

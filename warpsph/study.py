@@ -154,19 +154,21 @@ EXIT_UNSTABLE = 3
 """The exit code of a bar run that went unstable (warpsph.cli)."""
 
 
-def _completed(case_dir: Path, args: list[str]) -> bool:
-    """A finished run of these arguments: completed, or (an ablation) recorded as unstable."""
+def _completed(case_dir: Path, args: list[str], unstable_is_a_result: bool = False) -> bool:
+    """A finished run of these arguments: completed, or, where an unstable run is a result (an
+    ablation's variant), recorded as unstable."""
     try:
         record = json.loads((case_dir / "run.json").read_text())
         stored = json.loads((case_dir / "case.json").read_text())
     except (OSError, ValueError):
         return False
-    return record.get("status") in ("completed", "unstable") and stored.get("args") == args
+    finished = ("completed", "unstable") if unstable_is_a_result else ("completed",)
+    return record.get("status") in finished and stored.get("args") == args
 
 
 def _same_run_elsewhere(directory: Path, args: list[str]) -> Path | None:
-    """A finished case of another study under the same root with exactly these arguments (the
-    mesh study's fixed-h bars are the ablation's defaults and the models study's model 1)."""
+    """A completed case of another study under the same root with exactly these arguments (the
+    mesh study's bars are the ablation's defaults); an unstable one is never copied."""
     for stored in sorted(directory.parent.glob("*/*/case.json")):
         if stored.parent.parent != directory and _completed(stored.parent, args):
             return stored.parent
@@ -179,7 +181,7 @@ def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Cas
     returns (case, 'ran'|'reused'|'copied from ...'|'unstable'|error text)."""
     case_dir = directory / case.name
     args = case.args + ["--device", device, "--frames", str(STUDY_FRAMES)]
-    if not rerun and _completed(case_dir, args):
+    if not rerun and _completed(case_dir, args, unstable_is_a_result=case.labels.get("variant") is not None):
         return case, "reused"
     source = None if rerun else _same_run_elsewhere(directory, args)
     if source is not None:
