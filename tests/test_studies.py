@@ -107,9 +107,10 @@ def test_models_differ_in_damage_at_model_1s_moment(studies):
 
 
 def test_ablation_local_damage_is_regularised_by_the_stencil(studies):
-    """The ablation's finding, pinned in the short form: with the non-local average off, the widths
-    at fixed h still agree over N (the corrected gradient's stencil spans the support), while with
-    the support tied to dx they do not."""
+    """The ablation's finding, pinned in the short form (support/dx from 2 to 8): with the
+    non-local average off, the widths at fixed h still agree over N (the corrected gradient's
+    stencil spans the support), while with the support tied to dx they do not. At the paper's
+    literal support the coarsest bar has only six neighbours and the default fails 15% too."""
     directory = studies / "ablation"
     rows = [(case, measure(load_run(directory / case.name))) for case in study_cases("ablation", "short")]
     for convention in ("h", "2h"):
