@@ -174,7 +174,7 @@ CLAIMS = [
     Claim(r"Version (0\.1) reproduces", ("pyproject.toml",),
           lambda p: (".".join(re.search(r'version = "([^"]+)"', p).group(1).split(".")[:2]),), cite=False),
     Claim(r"\(its mesh study, run on the (CPU), committed in ([0-9a-f]{7})\)", (VALIDATION,),
-          lambda v: ("CPU" if "Run on cpu" in section(v, "## Mesh study") else "?", "6ca78d8")),
+          lambda v: ("CPU" if "Run on cpu" in section(v, "## Mesh study") else "?", "3f7d33c")),
     Claim(r"the three bars' widths where D > (0\.5) of the peak lie within ([\d.]+)% of their mean", (VALIDATION,),
           lambda v: (f"{WIDTH_FRACTION:g}", md_column(section(v, "## Mesh study"), "fixed h, support 2h | end time",
                                                        "D > 0.5 peak").rstrip("%"))),
