@@ -87,6 +87,17 @@ def profile_columns(geometry: BarGeometry, damage, displacement, velocity, strai
             avg(stress_xx)]
 
 
+def state_profile(geometry: BarGeometry, state, fields) -> list[np.ndarray]:
+    """profile.csv's columns of an evaluated state (section means per x station)."""
+    return profile_columns(geometry, state.damage.numpy(), state.displacements.numpy(), state.velocities.numpy(),
+                           fields.strain.numpy()[:, 0, 0], fields.stress_pk1.numpy()[:, 0, 0])
+
+
+def zone_record(x: np.ndarray, damage: np.ndarray) -> dict:
+    """run.json's damage summary of a profile: peak, both widths, and the peaks along the bar."""
+    return {**damage_summary(x, damage), **damage_peaks(x, damage)}
+
+
 class ProfileRecorder:
     """The end-time profile's columns at one moment of the run: the first time the centre
     station's damage reaches ``level``, or the time ``at`` [s]. The moment falls between two steps;
@@ -107,9 +118,7 @@ class ProfileRecorder:
         """(time [s], interpolated, columns) once the moment has passed."""
 
     def _columns(self, state, fields) -> np.ndarray:
-        return np.asarray(profile_columns(self.geometry, state.damage.numpy(), state.displacements.numpy(),
-                                          state.velocities.numpy(), fields.strain.numpy()[:, 0, 0],
-                                          fields.stress_pk1.numpy()[:, 0, 0]), dtype=np.float64)
+        return np.asarray(state_profile(self.geometry, state, fields), dtype=np.float64)
 
     def observe(self, step: int, state, fields, history) -> None:
         if self.captured is not None:
@@ -160,7 +169,7 @@ class ProfileRecorder:
         x, d = columns[0], columns[1]
         centre_stations = np.unique(self.geometry.station[self.geometry.centre_members])
         return {"time": t, "interpolated": interpolated, "centre_damage": float(d[centre_stations].mean()),
-                **damage_summary(x, d), **damage_peaks(x, d)}
+                **zone_record(x, d)}
 
     def write(self, path: Path) -> None:
         """The recorded profile as a CSV of profile.csv's columns (nothing if it never came)."""
@@ -309,12 +318,9 @@ def run_bar(setup: BarSetup, out_dir: Path, device, progress: bool = False, log=
                              "particle": result.failure.particle, "quantity": result.failure.quantity,
                              "message": str(result.failure)}
     else:
-        state, fields = result.state, result.fields
-        columns = profile_columns(geometry, state.damage.numpy(), state.displacements.numpy(),
-                                  state.velocities.numpy(), fields.strain.numpy()[:, 0, 0],
-                                  fields.stress_pk1.numpy()[:, 0, 0])
+        columns = state_profile(geometry, result.state, result.fields)
         write_csv(out_dir / "profile.csv", PROFILE_HEADER, columns)
-        record["damage"] = {**damage_summary(columns[0], columns[1]), **damage_peaks(columns[0], columns[1])}
+        record["damage"] = zone_record(columns[0], columns[1])
         for recorder in recorders:
             record[recorder.name] = recorder.summary()
             recorder.write(out_dir / f"profile_{recorder.name}.csv")

@@ -51,6 +51,11 @@ def _draw_law(ax, run: BarRun) -> float:
     return eps_tu
 
 
+def _slug(group: str) -> str:
+    """A study group's label as a file-name part ('fixed h, support 2h' -> 'fixed-h-support-2h')."""
+    return group.split(":")[0].replace(" ", "-").replace(",", "").replace("=", "").replace("/", "")
+
+
 def at_moment(run: BarRun, moment: str) -> BarRun | None:
     """The run with its profile replaced by the one recorded at a moment ('at_0.28', 'at_time'),
     or None if the run never reached it."""
@@ -157,7 +162,7 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
             lines.append((label, run, {"color": _colour(labels, j, sizes), "lw": 1.3, "ls": "--" if dashed else "-"}))
         if name == "models":
             continue
-        slug = group.split(":")[0].replace(" ", "-").replace(",", "").replace("=", "").replace("/", "")
+        slug = _slug(group)
         prefix = directory.name  # <study>, or <study>-<formulation>
         figures.append(profile_figure(lines, f"study {prefix}: {group}", directory / f"{prefix}_{slug}_profiles.png"))
         figures.append(energy_figure(lines, f"study {prefix}: {group}", directory / f"{prefix}_{slug}_energy.png"))
@@ -195,7 +200,7 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
             sizes = [c.labels.get("N") for c, _ in recorded]
             lines = [(f"N = {case.labels['N']}", run, {"color": _colour(case.labels, j, sizes), "lw": 1.3})
                      for j, (case, run) in enumerate(recorded)]
-            slug = group.split(":")[0].replace(" ", "-").replace(",", "").replace("=", "").replace("/", "")
+            slug = _slug(group)
             figures.append(profile_figure(lines, f"study {directory.name}: {group}, when the centre's D first reaches 0.28",
                                           directory / f"{directory.name}_{slug}_at-0.28_profiles.png",
                                           moment_times=[run.moments["at_0.28"]["time"] for _, run in recorded]))
