@@ -9,7 +9,7 @@ eq. (12a) (model 1) or (12b) (model 2) the criterion at equality has a closed fo
 - model 2, ``alpha = 1, beta = eps_tu/eps_t0 - 1``:  ``D = (eps - eps_t0) / (eps_tu - eps_t0)``
 
 Both give the same bilinear stress-strain law. Non-locality (the role of the kernel averages of
-eq. 8) has three forms (``DamageParams.nonlocal_average``), each over the support, self included,
+eq. 8) has three forms (the ``nonlocal_average`` argument), each over the support, self included,
 and normalised by the Shepard sum S_i (the paper's normalised kernel, section 2.2), with eps_j the
 Mazars tensile equivalent strain:
 
@@ -46,26 +46,11 @@ NONLOCAL_NONE = wp.constant(2)
 
 
 @wp.struct
-class DamageParams:
-    """Constants of the damage law, built once per run on the host."""
-
-    model: wp.int32
-    """0: no damage (elastic), 1: eq. (12a), 2: eq. (12b)."""
-    initial_failure_strain: wp.float32
-    """eps_t0: strain at which damage starts [-]."""
-    critical_failure_strain: wp.float32
-    """eps_tu: strain at which the stress reaches zero [-]."""
-    nonlocal_average: wp.int32
-    """What the kernel average of eq. (8) acts on: 0 the equivalent strain, 1 the energy release
-    Y of eq. (8c), 2 nothing (local damage)."""
-
-
-@wp.struct
 class MaterialParams:
-    """Undamaged isotropic elastic constants."""
+    """One row of the material table (``materials[material_id[i]]``), built once per run on the host."""
 
     youngs_modulus: wp.float32
-    """E0 [Pa]."""
+    """E0 of the undamaged material [Pa]."""
     lame_lambda: wp.float32
     """First Lame constant of the undamaged material [Pa]."""
     shear_modulus: wp.float32
@@ -73,29 +58,35 @@ class MaterialParams:
     reference_density: wp.float32
     """rho0 [kg/m^3]."""
     wave_speed: wp.float32
-    """Dilatational wave speed of the undamaged material [m/s]."""
+    """Dilatational (P-wave) speed of the undamaged material [m/s]."""
+    damage_model: wp.int32
+    """0: no damage (elastic), 1: eq. (12a), 2: eq. (12b)."""
+    initial_failure_strain: wp.float32
+    """eps_t0: strain at which damage starts [-]."""
+    critical_failure_strain: wp.float32
+    """eps_tu: strain at which the stress reaches zero [-]."""
 
 
 @wp.func
-def pcw_beta(damage: DamageParams):
-    """beta of eq. (9) for the chosen model [-]."""
+def pcw_beta(material: MaterialParams):
+    """beta of eq. (9) for the material's damage model [-]."""
     beta = wp.float32(0.0)
-    if damage.model == DAMAGE_MODEL_2:
-        beta = damage.critical_failure_strain / damage.initial_failure_strain - 1.0
+    if material.damage_model == DAMAGE_MODEL_2:
+        beta = material.critical_failure_strain / material.initial_failure_strain - 1.0
     return beta
 
 
 @wp.func
-def damage_from_strain(strain: wp.float32, damage: DamageParams):
+def damage_from_strain(strain: wp.float32, material: MaterialParams):
     """D solving Y(D, eps) = Y_crit(D) (eqs. 10-12) for a tensile strain eps; 0 below eps_t0."""
-    eps_t0 = damage.initial_failure_strain
-    eps_tu = damage.critical_failure_strain
+    eps_t0 = material.initial_failure_strain
+    eps_tu = material.critical_failure_strain
     d = wp.float32(0.0)
-    if damage.model == DAMAGE_NONE or strain <= eps_t0:
+    if material.damage_model == DAMAGE_NONE or strain <= eps_t0:
         d = 0.0
     elif strain >= eps_tu:
         d = 1.0
-    elif damage.model == DAMAGE_MODEL_1:
+    elif material.damage_model == DAMAGE_MODEL_1:
         d = (1.0 / strain - 1.0 / eps_t0) / (1.0 / eps_tu - 1.0 / eps_t0)
     else:
         d = (strain - eps_t0) / (eps_tu - eps_t0)
@@ -103,32 +94,32 @@ def damage_from_strain(strain: wp.float32, damage: DamageParams):
 
 
 @wp.func
-def stiffness_ratio(d: wp.float32, damage: DamageParams):
+def stiffness_ratio(d: wp.float32, material: MaterialParams):
     """E(D)/E0 of eq. (9) with alpha = 1 [-]."""
-    return (1.0 - d) / (1.0 + pcw_beta(damage) * d)
+    return (1.0 - d) / (1.0 + pcw_beta(material) * d)
 
 
 @wp.func
-def damaged_stress(strain: wp.mat33, d: wp.float32, material: MaterialParams, damage: DamageParams):
+def damaged_stress(strain: wp.mat33, d: wp.float32, material: MaterialParams):
     """Isotropic elasticity scaled by E(D)/E0: (E(D)/E0) (lambda tr(eps) I + 2 mu eps) [Pa]."""
     identity = wp.identity(n=3, dtype=wp.float32)
     elastic = material.lame_lambda * wp.trace(strain) * identity + 2.0 * material.shear_modulus * strain
-    return stiffness_ratio(d, damage) * elastic
+    return stiffness_ratio(d, material) * elastic
 
 
 @wp.kernel
 def evaluate_damage_law(
     strains: wp.array(dtype=wp.float32),
-    damage: DamageParams,
+    material: MaterialParams,
     # outputs
     damage_values: wp.array(dtype=wp.float32),
     stiffness_ratios: wp.array(dtype=wp.float32),
 ):
     """D(eps) and E(D(eps))/E0 at each strain: lets the host test the device functions."""
     tid = wp.tid()
-    d = damage_from_strain(strains[tid], damage)
+    d = damage_from_strain(strains[tid], material)
     damage_values[tid] = d
-    stiffness_ratios[tid] = stiffness_ratio(d, damage)
+    stiffness_ratios[tid] = stiffness_ratio(d, material)
 
 
 @wp.kernel
@@ -143,10 +134,11 @@ def update_damage_and_stress(
     deformation_gradient: wp.array(dtype=wp.mat33),
     old_damage: wp.array(dtype=wp.float32),
     damage_allowed: wp.array(dtype=wp.int32),
+    material_id: wp.array(dtype=wp.int32),
     correction: wp.array(dtype=wp.mat33),
     kernel: KernelParams,
-    material: MaterialParams,
-    damage: DamageParams,
+    materials: wp.array(dtype=MaterialParams),
+    nonlocal_average: wp.int32,
     total_lagrangian: wp.int32,
     # outputs
     nonlocal_strain: wp.array(dtype=wp.float32),
@@ -155,19 +147,29 @@ def update_damage_and_stress(
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
 ):
-    """Non-local strain eps_bar_i [-] by ``damage.nonlocal_average`` (module docstring; the default
-    ``sum_j V_j eps_j W_ij / S_i``), D_i = max(D_i_old, D(eps_bar_i)),
+    """Non-local strain eps_bar_i [-] by ``nonlocal_average`` (module docstring; the default
+    ``sum_j V_j eps_j W_ij / S_i``), D_i = max(D_i_old, D(eps_bar_i)) with i's own material law,
     the first Piola-Kirchhoff stress P_i (the paper's measure), Cauchy sigma_i = P F^T / J [Pa],
     and the per-particle factor of the variational momentum form [Pa]: sigma_i L_i
     (updated-Lagrangian: current configuration) or P_i L_i (total-Lagrangian: reference).
+
+    Across phases the average runs over the neighbours whose material can damage, and is
+    normalised by their own weight sum_j V_j W_ij: a stiff inclusion's near-zero strain would
+    otherwise dilute the strain concentration that the matrix beside it carries, and an empty
+    pore is no neighbour at all. Where every neighbour can damage (a one-material body) the
+    normaliser is the Shepard sum S_i of the kinematics pass, the paper's normalised kernel.
+    A particle whose material cannot damage keeps D = 0 and its local strain as eps_bar.
+    In the energy form each neighbour's Y_j is scaled by its own (1 + beta_j D_j)^2.
     """
     i = wp.tid()
     x_i = positions[i]
-    mode = damage.nonlocal_average
-    beta = pcw_beta(damage)
+    material_i = materials[material_id[i]]
+    mode = nonlocal_average
     average = equivalent_strain[i]
-    if mode != NONLOCAL_NONE:
+    if mode != NONLOCAL_NONE and material_i.damage_model != DAMAGE_NONE:
         average = wp.float32(0.0)
+        damageable_weight = wp.float32(0.0)
+        excluded = int(0)
         listed = neighbours.count[i]
         from_table = listed > 0 and listed <= neighbours.table.shape[0]
         query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
@@ -183,22 +185,30 @@ def update_damage_and_stress(
                 break
             r = wp.length(x_i - positions[j])
             if r < kernel.support_radius:
-                if mode == NONLOCAL_ENERGY:
-                    # Y_j / ((alpha + beta) E0 / 2), with D_j of the previous step
-                    scaled = equivalent_strain[j] / (1.0 + beta * old_damage[j])
-                    average += (masses[j] / densities[j]) * scaled * scaled * cubic_spline(r, kernel)
+                material_j = materials[material_id[j]]
+                if material_j.damage_model == DAMAGE_NONE:
+                    excluded += 1
                 else:
-                    average += (masses[j] / densities[j]) * equivalent_strain[j] * cubic_spline(r, kernel)
-        average = average / shepard_sum[i]
+                    if mode == NONLOCAL_ENERGY:
+                        # Y_j / ((alpha + beta) E0 / 2), with D_j of the previous step
+                        scaled = equivalent_strain[j] / (1.0 + pcw_beta(material_j) * old_damage[j])
+                        average += (masses[j] / densities[j]) * scaled * scaled * cubic_spline(r, kernel)
+                    else:
+                        average += (masses[j] / densities[j]) * equivalent_strain[j] * cubic_spline(r, kernel)
+                    damageable_weight += (masses[j] / densities[j]) * cubic_spline(r, kernel)
+        if excluded == 0:
+            average = average / shepard_sum[i]
+        else:
+            average = average / damageable_weight
         if mode == NONLOCAL_ENERGY:
             # eq. (11) at equality, i's own D in (1 + beta D)^2: the strain whose Y is Y_bar_i
-            average = (1.0 + beta * old_damage[i]) * wp.sqrt(average)
+            average = (1.0 + pcw_beta(material_i) * old_damage[i]) * wp.sqrt(average)
 
     d = old_damage[i]
     if damage_allowed[i] != 0:
-        d = wp.max(d, damage_from_strain(average, damage))
+        d = wp.max(d, damage_from_strain(average, material_i))
 
-    p = damaged_stress(strain[i], d, material, damage)
+    p = damaged_stress(strain[i], d, material_i)
     f = deformation_gradient[i]
     nonlocal_strain[i] = average
     new_damage[i] = d

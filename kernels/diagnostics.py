@@ -1,4 +1,4 @@
-"""Diagnostics read by the host: the instability guard and the centre-station history.
+"""Diagnostics read by the host: the instability guard, group histories, boundary work, reactions.
 
 Not physics: the guard reduces one flag with an atomic maximum of small integers, which is order
 independent, and the sums here run in one thread in a fixed order, so no diagnostic adds a
@@ -59,24 +59,36 @@ def check_particles(
 
 
 @wp.kernel
-def record_station_history(
+def record_group_history(
     members: wp.array(dtype=wp.int32),
     strain: wp.array(dtype=wp.mat33),
     stress_pk1: wp.array(dtype=wp.mat33),
     damage: wp.array(dtype=wp.float32),
+    axis: wp.int32,
     slot: wp.int32,
     # outputs
     history: wp.array(dtype=wp.vec3, ndim=1),
 ):
-    """history[slot] = (mean strain_xx, mean P_xx [Pa], mean D) over one station's particles.
+    """history[slot] = (mean strain_aa, mean P_aa [Pa], mean D) over a group's particles, a the axis.
 
-    One thread: the station holds a cross-section of particles (tens), and a single sequential
-    sum keeps the result identical on every device."""
+    One thread: a group is a cross-section of particles (tens to thousands), and a single
+    sequential sum keeps the result identical on every device."""
     total = wp.vec3(0.0)
     for k in range(members.shape[0]):
         p = members[k]
-        total += wp.vec3(strain[p][0, 0], stress_pk1[p][0, 0], damage[p])
+        total += wp.vec3(strain[p][axis, axis], stress_pk1[p][axis, axis], damage[p])
     history[slot] = total / float(members.shape[0])
+
+
+@wp.func
+def constrained_part(vector: wp.vec3, code: wp.int32):
+    """The components of a vector along the particle's prescribed axes (velocity or displacement
+    bits of kernels.integration), zeros along its free ones."""
+    out = wp.vec3(0.0)
+    for a in range(3):
+        if (code & ((1 << a) | (8 << a))) != 0:
+            out[a] = vector[a]
+    return out
 
 
 @wp.kernel
@@ -84,21 +96,47 @@ def accumulate_boundary_work(
     members: wp.array(dtype=wp.int32),
     masses: wp.array(dtype=wp.float32),
     acceleration: wp.array(dtype=wp.vec3),
-    driven_velocity: wp.array(dtype=wp.vec3),
+    new_velocities: wp.array(dtype=wp.vec3),
+    constraint: wp.array(dtype=wp.int32),
     dt: wp.float32,
     # outputs
     work: wp.array(dtype=wp.float64),
 ):
-    """work[0] += dt * sum_k (-m_k a_k) . v_k over the driven particles [J].
+    """work[0] += dt * sum_k (-m_k a_k) . v_k over the constrained axes of constrained particles [J].
 
-    a_k is the acceleration the body's forces would give a driven particle; holding it at its
-    prescribed constant velocity takes the opposite force, whose power is the work input.
+    a_k is the acceleration the body's forces would give particle k; the condition overrides it,
+    which takes the opposite force (plus m dv/dt while a ramp changes the velocity: the host adds
+    the constrained particles' kinetic energy). Its power is the work input.
     One thread, float64, a fixed order: the same sum on every device."""
     total = wp.float64(0.0)
     for k in range(members.shape[0]):
         p = members[k]
-        total += wp.float64(-masses[p] * wp.dot(acceleration[p], driven_velocity[p]))
+        total += wp.float64(-masses[p] * wp.dot(constrained_part(acceleration[p], constraint[p]), new_velocities[p]))
     work[0] = work[0] + total * wp.float64(dt)
+
+
+@wp.kernel
+def sum_reaction_force(
+    members: wp.array(dtype=wp.int32),
+    masses: wp.array(dtype=wp.float32),
+    acceleration: wp.array(dtype=wp.vec3),
+    old_velocities: wp.array(dtype=wp.vec3),
+    new_velocities: wp.array(dtype=wp.vec3),
+    constraint: wp.array(dtype=wp.int32),
+    dt: wp.float32,
+    slot: wp.int32,
+    # outputs
+    reaction: wp.array(dtype=wp.vec3d),
+):
+    """reaction[slot] = sum_k m_k ((v_k_new - v_k_old) / dt - a_k) along each particle's constrained
+    axes [N]: the force the boundary condition applies to the group. One thread, float64."""
+    total = wp.vec3d(0.0)
+    for k in range(members.shape[0]):
+        p = members[k]
+        imposed = (new_velocities[p] - old_velocities[p]) / dt - acceleration[p]
+        force = constrained_part(masses[p] * imposed, constraint[p])
+        total += wp.vec3d(wp.float64(force[0]), wp.float64(force[1]), wp.float64(force[2]))
+    reaction[slot] = total
 
 
 @wp.kernel

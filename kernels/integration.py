@@ -1,8 +1,11 @@
-"""Explicit time integration and the driven end layers (BAR.md 3.8-3.10).
+"""Explicit time integration and the kinematic boundary conditions (BAR.md 3.8-3.10).
 
-Symplectic Euler: ``v^{n+1} = v^n + a^n dt``, ``x^{n+1} = x^n + (v^{n+1} + xsph^n) dt``. Particles
-of the driven end layers move rigidly at their prescribed velocity (no XSPH), which is the
-velocity boundary condition of the pulled bar.
+Symplectic Euler: ``v^{n+1} = v^n + a^n dt``, ``x^{n+1} = x^n + (v^{n+1} + xsph^n) dt``. A particle
+may have any of its three axes prescribed (``constraint``, bits below): a velocity axis moves at
+``s(t) v_a`` and a displacement axis sits at ``u_a = s(t) U_a`` (its velocity the rate that gets it
+there in one step), both without XSPH, where s(t) = min(1, t / ramp_time) is a linear ramp
+(s = 1 from the first step when ramp_time is 0). The pulled bar's grips are velocity axes with no
+ramp; a fixed particle is a zero displacement.
 """
 
 import warp as wp
@@ -10,6 +13,20 @@ import warp as wp
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
+
+VELOCITY_X = wp.constant(1)
+"""constraint bit of a prescribed velocity along x; y and z are the next two bits."""
+DISPLACEMENT_X = wp.constant(8)
+"""constraint bit of a prescribed displacement along x; y and z are the next two bits."""
+
+
+@wp.func
+def ramp(time: wp.float32, ramp_time: wp.float32):
+    """s(t) = min(1, t / ramp_time), 1 when ramp_time is 0 [-]."""
+    scale = wp.float32(1.0)
+    if ramp_time > 0.0:
+        scale = wp.min(time / ramp_time, 1.0)
+    return scale
 
 
 @wp.kernel
@@ -19,24 +36,46 @@ def integrate_particles(
     velocities: wp.array(dtype=wp.vec3),
     acceleration: wp.array(dtype=wp.vec3),
     xsph_velocity: wp.array(dtype=wp.vec3),
-    is_driven: wp.array(dtype=wp.int32),
-    driven_velocity: wp.array(dtype=wp.vec3),
+    reference_positions: wp.array(dtype=wp.vec3),
+    constraint: wp.array(dtype=wp.int32),
+    prescribed: wp.array(dtype=wp.vec3),
+    ramp_time: wp.array(dtype=wp.vec3),
+    time: wp.float32,
     dt: wp.float32,
     # outputs
     new_positions: wp.array(dtype=wp.vec3),
     new_displacements: wp.array(dtype=wp.vec3),
     new_velocities: wp.array(dtype=wp.vec3),
 ):
-    """Advance one particle by dt [s]."""
+    """Advance one particle by dt [s] to ``time`` [s], the end of the step; ``prescribed`` holds
+    each constrained axis's velocity [m/s] or displacement [m] amplitude."""
     i = wp.tid()
-    v = wp.vec3(0.0)
-    motion = wp.vec3(0.0)
-    if is_driven[i] != 0:
-        v = driven_velocity[i]
-        motion = v
-    else:
-        v = velocities[i] + acceleration[i] * dt
-        motion = v + xsph_velocity[i]
+    v = velocities[i] + acceleration[i] * dt
+    motion = v + xsph_velocity[i]
+    code = constraint[i]
+    if code != 0:
+        amplitude = prescribed[i]
+        ramps = ramp_time[i]
+        u = displacements[i]
+        for a in range(3):
+            target = ramp(time, ramps[a]) * amplitude[a]
+            if (code & (VELOCITY_X << a)) != 0:
+                v[a] = target
+                motion[a] = target
+            elif (code & (DISPLACEMENT_X << a)) != 0:
+                v[a] = (target - u[a]) / dt
+                motion[a] = v[a]
+    x_new = positions[i] + motion * dt
+    u_new = displacements[i] + motion * dt
+    if code != 0:
+        amplitude = prescribed[i]
+        ramps = ramp_time[i]
+        reference = reference_positions[i]
+        for a in range(3):
+            if (code & (DISPLACEMENT_X << a)) != 0:
+                # exactly where the condition puts it, not where the rate's round-off would
+                u_new[a] = ramp(time, ramps[a]) * amplitude[a]
+                x_new[a] = reference[a] + u_new[a]
     new_velocities[i] = v
-    new_positions[i] = positions[i] + motion * dt
-    new_displacements[i] = displacements[i] + motion * dt
+    new_positions[i] = x_new
+    new_displacements[i] = u_new

@@ -73,7 +73,7 @@ def compute_deformation(
     velocities: wp.array(dtype=wp.vec3),
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
-    reference_density: wp.float32,
+    reference_densities: wp.array(dtype=wp.float32),
     kernel: KernelParams,
     xsph_coefficient: wp.float32,
     total_lagrangian: wp.int32,
@@ -90,7 +90,7 @@ def compute_deformation(
 ):
     """One neighbour loop for the Shepard sum S_i, the correction matrix L_i and the neighbour
     count (:mod:`~warpsph.kernels.correction`, self excluded from the count), then F_i,
-    strain_i, equivalent strain_i, density rho0/det F_i [kg/m^3] and the XSPH term
+    strain_i, equivalent strain_i, density rho0_i/det F_i [kg/m^3] (rho0_i of i's material) and the XSPH term
     ``eps_X sum_j (m_j / rho_ij) (v_j - v_i) W_ij`` [m/s] with rho_ij the pair mean density.
 
     Updated-Lagrangian (``total_lagrangian`` = 0): positions and densities are the current
@@ -164,5 +164,5 @@ def compute_deformation(
     deformation_gradient[i] = f
     strain[i] = e
     equivalent_strain[i] = tensile_equivalent_strain(e)
-    new_densities[i] = reference_density / wp.determinant(f)
+    new_densities[i] = reference_densities[i] / wp.determinant(f)
     xsph_velocity[i] = xsph_coefficient * smoothing

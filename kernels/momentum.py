@@ -25,8 +25,8 @@ that it also damps the odd-even mode at a tensile front (BAR.md 7):
 ``Pi_ij = -alpha c l mu_ij / rho_ij``, ``mu_ij = l v_ij.x_ij / (r^2 + 0.01 l^2)`` with l half the
 support radius (Monaghan's smoothing length for this spline, so alpha keeps its usual scale), added as
 ``-sum_j m_j Pi_ij grad W_ij`` with the uncorrected, antisymmetric gradient so it conserves
-momentum. It is scaled by the pair's remaining stiffness ``min(E(D_i), E(D_j)) / E0`` (eq. 9): an
-open crack transmits no viscous tension, and the two damage models, whose E(D(eps)) are equal,
+momentum. It is scaled by the pair's remaining stiffness ``min(E(D_i)/E0_i, E(D_j)/E0_j)`` (eq. 9):
+an open crack transmits no viscous tension, and the two damage models, whose E(D(eps)) are equal,
 get the same stabilisation.
 
 Hourglass control (Ganzenmueller, CMAME 286, 2015), adapted to the updated-Lagrangian form:
@@ -41,11 +41,19 @@ share of the Shepard sum, ``N_i = S_i - V_i W(0)``, so that gamma means the same
 whether the support holds 6 neighbours (support/dx = 1.26, where sum_j V_j W_ij is 0.14) or 60
 (0.84). It vanishes for any linear displacement field (so it keeps first-order consistency),
 is pairwise antisymmetric (momentum is conserved) and scaled by the same remaining stiffness.
+
+Two materials in one pair (:func:`pair_constants`): the viscosity takes the mean of the two P-wave
+speeds, ``c_ij = (c_i + c_j) / 2`` (Monaghan's pair mean), and the hourglass force the harmonic
+mean of the two moduli, ``E_ij = 2 E_i E_j / (E_i + E_j)``, the stiffness of a bond whose halves lie
+in either material, springs in series: a stiff inclusion does not stiffen the soft side's bonds.
+Both are symmetric in i and j, so the pair terms stay antisymmetric, and a pair of one material
+takes that material's own value by a branch, not through the formula, which float32 need not
+round back to it: a one-material body is bit for bit what it was before the table.
 """
 
 import warp as wp
 
-from warpsph.kernels.damage import DamageParams, stiffness_ratio
+from warpsph.kernels.damage import MaterialParams, stiffness_ratio
 from warpsph.kernels.neighbours import Neighbours
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
 
@@ -66,12 +74,20 @@ class MomentumParams:
     """0: difference form, 1: symmetric form, 2: variational form."""
     viscosity_alpha: wp.float32
     """Linear artificial-viscosity coefficient alpha [-]; 0 switches it off."""
-    wave_speed: wp.float32
-    """Sound speed c used in the viscosity [m/s]."""
     hourglass_coefficient: wp.float32
     """Hourglass-control strength gamma [-]; 0 switches it off."""
-    youngs_modulus: wp.float32
-    """E0, the stiffness scale of the hourglass force [Pa]."""
+
+
+@wp.func
+def pair_constants(material_i: MaterialParams, material_j: MaterialParams, same_material: wp.bool):
+    """(c_ij [m/s], E_ij [Pa]) of a pair: the viscosity's wave speed and the hourglass modulus
+    (module docstring); one material's own values where both sides are that material."""
+    constants = wp.vec2(material_i.wave_speed, material_i.youngs_modulus)
+    if not same_material:
+        e_i = material_i.youngs_modulus
+        e_j = material_j.youngs_modulus
+        constants = wp.vec2(0.5 * (material_i.wave_speed + material_j.wave_speed), 2.0 * e_i * e_j / (e_i + e_j))
+    return constants
 
 
 @wp.func
@@ -85,6 +101,7 @@ def pair_stabilisation(
     rho_i: wp.float32,
     rho_j: wp.float32,
     intact: wp.float32,
+    constants: wp.vec2,
     ref_ji: wp.vec3,
     x_ji: wp.vec3,
     deformation_sum: wp.mat33,
@@ -93,19 +110,19 @@ def pair_stabilisation(
     momentum: MomentumParams,
 ):
     """Viscous plus hourglass acceleration of particle i from neighbour j [m/s^2]; both scaled
-    by the pair's remaining stiffness ``intact``. ``deformation_sum`` is F_i + F_j and
-    ``share_sum`` N_i + N_j (module docstring)."""
+    by the pair's remaining stiffness ``intact``. ``constants`` are the pair's (c_ij, E_ij),
+    ``deformation_sum`` is F_i + F_j and ``share_sum`` N_i + N_j (module docstring)."""
     force = wp.vec3(0.0)
     if momentum.viscosity_alpha > 0.0:
         length = 0.5 * kernel.support_radius
         mu_ij = length * wp.dot(v_i - v_j, x_ij) / (r * r + 0.01 * length * length)
-        pi_ij = -momentum.viscosity_alpha * momentum.wave_speed * mu_ij / (0.5 * (rho_i + rho_j))
+        pi_ij = -momentum.viscosity_alpha * constants[0] * mu_ij / (0.5 * (rho_i + rho_j))
         force -= (intact * m_j * pi_ij) * grad_w
     if momentum.hourglass_coefficient > 0.0:
         bond = x_ji / wp.length(x_ji)
         delta = wp.dot(0.5 * (deformation_sum * ref_ji) - x_ji, bond)
         weight = 2.0 * cubic_spline(r, kernel) / share_sum
-        stiffness = momentum.hourglass_coefficient * momentum.youngs_modulus / wp.dot(ref_ji, ref_ji)
+        stiffness = momentum.hourglass_coefficient * constants[1] / wp.dot(ref_ji, ref_ji)
         force -= (intact * stiffness * (m_j / (rho_j * rho_i)) * weight * delta) * bond
     return force
 
@@ -125,9 +142,10 @@ def compute_acceleration(
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
     damage: wp.array(dtype=wp.float32),
+    material_id: wp.array(dtype=wp.int32),
     kernel: KernelParams,
+    materials: wp.array(dtype=MaterialParams),
     momentum: MomentumParams,
-    damage_law: DamageParams,
     # outputs
     acceleration: wp.array(dtype=wp.vec3),
 ):
@@ -146,7 +164,9 @@ def compute_acceleration(
     v_i = velocities[i]
     rho_i = densities[i]
     stress_correction_i = stress_correction[i]
-    stiffness_i = stiffness_ratio(damage[i], damage_law)
+    material_id_i = material_id[i]
+    material_i = materials[material_id_i]
+    stiffness_i = stiffness_ratio(damage[i], material_i)
     h = kernel.support_radius
     self_weight = cubic_spline(0.0, kernel)
     neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
@@ -171,12 +191,15 @@ def compute_acceleration(
             m_j = masses[j]
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
-            intact = wp.min(stiffness_i, stiffness_ratio(damage[j], damage_law))
+            material_id_j = material_id[j]
+            material_j = materials[material_id_j]
+            intact = wp.min(stiffness_i, stiffness_ratio(damage[j], material_j))
+            constants = pair_constants(material_i, material_j, material_id_j == material_id_i)
             # (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle
             total += (m_j / (rho_j * rho_i)) * ((stress_correction_i + stress_correction[j]) * grad_w)
             share_sum = neighbour_share_i + shepard_sum[j] - m_j / rho_j * self_weight
             total += pair_stabilisation(x_ij, r, grad_w, v_i, velocities[j], m_j, rho_i, rho_j, intact,
-                                        reference_positions[j] - ref_i, current_positions[j] - cur_i,
+                                        constants, reference_positions[j] - ref_i, current_positions[j] - cur_i,
                                         f_i + deformation_gradient[j], share_sum, kernel, momentum)
 
     acceleration[i] = total
@@ -197,9 +220,10 @@ def compute_acceleration_collocated(
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
     damage: wp.array(dtype=wp.float32),
+    material_id: wp.array(dtype=wp.int32),
     kernel: KernelParams,
+    materials: wp.array(dtype=MaterialParams),
     momentum: MomentumParams,
-    damage_law: DamageParams,
     # outputs
     acceleration: wp.array(dtype=wp.vec3),
 ):
@@ -214,7 +238,9 @@ def compute_acceleration_collocated(
     rho_i = densities[i]
     sigma_i = stress_cauchy[i]
     l_i = correction[i]
-    stiffness_i = stiffness_ratio(damage[i], damage_law)
+    material_id_i = material_id[i]
+    material_i = materials[material_id_i]
+    stiffness_i = stiffness_ratio(damage[i], material_i)
     h = kernel.support_radius
     self_weight = cubic_spline(0.0, kernel)
     neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
@@ -240,14 +266,17 @@ def compute_acceleration_collocated(
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
             corrected = l_i * grad_w
-            intact = wp.min(stiffness_i, stiffness_ratio(damage[j], damage_law))
+            material_id_j = material_id[j]
+            material_j = materials[material_id_j]
+            intact = wp.min(stiffness_i, stiffness_ratio(damage[j], material_j))
+            constants = pair_constants(material_i, material_j, material_id_j == material_id_i)
             if momentum.form == MOMENTUM_DIFFERENCE:
                 total += (m_j / (rho_j * rho_i)) * ((stress_cauchy[j] - sigma_i) * corrected)
             else:
                 total += m_j * ((sigma_i / (rho_i * rho_i) + stress_cauchy[j] / (rho_j * rho_j)) * corrected)
             share_sum = neighbour_share_i + shepard_sum[j] - m_j / rho_j * self_weight
             total += pair_stabilisation(x_ij, r, grad_w, v_i, velocities[j], m_j, rho_i, rho_j, intact,
-                                        reference_positions[j] - ref_i, current_positions[j] - cur_i,
+                                        constants, reference_positions[j] - ref_i, current_positions[j] - cur_i,
                                         f_i + deformation_gradient[j], share_sum, kernel, momentum)
 
     acceleration[i] = total

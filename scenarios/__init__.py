@@ -1,5 +1,2 @@
-"""Problem set-ups, one module per scenario. Installed as ``warpsph.scenarios``."""
-
-SCENARIOS = {
-    "bar": "Dynamically pulled strain-softening bar (Bazant-Belytschko; the paper's Figs. 4-6).",
-}
+"""Problem set-ups, one module per scenario, each with a module-level ``SCENARIO`` (the protocol
+of :mod:`warpsph.scenario`, which finds them). Installed as ``warpsph.scenarios``."""

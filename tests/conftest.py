@@ -26,3 +26,17 @@ def jittered_lattice(rng, shape=(6, 5, 4), spacing=1.0e-3, jitter=0.15):
     grid = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), axis=-1).reshape(-1, 3)
     positions = grid * spacing + rng.uniform(-jitter, jitter, grid.shape) * spacing
     return positions.astype(np.float64)
+
+
+def free_body_model(positions, spacing, material, numerics, device, material_id=None, materials=None):
+    """A Model of particles of volume spacing^3 with no boundary condition (every particle free):
+    one material, or ``materials`` (name -> Material) indexed by ``material_id``."""
+    from warpsph.model import Model
+    from warpsph.problem import Problem
+
+    n = len(positions)
+    table = materials if materials is not None else {"body": material}
+    ids = np.zeros(n, np.int32) if material_id is None else np.asarray(material_id, np.int32)
+    problem = Problem(positions=np.asarray(positions, np.float64), volumes=np.full(n, spacing**3), material_id=ids,
+                      materials=table, spacing=spacing, numerics=numerics, end_time=1e-6, frames=1)
+    return Model.from_problem(problem, device)

@@ -8,8 +8,8 @@ each device."""
 import numpy as np
 import pytest
 
-from warpsph.params import BarSetup, Numerics
-from warpsph.scenarios.bar import profile_columns, simulate_bar
+from warpsph.params import Material, Numerics
+from warpsph.scenarios.bar import BarParameters, profile_columns, simulate_bar
 
 L = 0.1  # half length [m]
 
@@ -18,9 +18,8 @@ CONVENTIONS = ("h", "2h")
 
 
 def elastic_setup(convention="2h", formulation="ulsph", **numerics):
-    return BarSetup(particles=101, layers=3, velocity=7.0, frames=6,
-                    numerics=Numerics(kernel_support=convention, damage_model="none", formulation=formulation,
-                                      **numerics))
+    return BarParameters(particles=101, layers=3, velocity=7.0, frames=6, material=Material(damage_model="none"),
+                    numerics=Numerics(kernel_support=convention, formulation=formulation, **numerics))
 
 
 def profiles(geometry, state, fields):
@@ -118,7 +117,7 @@ def test_strain_integral_equals_end_separation(elastic_run):
 @pytest.fixture(scope="module", params=DEVICE_CONVENTIONS)
 def damaged_run(request):
     device, convention = request.param
-    setup = BarSetup(particles=101, layers=3, frames=2, numerics=Numerics(kernel_support=convention))
+    setup = BarParameters(particles=101, layers=3, frames=2, numerics=Numerics(kernel_support=convention))
     geometry, result = simulate_bar(setup, device)
     assert result.failure is None
     return setup, geometry, result
@@ -193,8 +192,9 @@ def test_hourglass_control_suppresses_the_zero_energy_mode_in_tlsph(device):
     0.89), with gamma = 1 it does not (0.21, what the smooth fronts' curvature leaves)."""
     norms = {}
     for gamma in (0.0, 1.0):
-        setup = BarSetup(particles=101, layers=3, velocity=7.0, frames=1,
-                         numerics=Numerics(damage_model="none", formulation="tlsph", hourglass=gamma))
+        setup = BarParameters(particles=101, layers=3, velocity=7.0, frames=1,
+                         material=Material(damage_model="none"),
+                         numerics=Numerics(formulation="tlsph", hourglass=gamma))
         geometry, result = simulate_bar(setup, device)
         assert result.failure is None
         norms[gamma] = odd_even_norm(setup, geometry, result)
@@ -221,7 +221,7 @@ def test_cell_order_groups_each_grid_cell_and_keeps_the_lattice_order_inside_it(
 def test_particle_numbering_changes_the_bar_only_by_round_off(device):
     """Cell order (the default) against lattice order on the damaged bar: the neighbour sums run
     in another order, nothing else changes."""
-    setup = BarSetup(particles=101, layers=3, frames=1, numerics=Numerics(kernel_support="2h"))
+    setup = BarParameters(particles=101, layers=3, frames=1, numerics=Numerics(kernel_support="2h"))
     results = {}
     for order in ("cell", "lattice"):
         geometry, result = simulate_bar(setup, device, particle_order=order)
@@ -268,7 +268,8 @@ def test_hourglass_control_is_what_gives_the_ulsph_bar_its_exact_plateaus(device
     gamma = 0, 0.51 and 0.82 v/c."""
     measured = {}
     for gamma in (1.0, 0.0):
-        setup = BarSetup(particles=151, layers=3, frames=1, numerics=Numerics(damage_model="none", hourglass=gamma))
+        setup = BarParameters(particles=151, layers=3, frames=1, material=Material(damage_model="none"),
+                                numerics=Numerics(hourglass=gamma))
         geometry, result = simulate_bar(setup, device)
         assert result.failure is None
         measured[gamma] = plateau_strains(setup, geometry, result)

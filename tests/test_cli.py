@@ -25,7 +25,7 @@ from warpsph.cli import main
 # brief asks for: 21 x 2 x 2 = 84 particles, support/dx = 2.625, 79 steps, well under a second
 # once the kernels are compiled.
 PARTICLES, LAYERS, H, FRAMES = 21, 2, 0.025, 3
-LENGTH = 0.2  # BarSetup default [m]
+LENGTH = 0.2  # BarParameters default [m]
 E0, RHO0 = 70.8e9, 1550.0  # Table 1
 
 # The .pvd and the CSVs store values with "%.9g": relative rounding of at most 5e-9 per value.

@@ -14,10 +14,9 @@ import numpy as np
 import pytest
 import warp as wp
 
-from conftest import DEVICES
-from warpsph.model import Model
-from warpsph.params import BarSetup, Numerics
-from warpsph.scenarios.bar import build_geometry
+from conftest import DEVICES, free_body_model
+from warpsph.params import Numerics
+from warpsph.scenarios.bar import BarParameters, build_geometry
 from warpsph.solver import Solver
 
 STEPS = 60
@@ -25,14 +24,13 @@ STEPS = 60
 
 def free_bar_momentum(device, formulation: str, form: str) -> tuple[float, float, float]:
     """(drift, exchanged, peak damage): |P(end) - P(0)| and sum_i m_i |v_i(end) - v_i(0)| [kg m/s]."""
-    setup = BarSetup(particles=81, layers=3, velocity=0.0,
-                     numerics=Numerics(formulation=formulation, momentum_form=form, kernel_support="2h"))
+    setup = BarParameters(particles=81, layers=3, velocity=0.0,
+                          numerics=Numerics(formulation=formulation, momentum_form=form, kernel_support="2h"))
     setup.validate()
     geometry = build_geometry(setup)
     x = geometry.positions
     n = x.shape[0]
-    model = Model.from_particles(x, np.full(n, setup.spacing**3), np.zeros(n, np.int32), np.zeros((n, 3)),
-                                 np.ones(n, np.int32), setup.spacing, setup.material, setup.numerics, device)
+    model = free_body_model(x, setup.spacing, setup.material, setup.numerics, device)
     stretch = 6.0 * setup.material.initial_failure_strain * setup.material.wave_speed  # damages the centre
     v0 = np.zeros((n, 3))
     v0[:, 0] = stretch * x[:, 0] / setup.half_length

@@ -37,7 +37,7 @@ def launch_kinematics(device, x, displacements, total_lagrangian=False, *, masse
     wp.launch(compute_deformation, dim=n, device=device,
               inputs=[search.neighbours, positions, array(displacements, wp.vec3),
                       array(np.zeros((n, 3)) if velocities is None else velocities, wp.vec3), masses, densities,
-                      DENSITY, kernel_params(SUPPORT), xsph, int(total_lagrangian), 0],
+                      array(np.full(n, DENSITY), wp.float32), kernel_params(SUPPORT), xsph, int(total_lagrangian), 0],
               outputs=outputs)
     return (search, positions, masses, densities), dict(zip(names, outputs))
 

@@ -4,9 +4,11 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpsph.kernels.damage import evaluate_damage_law
-from warpsph.model import damage_params
-from warpsph.params import Material
+from dataclasses import replace
+
+from warpsph.kernels.damage import MaterialParams, evaluate_damage_law
+from warpsph.model import material_params, nonlocal_code
+from warpsph.params import Material, Numerics
 
 MATERIAL = Material()
 EPS_T0, EPS_TU = MATERIAL.initial_failure_strain, MATERIAL.critical_failure_strain
@@ -16,7 +18,7 @@ def law(device, model, strain):
     s = wp.array(np.asarray(strain, np.float32), dtype=wp.float32, device=device)
     d = wp.zeros_like(s)
     ratio = wp.zeros_like(s)
-    wp.launch(evaluate_damage_law, dim=len(strain), inputs=[s, damage_params(MATERIAL, model)], outputs=[d, ratio],
+    wp.launch(evaluate_damage_law, dim=len(strain), inputs=[s, material_params(replace(MATERIAL, damage_model=model))], outputs=[d, ratio],
               device=device)
     return d.numpy().astype(np.float64), ratio.numpy().astype(np.float64)
 
@@ -75,10 +77,12 @@ def test_both_models_give_the_same_bilinear_stress(device):
 
 
 def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, allowed, material, model,
-                       nonlocal_average="strain"):
+                       nonlocal_average="strain", material_id=None, table=None):
+    """The damage pass on particles x of one material with damage law ``model``, or of the
+    materials ``table`` (a list of Material) indexed by ``material_id``."""
     from test_correction import SPACING, SUPPORT, launch_correction
     from warpsph.kernels.damage import update_damage_and_stress
-    from warpsph.model import kernel_params, material_params
+    from warpsph.model import kernel_params
 
     n = x.shape[0]
     search, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
@@ -89,11 +93,16 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
     def arr(a, dtype):
         return wp.array(np.asarray(a, np.float32 if dtype != wp.int32 else np.int32), dtype=dtype, device=device)
 
+    rows = [material_params(m) for m in table] if table is not None else \
+        [material_params(replace(material, damage_model=model))]
+    materials = wp.array(rows, dtype=MaterialParams, device=device)
+
     wp.launch(update_damage_and_stress, dim=n, device=device,
               inputs=[search.neighbours, positions, masses, densities, shepard, arr(equivalent, wp.float32),
                       arr(strain, wp.mat33), arr(deformation, wp.mat33), arr(old_damage, wp.float32),
-                      arr(allowed, wp.int32), correction, kernel_params(SUPPORT), material_params(material),
-                      damage_params(material, model, nonlocal_average), 0],
+                      arr(allowed, wp.int32), arr(np.zeros(n) if material_id is None else material_id, wp.int32),
+                      correction, kernel_params(SUPPORT), materials,
+                      nonlocal_code(Numerics(nonlocal_average=nonlocal_average)), 0],
               outputs=outputs)
     return [o.numpy().astype(np.float64) for o in outputs[:4]] + [outputs[4].numpy().astype(np.float64),
                                                                    correction.numpy().astype(np.float64)], SPACING, SUPPORT

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpsph.kernels.diagnostics import accumulate_boundary_work, check_particles, record_station_history
+from warpsph.kernels.diagnostics import (accumulate_boundary_work, check_particles, record_group_history,
+                                        sum_reaction_force)
 
 
 def guard(device, positions, velocities, shepard, correction, limit=100.0):
@@ -45,32 +46,51 @@ def test_guard_names_what_went_wrong_and_where(device, case, expected):
         assert offender == k
 
 
-def test_station_history_and_boundary_work(device, rng):
+def test_group_history_boundary_work_and_reaction(device, rng):
+    """Float64 references: a group's mean strain_aa, P_aa and D along a chosen axis; the power of
+    the forces holding each particle's prescribed axes only; the reaction force on a group."""
     n = 30
     strain = rng.normal(size=(n, 3, 3))
     stress = rng.normal(size=(n, 3, 3)) * 1e6
     damage = rng.uniform(size=n)
     members = np.array([3, 7, 11, 29], dtype=np.int32)
     history = wp.zeros(4, dtype=wp.vec3, device=device)
-    wp.launch(record_station_history, dim=1, device=device,
+    wp.launch(record_group_history, dim=1, device=device,
               inputs=[wp.array(members, dtype=wp.int32, device=device),
                       wp.array(strain.astype(np.float32), dtype=wp.mat33, device=device),
                       wp.array(stress.astype(np.float32), dtype=wp.mat33, device=device),
-                      wp.array(damage.astype(np.float32), dtype=wp.float32, device=device), 2],
+                      wp.array(damage.astype(np.float32), dtype=wp.float32, device=device), 1, 2],
               outputs=[history])
-    expected = [strain[members, 0, 0].mean(), stress[members, 0, 0].mean(), damage[members].mean()]
+    expected = [strain[members, 1, 1].mean(), stress[members, 1, 1].mean(), damage[members].mean()]
     np.testing.assert_allclose(history.numpy()[2], expected, rtol=1e-5)  # float32 mean of 4 values
     assert np.all(history.numpy()[[0, 1, 3]] == 0.0)  # only the requested slot is written
 
     masses = rng.uniform(1, 2, n)
     acceleration = rng.normal(size=(n, 3)) * 1e6
-    drive = rng.normal(size=(n, 3)) * 10
+    old_v, new_v = rng.normal(size=(n, 3)) * 10, rng.normal(size=(n, 3)) * 10
+    # velocity bits 1, 2, 4 and displacement bits 8, 16, 32 (kernels.integration): x only; y and z; all
+    constraint = np.zeros(n, np.int32)
+    constraint[members] = [1, 2 | 32, 1 | 2 | 4, 8 | 16 | 32]
+    mask = np.array([[1, 0, 0], [0, 1, 1], [1, 1, 1], [1, 1, 1]], dtype=np.float64)
+
+    def arr(a, dtype):
+        return wp.array(np.asarray(a, np.float32 if dtype != wp.int32 else np.int32), dtype=dtype, device=device)
+
     work = wp.array([5.0], dtype=wp.float64, device=device)
     wp.launch(accumulate_boundary_work, dim=1, device=device,
-              inputs=[wp.array(members, dtype=wp.int32, device=device),
-                      wp.array(masses.astype(np.float32), dtype=wp.float32, device=device),
-                      wp.array(acceleration.astype(np.float32), dtype=wp.vec3, device=device),
-                      wp.array(drive.astype(np.float32), dtype=wp.vec3, device=device), 1e-6],
-              outputs=[work])
-    power = -np.sum(masses[members] * np.einsum("ia,ia->i", acceleration[members], drive[members]))
+              inputs=[arr(members, wp.int32), arr(masses, wp.float32), arr(acceleration, wp.vec3), arr(new_v, wp.vec3),
+                      arr(constraint, wp.int32), 1e-6], outputs=[work])
+    held = acceleration[members] * mask
+    power = -np.sum(masses[members] * np.einsum("ia,ia->i", held, new_v[members]))
     assert work.numpy()[0] == pytest.approx(5.0 + power * 1e-6, rel=1e-5)  # float32 products, float64 sum
+
+    dt = 1e-3
+    reaction = wp.zeros(2, dtype=wp.vec3d, device=device)
+    wp.launch(sum_reaction_force, dim=1, device=device,
+              inputs=[arr(members, wp.int32), arr(masses, wp.float32), arr(acceleration, wp.vec3), arr(old_v, wp.vec3),
+                      arr(new_v, wp.vec3), arr(constraint, wp.int32), dt, 1], outputs=[reaction])
+    imposed = (new_v[members] - old_v[members]) / dt - acceleration[members]
+    expected = np.sum(masses[members, None] * imposed * mask, axis=0)
+    # float32 differences of ~10 m/s velocities over dt, against accelerations of 1e6
+    np.testing.assert_allclose(reaction.numpy()[1], expected, rtol=1e-5, atol=1e-5 * np.abs(expected).max())
+    assert np.all(reaction.numpy()[0] == 0.0)

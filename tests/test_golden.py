@@ -4,7 +4,8 @@ A 101 x 3 x 3 CPU bar with every default (model 1, strain non-locality, support 
 hourglass control, XSPH) runs through the real CLI. Its CSV files and the arrays of every VTU
 frame must equal the committed ones in ``tests/golden/bar101x3/`` bit for bit, and every value of
 the committed run.json must be unchanged, apart from what describes the machine or the moment
-(wall times, commit, CPU, Warp version). New keys in run.json are allowed; changed ones are not.
+(wall times, commit, CPU, Warp version). New keys in run.json are allowed; changed ones are not;
+a key that moved is looked up where MOVED_KEYS says it went.
 
 Bit-identity holds only for the Warp version (and the CPU architecture) that wrote the golden
 files: another Warp compiles the kernels anew and may round differently. Under another version
@@ -32,6 +33,11 @@ CSV_FILES = ("profile.csv", "centre.csv", "energy.csv")
 # what describes the machine or the moment, not the physics
 RUN_JSON_VOLATILE = {"source_commit", "loop_wall_time_s", "total_wall_time_s", "particle_steps_per_s", "host_cpu",
                      "host_cores", "warp_version"}
+# run.json keys that moved in a refactor, old -> new: the value must be the same under the new key
+MOVED_KEYS = {
+    # issue 12: the damage law belongs to the material (the material table), not to the numerics
+    "parameters.numerics.damage_model": "parameters.material.damage_model",
+}
 # Another Warp version recompiles the kernels: a few float32 ulps over ~380 steps of a damaging bar
 ROUND_OFF_RTOL = 1e-4
 
@@ -146,11 +152,12 @@ def test_run_json_values_are_unchanged(fresh_run, golden_meta):
     for key, value in old.items():
         if key.split(".")[0] in RUN_JSON_VOLATILE:
             continue
-        assert key in new, f"run.json lost {key}"
+        key_now = MOVED_KEYS.get(key, key)
+        assert key_now in new, f"run.json lost {key}"
         if _same_build(golden_meta) or not isinstance(value, float):
-            assert new[key] == value, key
+            assert new[key_now] == value, key
         else:
-            assert new[key] == pytest.approx(value, rel=ROUND_OFF_RTOL, abs=1e-12), key
+            assert new[key_now] == pytest.approx(value, rel=ROUND_OFF_RTOL, abs=1e-12), key
 
 
 if __name__ == "__main__":

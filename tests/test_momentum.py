@@ -9,12 +9,25 @@ from conftest import jittered_lattice
 from reference import cubic_spline, pair_geometry
 from test_correction import DENSITY, SPACING, SUPPORT, launch_correction
 from warpsph.kernels.momentum import compute_acceleration, compute_acceleration_collocated
-from warpsph.model import damage_params, kernel_params
+from dataclasses import replace
+
+from warpsph.kernels.damage import MaterialParams
+from warpsph.kernels.momentum import MomentumParams
+from warpsph.model import kernel_params, material_params
 from warpsph.neighbours import NeighbourSearch
 from warpsph.params import Material
-from warpsph.kernels.momentum import MomentumParams
 
 FORMS = {"difference": 0, "symmetric": 1, "variational": 2}
+
+
+def material_table(device, n, damage_model="1", table=None, material_id=None):
+    """(material_id, materials) device arrays: one Table 1 material with this damage law (its
+    P-wave speed is 6758.5 m/s, its E0 70.8 GPa), or the list ``table`` indexed by material_id."""
+    rows = [material_params(m) for m in table] if table is not None else \
+        [material_params(replace(Material(), damage_model=damage_model))]
+    ids = np.zeros(n) if material_id is None else material_id
+    return (wp.array(np.asarray(ids, np.int32), dtype=wp.int32, device=device),
+            wp.array(rows, dtype=MaterialParams, device=device))
 
 
 def accelerations(device, x, stress, *, form, velocities=None, damage=None, deformation=None, reference=None,
@@ -24,9 +37,8 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
     params = MomentumParams()
     params.form = FORMS[form]
     params.viscosity_alpha = viscosity
-    params.wave_speed = 6758.5
     params.hourglass_coefficient = hourglass
-    params.youngs_modulus = 70.8e9
+    material_id, materials = material_table(device, n)
 
     def vec(a):
         return wp.array(np.asarray(a, np.float32), dtype=wp.vec3, device=device)
@@ -43,7 +55,7 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
                       mat(np.broadcast_to(np.eye(3), (n, 3, 3)) if deformation is None else deformation), mat(stress),
                       mat(np.einsum("iab,ibc->iac", np.asarray(stress, np.float64), correction.numpy())),
                       wp.array(np.zeros(n) if damage is None else damage, dtype=wp.float32, device=device),
-                      kernel_params(SUPPORT), params, damage_params(Material(), "1")],
+                      material_id, kernel_params(SUPPORT), materials, params],
               outputs=[out])
     return out.numpy().astype(np.float64), masses.numpy().astype(np.float64)
 
@@ -156,10 +168,10 @@ def test_variational_form_is_exact_for_a_linear_stress_field_in_a_symmetric_inte
 
 
 def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, damage=None, deformation=None,
-                reference=None, viscosity=0.0, hourglass=0.0, damage_model="1"):
+                reference=None, viscosity=0.0, hourglass=0.0, damage_model="1", table=None, material_id=None):
     """The variational kernel's acceleration with zero stress: its viscous and hourglass pair
     terms alone, with every per-particle input given (masses, densities and Shepard sums need
-    not be the lattice's)."""
+    not be the lattice's); one material, or the list ``table`` indexed by ``material_id``."""
     n = x.shape[0]
 
     def vec(a):
@@ -174,9 +186,8 @@ def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, 
     params = MomentumParams()
     params.form = FORMS["variational"]
     params.viscosity_alpha = viscosity
-    params.wave_speed = 6758.5
     params.hourglass_coefficient = hourglass
-    params.youngs_modulus = 70.8e9
+    ids, materials = material_table(device, n, damage_model, table, material_id)
     positions = vec(x)
     search = NeighbourSearch(positions, SUPPORT)
     zero = np.zeros((n, 3, 3))
@@ -188,7 +199,7 @@ def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, 
                       mat(identity), scalar(np.ones(n) if shepard is None else shepard),
                       mat(identity if deformation is None else deformation), mat(zero), mat(zero),
                       scalar(np.zeros(n) if damage is None else damage),
-                      kernel_params(SUPPORT), params, damage_params(Material(), damage_model)],
+                      ids, kernel_params(SUPPORT), materials, params],
               outputs=[out])
     return out.numpy().astype(np.float64)
 

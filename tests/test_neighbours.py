@@ -5,11 +5,10 @@ import numpy as np
 import pytest
 import warp as wp
 
-from conftest import DEVICES, jittered_lattice
-from warpsph.model import Model
+from conftest import DEVICES, free_body_model, jittered_lattice
 from warpsph.neighbours import NeighbourSearch
-from warpsph.params import BarSetup, Numerics
-from warpsph.scenarios.bar import build_geometry
+from warpsph.params import Numerics
+from warpsph.scenarios.bar import BarParameters, build_geometry
 from warpsph.solver import Solver
 
 SPACING = 1.0e-3
@@ -56,13 +55,12 @@ def damaged_bar_run(device, formulation: str, search: str, skin: float = 0.0, st
     """Final state of a free 61 x 3 x 3 bar stretched until it damages, with the neighbours from
     the table ("table", of this skin over the support), from the grid ("grid"), or from a table
     too small for half the rows ("overflow": those particles walk the grid)."""
-    setup = BarSetup(particles=61, layers=3, velocity=0.0,
-                     numerics=Numerics(formulation=formulation, kernel_support="2h", viscosity_alpha=1.0))
+    setup = BarParameters(particles=61, layers=3, velocity=0.0,
+                          numerics=Numerics(formulation=formulation, kernel_support="2h", viscosity_alpha=1.0))
     setup.validate()
     x = build_geometry(setup).positions
     n = x.shape[0]
-    model = Model.from_particles(x, np.full(n, setup.spacing**3), np.zeros(n, np.int32), np.zeros((n, 3)),
-                                 np.ones(n, np.int32), setup.spacing, setup.material, setup.numerics, device)
+    model = free_body_model(x, setup.spacing, setup.material, setup.numerics, device)
     solver = Solver(model, neighbour_table=search != "grid", table_skin=skin)
     if search == "overflow":
         counts = solver.search.neighbours.count.numpy()

@@ -10,14 +10,13 @@ import numpy as np
 import pytest
 
 from warpsph.cli import main
-from warpsph.params import BarSetup
-from warpsph.scenarios.bar import PROFILE_HEADER, ProfileRecorder, build_geometry
+from warpsph.scenarios.bar import PROFILE_HEADER, BarParameters, build_geometry, profile_recorder
 
 SMALL = ["--particles", "67", "--layers", "3", "--h", "6e-3", "--frames", "2", "--device", "cpu", "--quiet"]
 
 
 class _Host:
-    """A host array standing in for a Warp array: what ProfileRecorder reads is .numpy()."""
+    """A host array standing in for a Warp array: what the profile recorder reads is .numpy()."""
 
     def __init__(self, values):
         self.values = np.asarray(values)
@@ -45,18 +44,27 @@ def _synthetic_step(geometry, t, rate):
     return state, fields, damage
 
 
+HISTORY = SimpleNamespace(history=None)
+"""Stands in for the centre's GroupHistory: its device rows."""
+
+
+def _recorder(geometry, name, dt, **moment):
+    return profile_recorder(geometry, name, dt, HISTORY, **moment)
+
+
 def _drive(recorder, geometry, steps, dt, rate, start=1):
     history = np.zeros((steps + 1, 3))
+    HISTORY.history = _Host(history)
     for n in range(start, steps + 1):
         state, fields, damage = _synthetic_step(geometry, n * dt, rate)
         history[n, 2] = damage[geometry.centre_members].mean()
-        recorder.observe(n, state, fields, _Host(history))
+        recorder.after_step(SimpleNamespace(time=state.time, step=n, state=state, fields=fields))
 
 
 def test_recorder_interpolates_to_the_moment_the_centre_reaches_the_level():
-    geometry = build_geometry(BarSetup(particles=41, layers=3))
+    geometry = build_geometry(BarParameters(particles=41, layers=3))
     dt, rate = 1e-7, 1.0e5  # the centre's D grows by 0.01 a step: 0.28 falls between steps 28 and 29 at t = 2.8 us
-    recorder = ProfileRecorder(geometry, "at_0.28", dt, level=0.28)
+    recorder = _recorder(geometry, "at_0.28", dt, level=0.28)
     _drive(recorder, geometry, 60, dt, rate)
     summary = recorder.summary()
     # crossing at t = 0.28 / rate; times are sums of steps, so to a few ulps
@@ -74,18 +82,18 @@ def test_recorder_interpolates_to_the_moment_the_centre_reaches_the_level():
 
 
 def test_recorder_at_a_time_and_its_checkpoint_round_trip():
-    geometry = build_geometry(BarSetup(particles=41, layers=3))
+    geometry = build_geometry(BarParameters(particles=41, layers=3))
     dt, rate, at = 1e-7, 1.0e4, 3.25e-6  # halfway between steps 32 and 33
-    whole = ProfileRecorder(geometry, "at_time", dt, at=at)
+    whole = _recorder(geometry, "at_time", dt, at=at)
     _drive(whole, geometry, 40, dt, rate)
     assert whole.summary()["time"] == pytest.approx(at, rel=1e-12)
     assert whole.summary()["centre_damage"] == pytest.approx(rate * at, rel=1e-12)
     # stopped after step 32 (the previous profile held), restored into a new recorder, resumed
-    first = ProfileRecorder(geometry, "at_time", dt, at=at)
+    first = _recorder(geometry, "at_time", dt, at=at)
     _drive(first, geometry, 32, dt, rate)
     assert first.captured is None and first.previous is not None
     arrays = {k: np.asarray(v) for k, v in first.snapshot().items()}
-    second = ProfileRecorder(geometry, "at_time", dt, at=at)
+    second = _recorder(geometry, "at_time", dt, at=at)
     second.restore(arrays)
     _drive(second, geometry, 40, dt, rate, start=33)
     np.testing.assert_array_equal(second.captured[2], whole.captured[2])
@@ -93,12 +101,13 @@ def test_recorder_at_a_time_and_its_checkpoint_round_trip():
 
 
 def test_recorder_that_never_sees_the_level_writes_nothing(tmp_path):
-    geometry = build_geometry(BarSetup(particles=41, layers=3))
-    recorder = ProfileRecorder(geometry, "at_0.28", 1e-7, level=0.28)
+    geometry = build_geometry(BarParameters(particles=41, layers=3))
+    recorder = _recorder(geometry, "at_0.28", 1e-7, level=0.28)
     _drive(recorder, geometry, 20, 1e-7, 1.0e5)  # D reaches 0.2 only
     assert recorder.summary() is None
-    recorder.write(tmp_path / "p.csv")
-    assert not (tmp_path / "p.csv").exists()
+    record = {}
+    recorder.finish(None, SimpleNamespace(status="completed"), record, tmp_path)
+    assert record == {"at_0.28": None} and not (tmp_path / "profile_at_0.28.csv").exists()
 
 
 @pytest.mark.parametrize("nonlocal_average", ["strain", "energy", "none"])

@@ -20,9 +20,10 @@ import numpy as np
 import warp as wp
 
 from warpsph.neighbours import TABLE_SKIN
-from warpsph.params import BarSetup, Numerics
-from warpsph.runner import host_cpu
-from warpsph.scenarios.bar import build_geometry, build_model
+from warpsph.model import Model
+from warpsph.params import Numerics
+from warpsph.provenance import host_cpu
+from warpsph.scenarios.bar import BarParameters, build_problem
 from warpsph.solver import Solver, load_kernels
 
 PAPER_PARTICLES = 201 * 11 * 11
@@ -43,13 +44,13 @@ TABLE_ACCESSES = 3  # the neighbour table, read by the three passes (written onl
 PHASES = ("neighbours", "kinematics", "damage", "momentum", "integration")
 
 
-def bar_for(particles_total: int, support_over_dx: float, formulation: str = "ulsph") -> BarSetup:
+def bar_for(particles_total: int, support_over_dx: float, formulation: str = "ulsph") -> BarParameters:
     """The paper's densest bar refined to about particles_total particles, support = R dx."""
     scale = (particles_total / PAPER_PARTICLES) ** (1.0 / 3.0)
     n = max(21, int(round(201 * scale)))
     layers = max(3, int(round(11 * scale)))
     dx = 0.2 / n
-    return BarSetup(particles=n, layers=layers, frames=1,
+    return BarParameters(particles=n, layers=layers, frames=1,
                     numerics=Numerics(smoothing_length=support_over_dx * dx, kernel_support="h",
                                       formulation=formulation))
 
@@ -217,8 +218,7 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     load_kernels(dev)
     wp.synchronize_device(dev)
     in_use_before = _device_bytes_in_use(dev)
-    geometry = build_geometry(setup, settings.particle_order)
-    model = build_model(setup, geometry, dev)
+    model = Model.from_problem(build_problem(setup, settings.particle_order), dev)
     solver = Solver(model, settings.max_registers, flush_subnormals=not settings.keep_subnormals,
                     block_dim=settings.block_dim, neighbour_table=settings.neighbour_search == "table",
                     table_skin=settings.table_skin)

@@ -1,6 +1,7 @@
 """Model (what does not change during a run) and State (what does), as device arrays.
 
-The :class:`Model` holds reference positions, masses, boundary flags and the constant structs the
+The :class:`Model` holds reference positions, masses, the material table and each particle's
+``material_id``, the boundary conditions in per-particle form and the constant structs the
 kernels take. A :class:`State` holds the evolving particle data and is double-buffered by the
 solver (``step(state_in, state_out)`` then swap). :class:`Fields` holds the derived quantities of
 the most recently evaluated state (strain, stress, correction, ...), written once per step.
@@ -15,7 +16,8 @@ import math
 import numpy as np
 import warp as wp
 
-from warpsph.kernels.damage import DamageParams, MaterialParams
+from warpsph.boundary import ConstraintArrays, compile_conditions
+from warpsph.kernels.damage import MaterialParams
 from warpsph.kernels.momentum import MomentumParams
 from warpsph.kernels.spline import KernelParams
 from warpsph.params import Material, Numerics
@@ -49,32 +51,30 @@ def kernel_params(support_radius: float) -> KernelParams:
 
 
 def material_params(material: Material) -> MaterialParams:
+    """One row of the device material table."""
     params = MaterialParams()
     params.youngs_modulus = material.youngs_modulus
     params.lame_lambda = material.lame_lambda
     params.shear_modulus = material.shear_modulus
     params.reference_density = material.density
     params.wave_speed = material.p_wave_speed
-    return params
-
-
-def damage_params(material: Material, damage_model: str, nonlocal_average: str = "strain") -> DamageParams:
-    params = DamageParams()
-    params.model = _DAMAGE_CODES[damage_model]
-    params.nonlocal_average = _NONLOCAL_CODES[nonlocal_average]
+    params.damage_model = _DAMAGE_CODES[material.damage_model]
     params.initial_failure_strain = material.initial_failure_strain
     params.critical_failure_strain = material.critical_failure_strain
     return params
 
 
-def momentum_params(material: Material, numerics: Numerics) -> MomentumParams:
+def momentum_params(numerics: Numerics) -> MomentumParams:
     params = MomentumParams()
     params.form = _MOMENTUM_CODES[numerics.momentum_form]
     params.viscosity_alpha = numerics.viscosity_alpha
-    params.wave_speed = material.p_wave_speed
     params.hourglass_coefficient = numerics.hourglass
-    params.youngs_modulus = material.youngs_modulus
     return params
+
+
+def nonlocal_code(numerics: Numerics) -> int:
+    """The kernels' code of Numerics.nonlocal_average."""
+    return _NONLOCAL_CODES[numerics.nonlocal_average]
 
 
 @dataclass
@@ -87,45 +87,77 @@ class Model:
     reference_positions: wp.array
     """X [m], vec3 per particle."""
     masses: wp.array
-    """m [kg] per particle."""
-    is_driven: wp.array
-    """1 where the particle's velocity is prescribed, else 0."""
-    driven_velocity: wp.array
-    """Prescribed velocity of driven particles [m/s], vec3."""
+    """m = rho0 V0 [kg] per particle."""
+    reference_densities: wp.array
+    """rho0 of each particle's material [kg/m^3]."""
+    material_id: wp.array
+    """Row of ``materials`` of each particle (int32)."""
+    materials: wp.array
+    """The material table on the device (kernels.damage.MaterialParams per row)."""
+    material_table: dict
+    """The same table on the host: name -> warpsph.params.Material."""
+    constraint: wp.array
+    """Prescribed axes of each particle (bits of kernels.integration; 0: free)."""
+    prescribed: wp.array
+    """Velocity [m/s] or displacement [m] amplitude of each prescribed axis, vec3."""
+    ramp_time: wp.array
+    """Ramp time of each prescribed axis [s], vec3."""
     damage_allowed: wp.array
-    """1 where damage may grow, 0 in the grip zone near driven layers."""
-    material: Material
+    """1 where damage may grow, 0 in a no-damage zone."""
+    constraints: ConstraintArrays
+    """The host copy of the four arrays above."""
     numerics: Numerics
     kernel: KernelParams
-    material_constants: MaterialParams
-    damage_constants: DamageParams
     momentum_constants: MomentumParams
+    rest_volumes: np.ndarray
+    """V0 [m^3] per particle, host float64."""
+    groups: dict
+    """Named particle groups, host index arrays."""
+    p_wave_speed: float
+    """The fastest P-wave speed of the materials present [m/s], which sets the time step."""
 
     @property
     def particle_count(self) -> int:
         return self.reference_positions.shape[0]
 
+    @property
+    def host_materials(self) -> list[Material]:
+        return list(self.material_table.values())
+
     @classmethod
-    def from_particles(cls, positions: np.ndarray, volumes: np.ndarray, is_driven: np.ndarray,
-                       driven_velocity: np.ndarray, damage_allowed: np.ndarray, spacing: float,
-                       material: Material, numerics: Numerics, device) -> "Model":
-        """Build a model from host arrays: positions [m] (n, 3), rest volumes [m^3] (n,)."""
+    def from_problem(cls, problem, device) -> "Model":
+        """Put a :class:`warpsph.problem.Problem` on a device."""
+        problem.validate()
         device = wp.get_device(device)
-        masses = material.density * np.asarray(volumes, dtype=np.float64)
+        table = list(problem.materials.values())
+        ids = np.asarray(problem.material_id, np.int32)
+        rho0 = np.array([m.density for m in table], dtype=np.float64)[ids]
+        masses = rho0 * np.asarray(problem.volumes, dtype=np.float64)
+        constraints = compile_conditions(problem.conditions, problem.groups, np.asarray(problem.positions, np.float64))
+
+        def array(values, dtype, host=np.float32):
+            return wp.array(np.asarray(values, host), dtype=dtype, device=device)
+
         return cls(
             device=device,
-            spacing=spacing,
-            reference_positions=wp.array(np.asarray(positions, np.float32), dtype=wp.vec3, device=device),
-            masses=wp.array(masses.astype(np.float32), dtype=wp.float32, device=device),
-            is_driven=wp.array(np.asarray(is_driven, np.int32), dtype=wp.int32, device=device),
-            driven_velocity=wp.array(np.asarray(driven_velocity, np.float32), dtype=wp.vec3, device=device),
-            damage_allowed=wp.array(np.asarray(damage_allowed, np.int32), dtype=wp.int32, device=device),
-            material=material,
-            numerics=numerics,
-            kernel=kernel_params(numerics.support_radius),
-            material_constants=material_params(material),
-            damage_constants=damage_params(material, numerics.damage_model, numerics.nonlocal_average),
-            momentum_constants=momentum_params(material, numerics),
+            spacing=problem.spacing,
+            reference_positions=array(problem.positions, wp.vec3),
+            masses=array(masses, wp.float32),
+            reference_densities=array(rho0, wp.float32),
+            material_id=array(ids, wp.int32, np.int32),
+            materials=wp.array([material_params(m) for m in table], dtype=MaterialParams, device=device),
+            material_table=dict(problem.materials),
+            constraint=array(constraints.constraint, wp.int32, np.int32),
+            prescribed=array(constraints.prescribed, wp.vec3),
+            ramp_time=array(constraints.ramp_time, wp.vec3),
+            damage_allowed=array(constraints.damage_allowed, wp.int32, np.int32),
+            constraints=constraints,
+            numerics=problem.numerics,
+            kernel=kernel_params(problem.numerics.support_radius),
+            momentum_constants=momentum_params(problem.numerics),
+            rest_volumes=np.asarray(problem.volumes, dtype=np.float64),
+            groups={name: np.asarray(members, np.int64) for name, members in problem.groups.items()},
+            p_wave_speed=problem.p_wave_speed,
         )
 
     def state(self) -> "State":
@@ -135,7 +167,7 @@ class Model:
             positions=wp.clone(self.reference_positions),
             displacements=wp.zeros(n, dtype=wp.vec3, device=device),
             velocities=wp.zeros(n, dtype=wp.vec3, device=device),
-            densities=wp.full(n, self.material.density, dtype=wp.float32, device=device),
+            densities=wp.clone(self.reference_densities),
             damage=wp.zeros(n, dtype=wp.float32, device=device),
         )
         return state

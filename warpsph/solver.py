@@ -9,7 +9,8 @@ with the first Piola-Kirchhoff stress).
 Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are already evaluated):
 
 1. momentum: accelerations from the stress of state_in (kernels.momentum)
-2. integration: v, x, u of state_out, driven layers prescribed (kernels.integration)
+2. integration: v, x, u of state_out, the prescribed axes of the boundary conditions at the new
+   time (kernels.integration)
 3. neighbours: hash grid rebuilt on the new positions, the neighbour table refilled if some
    particle has moved more than half its skin (kernels.neighbours)
 4. one neighbour loop: Shepard sum, correction matrix (kernels.correction), deformation
@@ -34,7 +35,7 @@ import warpsph.kernels.integration as integration
 import warpsph.kernels.kinematics as kinematics
 import warpsph.kernels.momentum as momentum
 import warpsph.kernels.neighbours as neighbours_kernels
-from warpsph.model import Fields, Model, State
+from warpsph.model import Fields, Model, State, nonlocal_code
 from warpsph.neighbours import TABLE_SKIN, NeighbourSearch
 
 KERNEL_MODULES = (neighbours_kernels, kinematics, damage, momentum, integration, diagnostics, fpenv)
@@ -101,9 +102,8 @@ class Solver:
         support = model.numerics.support_radius
         self.search = NeighbourSearch(model.reference_positions, support, neighbour_table,
                                       skin=0.0 if self.total_lagrangian else table_skin * support)
-        if self.total_lagrangian:
-            self.reference_densities = wp.full(model.particle_count, model.material.density, dtype=wp.float32,
-                                               device=model.device)
+        self.reference_densities = model.reference_densities
+        self.nonlocal_average = nonlocal_code(model.numerics)
         self.phase = lambda name: nullcontext()
         """Context manager factory wrapped around each phase's launches (see warpsph.bench)."""
         self._guard_status = wp.zeros(1, dtype=wp.int32, device=model.device)
@@ -126,7 +126,7 @@ class Solver:
         with self.phase("kinematics"):
             wp.launch(self.kernels["kinematics"], dim=n, device=dev, block_dim=self.block_dim,
                       inputs=[self.search.neighbours, where, state.displacements, state.velocities, model.masses,
-                              volumes_from, model.material.density, model.kernel, model.numerics.xsph, int(tl),
+                              volumes_from, model.reference_densities, model.kernel, model.numerics.xsph, int(tl),
                               int(tl and self._reference_normalised)],
                       outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
                                fields.deformation_gradient, fields.strain, fields.equivalent_strain,
@@ -140,8 +140,8 @@ class Solver:
             wp.launch(self.kernels["damage"], dim=n, device=dev, block_dim=self.block_dim,
                       inputs=[self.search.neighbours, where, model.masses, densities,
                               fields.shepard_sum, fields.equivalent_strain, fields.strain, fields.deformation_gradient,
-                              previous_damage, model.damage_allowed, fields.correction, model.kernel,
-                              model.material_constants, model.damage_constants, int(tl)],
+                              previous_damage, model.damage_allowed, model.material_id, fields.correction,
+                              model.kernel, model.materials, self.nonlocal_average, int(tl)],
                       outputs=[fields.nonlocal_strain, state.damage,
                                fields.local_stress_pk1 if smooth else fields.stress_pk1,
                                fields.local_stress_cauchy if smooth else fields.stress_cauchy,
@@ -167,13 +167,14 @@ class Solver:
                               self.reference_densities if self.total_lagrangian else state_in.densities,
                               fields.correction, fields.shepard_sum,
                               fields.deformation_gradient,
-                              fields.stress_cauchy, fields.stress_correction, state_in.damage, model.kernel,
-                              model.momentum_constants, model.damage_constants],
+                              fields.stress_cauchy, fields.stress_correction, state_in.damage, model.material_id,
+                              model.kernel, model.materials, model.momentum_constants],
                       outputs=[fields.acceleration])
         with self.phase("integration"):
             wp.launch(integration.integrate_particles, dim=n, device=dev,
                       inputs=[state_in.positions, state_in.displacements, state_in.velocities, fields.acceleration,
-                              fields.xsph_velocity, model.is_driven, model.driven_velocity, dt],
+                              fields.xsph_velocity, model.reference_positions, model.constraint, model.prescribed,
+                              model.ramp_time, state_in.time + dt, dt],
                       outputs=[state_out.positions, state_out.displacements, state_out.velocities])
         state_out.time = state_in.time + dt
         self.evaluate(state_out, state_in.densities, state_in.damage)

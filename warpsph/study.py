@@ -206,9 +206,10 @@ def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Cas
 def estimated_cost(case: Case) -> float:
     """Particles x steps x neighbours of a case: the order to start them in (longest first, so
     the parallel workers finish together)."""
-    from warpsph.cli import _bar_setup, build_parser
+    from warpsph.flags import parse
+    from warpsph.scenarios.bar import BarParameters
 
-    setup = _bar_setup(build_parser().parse_args(["scenario", "bar", *case.args]))
+    setup = parse(BarParameters, case.args)
     particles = setup.particles * setup.resolved_layers**2
     return particles * setup.steps * (setup.numerics.support_radius / setup.spacing) ** 3
 

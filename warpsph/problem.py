@@ -1,0 +1,102 @@
+"""A problem: what a scenario builds and the generic run driver runs.
+
+Host arrays only (no device): particles with their rest volumes and material ids, the material
+table, named groups, boundary conditions on those groups, the numerics and the run's length.
+:meth:`warpsph.model.Model.from_problem` puts it on a device.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from warpsph.params import Material, Numerics, ParameterError, plan_steps
+
+
+@dataclass
+class Problem:
+    """A body of particles, its materials, groups, boundary conditions and run length."""
+
+    positions: np.ndarray
+    """Reference positions X [m], (n, 3), in the order the particles are numbered on the device."""
+    volumes: np.ndarray
+    """Rest volume of each particle [m^3], (n,)."""
+    material_id: np.ndarray
+    """Index of each particle's row of ``materials``, (n,)."""
+    materials: dict[str, Material]
+    """The material table, by name, in material_id order."""
+    spacing: float
+    """Particle spacing dx [m]: the time step's length scale."""
+    numerics: Numerics
+    end_time: float
+    """Simulated time [s]."""
+    frames: int
+    """Output frames after t = 0 [-]."""
+    groups: dict[str, np.ndarray] = field(default_factory=dict)
+    """Named particle groups (index arrays), the targets of conditions and recorders."""
+    conditions: list = field(default_factory=list)
+    """Boundary conditions on groups (warpsph.boundary); a particle in none is free."""
+    speed_limit: float | None = None
+    """Particle speed [m/s] above which the run counts as flying apart; None: half the slowest
+    material's bar wave speed."""
+    context: object = None
+    """What the scenario keeps for its own recorders (the bar's lattice stations, say)."""
+
+    MAX_STEPS = 1_000_000
+
+    @property
+    def particle_count(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def p_wave_speed(self) -> float:
+        """The fastest P-wave speed of the materials present [m/s]: it sets the time step."""
+        present = np.unique(self.material_id)
+        return max(list(self.materials.values())[k].p_wave_speed for k in present)
+
+    @property
+    def time_step_cfl(self) -> float:
+        """Largest time step allowed, courant * dx / c_p [s]."""
+        return self.numerics.courant * self.spacing / self.p_wave_speed
+
+    @property
+    def steps(self) -> int:
+        return plan_steps(self.end_time, self.time_step_cfl)[0]
+
+    @property
+    def resolved_speed_limit(self) -> float:
+        if self.speed_limit is not None:
+            return self.speed_limit
+        present = np.unique(self.material_id)
+        return 0.5 * min(list(self.materials.values())[k].wave_speed for k in present)
+
+    def validate(self) -> None:
+        """Consistency of the arrays (a scenario's own parameters are validated before it builds)."""
+        n = self.particle_count
+        if n < 1 or self.positions.shape != (n, 3) or not np.isfinite(self.positions).all():
+            raise ParameterError("positions", self.positions.shape, "a finite (n, 3) array with n >= 1")
+        if self.volumes.shape != (n,) or not (np.asarray(self.volumes) > 0).all():
+            raise ParameterError("volumes", self.volumes.shape, f"({n},) positive rest volumes")
+        ids = np.asarray(self.material_id)
+        if ids.shape != (n,) or ids.min() < 0 or ids.max() >= len(self.materials):
+            raise ParameterError("material_id", (int(ids.min()), int(ids.max())),
+                                 f"({n},) indices into the {len(self.materials)} materials")
+        for material in self.materials.values():
+            material.validate()
+        self.numerics.validate()
+        for name, members in self.groups.items():
+            members = np.asarray(members)
+            if members.size and (members.min() < 0 or members.max() >= n):
+                raise ParameterError(f"group {name}", (int(members.min()), int(members.max())),
+                                     f"indices in [0, {n})")
+        if not (math.isfinite(self.end_time) and self.end_time > 0):
+            raise ParameterError("end_time", self.end_time, "a finite number > 0")
+        if self.end_time > self.MAX_STEPS * self.time_step_cfl:
+            raise ParameterError("end_time", self.end_time,
+                                 f"in (0, {self.MAX_STEPS * self.time_step_cfl:.4g}] s (at most {self.MAX_STEPS} "
+                                 f"time steps of {self.time_step_cfl:.4g} s)")
+        if not isinstance(self.frames, int) or not 1 <= self.frames <= self.steps:
+            raise ParameterError("frames", self.frames, f"an integer in [1, {self.steps}] (the run has "
+                                 f"{self.steps} steps)")
