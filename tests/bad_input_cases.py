@@ -1,7 +1,7 @@
-"""Every kind of bad input the bar scenario refuses, shared by the test and the docs table
+"""Every kind of bad input the scenarios refuse, shared by the test and the docs table
 (tools/bad_input_table.py writes docs/bad_inputs.md from it). Each case: a description, the
-arguments after `warpsph scenario bar`, an optional TOML scenario file's text, and a fragment
-the one-line message must contain."""
+arguments after `warpsph scenario NAME`, an optional TOML scenario file's text, and a fragment
+the one-line message must contain. SCENARIO_CASES lists them by scenario."""
 
 CASES = [
     ("negative particle count", ["--particles", "-5"], None, "--particles must be an integer in [11, 20001] (got -5)"),
@@ -59,6 +59,43 @@ CASES = [
     ("config value valid, command line invalid (the flag wins, and is checked)", ["--config", "{config}",
      "--particles", "3"], "particles = 151\n", "--particles must be an integer in [11, 20001] (got 3)"),
 ]
+
+
+SPECIMEN_CASES = [
+    ("pore larger than the box", ["--generate", "cavity", "--edge-voxels", "16", "--radius-voxels", "9"], None,
+     "--radius-voxels must be in [2, 5] voxels: at least 2 spacings, and clear of the grips (L/2 - 3 dx) (got 9.0)"),
+    ("pore radius in metres beyond the box", ["--generate", "cavity", "--radius", "2e-5"], None,
+     "--radius must be in [2e-06, 9e-06] m"),
+    ("radius under two spacings", ["--generate", "cavity", "--radius", "1.5e-6"], None,
+     "--radius must be in [2e-06, 9e-06] m: at least 2 spacings, and clear of the grips (L/2 - 3 dx) (got 1.5e-06)"),
+    ("radius with a plain box", ["--generate", "box", "--radius-voxels", "3"], None,
+     "--radius-voxels must be left out with --generate box"),
+    ("edge not a whole number of voxels", ["--edge", "2.45e-5"], None,
+     "--edge must be a whole number of voxels of dx = 1e-06 m (24.5 voxels)"),
+    ("edge in metres and in voxels", ["--edge", "2.4e-5", "--edge-voxels", "24"], None,
+     "--edge-voxels must be left out when --edge is given"),
+    ("box too small", ["--edge-voxels", "3"], None, "--edge-voxels must be 6 to 400 voxels"),
+    ("unknown material key", ["--config", "{config}"], "[materials.matrix]\nyoungs-modulos = 5e9\n",
+     "config key 'youngs-modulos' in [materials.matrix] is unknown (allowed: critical-failure-strain"),
+    ("unknown material", ["--config", "{config}"], "[materials.quartz]\nyoungs-modulus = 94.5e9\n",
+     "config table [materials.quartz] is unknown (allowed: [materials.inclusion], [materials.matrix])"),
+    ("missing material", ["--generate", "inclusion"], None,
+     "--generate must be 'box' or 'cavity' unless the inclusion's material is given"),
+    ("incomplete material", ["--config", "{config}"], 'generate = "inclusion"\n[materials.inclusion]\ndensity = 2650\n',
+     "material [materials.inclusion] is incomplete: it needs youngs-modulus, poisson-ratio (given: density)"),
+    ("Poisson's ratio of 0.5", ["--matrix-poisson-ratio", "0.5"], None,
+     "--matrix-poisson-ratio must be in (-1, 0.5) (got 0.5)"),
+    ("Poisson's ratio below -1 in a material table", ["--config", "{config}"],
+     "[materials.matrix]\npoisson-ratio = -1.5\n", "config key 'materials.matrix.poisson-ratio' must be in (-1, 0.5)"),
+    ("non-positive Young's modulus", ["--matrix-youngs-modulus", "0"], None,
+     "--matrix-youngs-modulus must be a finite number > 0 (got 0.0)"),
+    ("negative inclusion modulus", ["--generate", "inclusion", "--inclusion-youngs-modulus", "-9e10",
+                                    "--inclusion-poisson-ratio", "0.07", "--inclusion-density", "2650"], None,
+     "--inclusion-youngs-modulus must be a finite number > 0 (got -90000000000.0)"),
+    ("unknown generator", ["--generate", "sphere"], None, "--generate: invalid choice: 'sphere'"),
+]
+
+SCENARIO_CASES = {"bar": CASES, "specimen": SPECIMEN_CASES}
 
 
 def prepare(tmp, args, config_text):

@@ -40,3 +40,14 @@ def free_body_model(positions, spacing, material, numerics, device, material_id=
     problem = Problem(positions=np.asarray(positions, np.float64), volumes=np.full(n, spacing**3), material_id=ids,
                       materials=table, spacing=spacing, numerics=numerics, end_time=1e-6, frames=1)
     return Model.from_problem(problem, device)
+
+
+def stretch_and_bend(x, half_length, length, material):
+    """Initial velocities [m/s] that stress and damage a free bar along x: a stretch reaching
+    6 eps_t0 c at the ends, a bending profile in y and a uniform drift (so no symmetry hides a
+    momentum error)."""
+    stretch = 6.0 * material.initial_failure_strain * material.wave_speed
+    v0 = np.zeros((len(x), 3))
+    v0[:, 0] = stretch * x[:, 0] / half_length
+    v0[:, 1] = 0.2 * stretch * np.cos(np.pi * x[:, 0] / length)
+    return v0 + np.array([1.0, -2.0, 0.5])

@@ -12,9 +12,8 @@ far above round-off, the reason neither is the default.
 
 import numpy as np
 import pytest
-import warp as wp
 
-from conftest import DEVICES, free_body_model
+from conftest import DEVICES, free_body_model, stretch_and_bend
 from warpsph.params import Numerics
 from warpsph.scenarios.bar import BarParameters, build_geometry
 from warpsph.solver import Solver
@@ -29,13 +28,8 @@ def free_bar_momentum(device, formulation: str, form: str) -> tuple[float, float
     setup.validate()
     geometry = build_geometry(setup)
     x = geometry.positions
-    n = x.shape[0]
     model = free_body_model(x, setup.spacing, setup.material, setup.numerics, device)
-    stretch = 6.0 * setup.material.initial_failure_strain * setup.material.wave_speed  # damages the centre
-    v0 = np.zeros((n, 3))
-    v0[:, 0] = stretch * x[:, 0] / setup.half_length
-    v0[:, 1] = 0.2 * stretch * np.cos(np.pi * x[:, 0] / setup.length)
-    v0 += np.array([1.0, -2.0, 0.5])
+    v0 = stretch_and_bend(x, setup.half_length, setup.length, setup.material)  # damages the centre
     state, spare = model.state(), model.state()
     state.velocities.assign(v0.astype(np.float32))
     solver = Solver(model)

@@ -412,7 +412,7 @@ def test_readme_commands_parse_and_each_run_has_its_own_directory():
             assert stop.value.code == 0, words
             continue
         args = parser.parse_args(words)
-        if words[:2] == ["scenario", "bar"]:
+        if words[0] == "scenario":
             assert not args.overwrite, words
             assert args.out not in outs, f"{shlex.join(words)} writes into {args.out}, which an earlier command filled"
             outs.append(args.out)

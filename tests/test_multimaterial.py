@@ -22,7 +22,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from conftest import free_body_model, jittered_lattice
+from conftest import free_body_model, jittered_lattice, stretch_and_bend
 from reference import cubic_spline, pair_geometry
 from test_correction import SPACING, SUPPORT
 from test_damage import _random_damage_inputs, launch_damage_pass
@@ -438,16 +438,11 @@ def test_free_two_material_bar_conserves_linear_momentum(device, formulation):
                           numerics=Numerics(formulation=formulation, kernel_support="2h"))
     setup.validate()
     x = build_geometry(setup).positions
-    n = x.shape[0]
     ids = (x[:, 0] > 0).astype(np.int32)
     model = free_body_model(x, setup.spacing, None, setup.numerics, device, material_id=ids,
                             materials={"A": a, "B": b})
     dt = setup.numerics.courant * setup.spacing / model.p_wave_speed  # CFL of the faster material
-    stretch = 6.0 * a.initial_failure_strain * a.wave_speed
-    v0 = np.zeros((n, 3))
-    v0[:, 0] = stretch * x[:, 0] / setup.half_length
-    v0[:, 1] = 0.2 * stretch * np.cos(np.pi * x[:, 0] / setup.length)
-    v0 += np.array([1.0, -2.0, 0.5])
+    v0 = stretch_and_bend(x, setup.half_length, setup.length, a)  # damages the centre
     state, spare = model.state(), model.state()
     state.velocities.assign(v0.astype(np.float32))
     solver = Solver(model)

@@ -10,17 +10,17 @@ from pathlib import Path
 root = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(root / "tests"))
 
-from bad_input_cases import CASES, prepare  # noqa: E402
+from bad_input_cases import SCENARIO_CASES, prepare  # noqa: E402
 
 from warpsph.cli import main  # noqa: E402
 
 
-def message(args, config_text) -> tuple[int, str]:
+def message(scenario, args, config_text) -> tuple[int, str]:
     with tempfile.TemporaryDirectory() as tmp:
         argv = prepare(tmp, args, config_text)
         err = io.StringIO()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            code = main(["scenario", "bar", *argv])
+            code = main(["scenario", scenario, *argv])
         return code, err.getvalue().strip().replace(str(tmp), "TMP")
 
 
@@ -29,14 +29,15 @@ def main_table() -> None:
              "Every case below is a test (`tests/test_bad_input.py`): exit code 2, exactly this one line on stderr, "
              "no traceback, nothing written. Regenerate with `python tools/bad_input_table.py`. `TMP` stands for the "
              "test's scratch directory; a scenario file's text is shown where the case uses one.", "",
-             "| kind of bad input | arguments to `warpsph scenario bar` | scenario file | message | exit |",
-             "| --- | --- | --- | --- | --- |"]
-    for description, args, config_text, _ in CASES:
-        code, text = message(args, config_text)
+             "| scenario | kind of bad input | arguments after `warpsph scenario NAME` | scenario file | message | exit |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    cases = [(scenario, *case) for scenario, listed in SCENARIO_CASES.items() for case in listed]
+    for scenario, description, args, config_text, _ in cases:
+        code, text = message(scenario, args, config_text)
         shown = " ".join(a if a else "''" for a in args).replace("{config}", "case.toml").replace("{", "").replace("}", "")
-        toml = "" if config_text is None else f"`{config_text.strip()}`"
+        toml = "" if config_text is None else "<br>".join(f"`{line}`" for line in config_text.strip().splitlines())
         cell = text.replace("|", "\\|")
-        lines.append(f"| {description} | `{shown}` | {toml} | {cell} | {code} |")
+        lines.append(f"| {scenario} | {description} | `{shown}` | {toml} | {cell} | {code} |")
     (root / "docs" / "bad_inputs.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(root / "docs" / "bad_inputs.md")
 

@@ -1,0 +1,375 @@
+"""A voxel specimen in uniaxial tension or compression: a box, a box with a spherical pore, or a
+box with a spherical inclusion of a second material (the first step towards the pore-scale clay
+rock of the paper's aim).
+
+A cube of N^3 voxels of spacing dx, one particle per voxel centre, x, y, z from -L/2 to +L/2
+(L = N dx). ``--generate cavity`` removes the voxels whose centres lie within R of the centre;
+``--generate inclusion`` gives them the inclusion's material. The grips are the layers the kernel
+support spans (ceil(support/dx)) at the two faces normal to the loading axis; they move along the
+axis only, at -+v after a linear ramp, and are free across it (frictionless grips: uniaxial
+stress in a homogeneous box). The other four faces are free. Damage is kept out of the grips and
+within support + dx of them, as for the bar.
+
+Defaults: the synthetic COx-like clay matrix of SOLIDS.md section 2 (E = 5 GPa, nu = 0.3,
+rho = 2350 kg/m^3, eps_t0 = 3e-4, i.e. a tensile strength of 1.5 MPa; eps_tu = 10 eps_t0), a
+choice, not data. The inclusion's material has no default: which mineral it is (quartz, calcite,
+pyrite, SOLIDS.md's table) is the user's choice.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from warpsph.boundary import NoDamage, PrescribedVelocity
+from warpsph.model import cell_order
+from warpsph.output import write_csv
+from warpsph.params import Material, Numerics, ParameterError, finite_positive, nested, param
+from warpsph.problem import Problem
+from warpsph.recorders import Recorder, energies
+from warpsph.scenario import ScenarioBase
+
+CLAY_MATRIX = Material(youngs_modulus=5.0e9, density=2350.0, poisson_ratio=0.3, damage_model="1",
+                       initial_failure_strain=3.0e-4, critical_failure_strain=3.0e-3)
+GENERATORS = ("box", "cavity", "inclusion")
+LOADINGS = ("tension", "compression")
+AXES = ("x", "y", "z")
+RESPONSE_HEADER = ["t", "applied_strain", "axial_stress", "damaged_volume_fraction", "mean_damage", "kinetic",
+                   "elastic"]
+RESPONSE_SAMPLES = 200
+"""Rows of response.csv per run (each copies the state to the host)."""
+
+
+@dataclass(frozen=True)
+class SpecimenParameters:
+    """A voxel box in uniaxial tension or compression, with an optional centred sphere."""
+
+    generate: str = param("box", "the specimen: box (no feature), cavity (a centred spherical pore of radius R) or "
+                          "inclusion (a centred sphere of the inclusion material)", choices=GENERATORS)
+    spacing: float = param(1.0e-6, "particle spacing dx, one particle per voxel [m]", metavar="METRES")
+    edge: float | None = param(None, "box edge L [m], a whole number of voxels (default: 24 voxels)",
+                               metavar="METRES")
+    edge_voxels: int | None = param(None, "box edge in voxels [-] (instead of --edge)", metavar="N")
+    radius: float | None = param(None, "sphere radius R [m] (default: a quarter of the edge)", metavar="METRES")
+    radius_voxels: float | None = param(None, "sphere radius in voxels [-] (instead of --radius)", metavar="R")
+    axis: str = param("x", "loading axis", choices=AXES)
+    loading: str = param("tension", "tension (grips pulled apart) or compression (pushed together)",
+                         choices=LOADINGS)
+    end_strain: float = param(1.0e-3, "nominal strain at the end: change of the grips' separation over the gauge "
+                              "length between the innermost grip layers [-]",
+                              metavar="EPS")
+    strain_rate: float | None = param(None, "nominal strain rate [1/s] (default: the end strain in 20 transits of "
+                                      "the matrix P wave across the box)", metavar="PER_S")
+    ramp_transits: float = param(2.0, "the grips' velocity rises linearly from 0 over this many P-wave transits "
+                                 "of the box [-]", metavar="K")
+    frames: int = param(10, "VTU frames after t = 0 [-]", metavar="K")
+    matrix: Material = nested(lambda: CLAY_MATRIX, "matrix material (default: synthetic COx-like clay, "
+                              "SOLIDS.md section 2; TOML table [materials.matrix])", prefix="matrix-",
+                              table="materials.matrix")
+    inclusion: Material | None = nested(Material, "inclusion material (--generate inclusion needs its Young's "
+                                        "modulus, Poisson's ratio and density; damage model default none; TOML "
+                                        "table [materials.inclusion])", prefix="inclusion-",
+                                        table="materials.inclusion", optional=True,
+                                        required=("youngs_modulus", "poisson_ratio", "density"),
+                                        fallback={"damage_model": "none"})
+    numerics: Numerics = nested(lambda: Numerics(smoothing_length=1.9e-6), "numerics (default support: 1.9 dx at "
+                                "the default dx, the paper's 151-particle bar's ratio)")
+
+    MIN_EDGE_VOXELS = 6
+    MAX_EDGE_VOXELS = 400
+    MIN_RADIUS_VOXELS = 2.0
+    LOADING_TRANSITS = 20.0
+    MIN_SUPPORT_OVER_DX = 1.2
+    """As for the bar: below it the corrected gradient has too few neighbours."""
+
+    def validate(self) -> None:
+        for name, material in (("matrix", self.matrix), ("inclusion", self.inclusion)):
+            if material is not None:
+                try:
+                    material.validate()
+                except ParameterError as error:
+                    raise ParameterError(f"{name}.{error.name}", error.value, error.allowed) from None
+        self.numerics.validate()
+        finite_positive("spacing", self.spacing)
+        self._validate_sizes()
+        if self.generate == "inclusion" and self.inclusion is None:
+            raise ParameterError("generate", self.generate, "'box' or 'cavity' unless the inclusion's material is "
+                                 "given ([materials.inclusion] in --config, or --inclusion-youngs-modulus, "
+                                 "--inclusion-poisson-ratio and --inclusion-density)")
+        finite_positive("end_strain", self.end_strain)
+        if self.end_strain >= 0.5:
+            raise ParameterError("end_strain", self.end_strain, "in (0, 0.5)")
+        if self.strain_rate is not None:
+            finite_positive("strain_rate", self.strain_rate)
+        if not (math.isfinite(self.ramp_transits) and 0.0 <= self.ramp_transits <= 1000.0):
+            raise ParameterError("ramp_transits", self.ramp_transits, "in [0, 1000]")
+        if not isinstance(self.frames, int) or not 1 <= self.frames <= 10000:
+            raise ParameterError("frames", self.frames, "an integer in [1, 10000]")
+
+    def _validate_sizes(self) -> None:
+        dx = self.spacing
+        if self.edge is not None and self.edge_voxels is not None:
+            raise ParameterError("edge_voxels", self.edge_voxels, "left out when --edge is given (one size, not two)")
+        if self.edge is not None:
+            finite_positive("edge", self.edge)
+            if abs(self.edge / dx - round(self.edge / dx)) > 1e-6 * self.edge / dx:
+                raise ParameterError("edge", self.edge, f"a whole number of voxels of dx = {dx:.4g} m "
+                                     f"({self.edge / dx:.4g} voxels)")
+        voxels = self.voxels
+        if not isinstance(voxels, int) or not self.MIN_EDGE_VOXELS <= voxels <= self.MAX_EDGE_VOXELS:
+            name, value = ("edge", self.edge) if self.edge is not None else ("edge_voxels", self.edge_voxels)
+            raise ParameterError(name, value, f"{self.MIN_EDGE_VOXELS} to {self.MAX_EDGE_VOXELS} voxels of dx = "
+                                 f"{dx:.4g} m")
+        support = self.numerics.support_radius
+        if not self.MIN_SUPPORT_OVER_DX * dx <= support <= 0.25 * voxels * dx:
+            raise ParameterError("smoothing_length", self.numerics.smoothing_length,
+                                 f"such that the support radius ({self.numerics.kernel_support}) is in "
+                                 f"[{self.MIN_SUPPORT_OVER_DX} dx, L/4] = [{self.MIN_SUPPORT_OVER_DX * dx:.4g}, "
+                                 f"{0.25 * voxels * dx:.4g}] m")
+        if self.radius is not None and self.radius_voxels is not None:
+            raise ParameterError("radius_voxels", self.radius_voxels, "left out when --radius is given")
+        given = self.radius if self.radius is not None else self.radius_voxels
+        name = "radius" if self.radius is not None else "radius_voxels"
+        if self.generate == "box":
+            if given is not None:
+                raise ParameterError(name, given, "left out with --generate box (no sphere)")
+            return
+        scale = 1.0 if name == "radius" else dx
+        low, high = self.MIN_RADIUS_VOXELS * dx, 0.5 * voxels * dx - (self.grip_layers + 1) * dx
+        if given is not None and not (isinstance(given, (int, float)) and math.isfinite(given)
+                                      and low <= given * scale <= high):
+            bounds = (low, high) if name == "radius" else (low / dx, high / dx)
+            raise ParameterError(name, given, f"in [{bounds[0]:.4g}, {bounds[1]:.4g}] {'m' if scale == 1 else 'voxels'}: "
+                                 f"at least {self.MIN_RADIUS_VOXELS:g} spacings, and clear of the grips "
+                                 f"(L/2 - {self.grip_layers + 1} dx)")
+        if high < low:
+            raise ParameterError(name, given, f"possible: a box of {voxels} voxels has no room for a sphere of "
+                                 f"{self.MIN_RADIUS_VOXELS:g} spacings clear of its grips")
+
+    # ---- derived --------------------------------------------------------------------------
+    @property
+    def voxels(self) -> int:
+        """Box edge in voxels [-]."""
+        if self.edge is not None:
+            return int(round(self.edge / self.spacing))
+        return self.edge_voxels if self.edge_voxels is not None else 24
+
+    @property
+    def edge_length(self) -> float:
+        """L = N dx [m]."""
+        return self.voxels * self.spacing
+
+    @property
+    def sphere_radius(self) -> float:
+        """R [m] (0 for a plain box)."""
+        if self.generate == "box":
+            return 0.0
+        if self.radius is not None:
+            return self.radius
+        if self.radius_voxels is not None:
+            return self.radius_voxels * self.spacing
+        return 0.25 * self.edge_length
+
+    @property
+    def grip_layers(self) -> int:
+        """Layers gripped at each loaded face: as many as the kernel support spans."""
+        return max(1, math.ceil(self.numerics.support_radius / self.spacing - 1e-9))
+
+    @property
+    def gauge_length(self) -> float:
+        """Distance between the innermost grip layers, L - 2 (grip layers - 1/2) dx [m]: the grips are
+        rigid along the axis, so the strain is what stretches this length."""
+        return self.edge_length - 2.0 * (self.grip_layers - 0.5) * self.spacing
+
+    @property
+    def transit_time(self) -> float:
+        """L / c_p of the matrix [s]."""
+        return self.edge_length / self.matrix.p_wave_speed
+
+    @property
+    def resolved_strain_rate(self) -> float:
+        """Nominal strain rate [1/s]."""
+        if self.strain_rate is not None:
+            return self.strain_rate
+        return self.end_strain / (self.LOADING_TRANSITS * self.transit_time)
+
+    @property
+    def ramp_time(self) -> float:
+        return self.ramp_transits * self.transit_time
+
+    @property
+    def end_time(self) -> float:
+        """The end strain is reached then: the ramp costs half its duration [s]."""
+        return self.end_strain / self.resolved_strain_rate + 0.5 * self.ramp_time
+
+    @property
+    def grip_speed(self) -> float:
+        """Each grip's speed after the ramp, rate x gauge length / 2 [m/s]."""
+        return 0.5 * self.resolved_strain_rate * self.gauge_length
+
+
+@dataclass
+class SpecimenGeometry:
+    positions: np.ndarray
+    material_id: np.ndarray
+    groups: dict
+    removed: int
+    """Voxels removed for the pore."""
+
+
+def build_geometry(params: SpecimenParameters) -> SpecimenGeometry:
+    """Voxel centres in hash-grid cell order, the sphere cut out or made of the inclusion."""
+    n, dx, half = params.voxels, params.spacing, 0.5 * params.edge_length
+    centres = -half + (np.arange(n) + 0.5) * dx
+    lattice = np.stack(np.meshgrid(centres, centres, centres, indexing="ij"), axis=-1).reshape(-1, 3)
+    inside = np.einsum("ia,ia->i", lattice, lattice) < params.sphere_radius**2
+    if params.generate == "cavity":
+        lattice, inside, removed = lattice[~inside], np.zeros((~inside).sum(), bool), int(inside.sum())
+    else:
+        removed = 0
+    order = cell_order(lattice, params.numerics.support_radius)
+    positions, inside = lattice[order], inside[order]
+    a = AXES.index(params.axis)
+    depth = half - np.abs(positions[:, a])  # distance from the nearer loaded face
+    gripped = depth < params.grip_layers * dx
+    inner_grip = (params.grip_layers - 0.5) * dx
+    free_of_damage = depth - inner_grip <= (params.numerics.support_radius + dx) * (1.0 + 1e-6)
+    groups = {"grip_low": np.flatnonzero(gripped & (positions[:, a] < 0)),
+              "grip_high": np.flatnonzero(gripped & (positions[:, a] > 0)),
+              "grip_zone": np.flatnonzero(free_of_damage),
+              "matrix": np.flatnonzero(~inside), "inclusion": np.flatnonzero(inside)}
+    return SpecimenGeometry(positions, inside.astype(np.int32), groups, removed)
+
+
+class Response(Recorder):
+    """response.csv: applied nominal strain (the grips' mean axial displacements over the gauge
+    length), mean axial
+    stress (the grips' reaction force over the L^2 cross-section), damaged volume fraction (D > 0)
+    and volume-mean damage, kinetic and elastic energy [J], about RESPONSE_SAMPLES times a run."""
+
+    def __init__(self, params: SpecimenParameters, problem: Problem, model, sim):
+        self.params, self.model, self.axis = params, model, AXES.index(params.axis)
+        self.grips = [wp.array(problem.groups[g].astype(np.int32), dtype=wp.int32, device=model.device)
+                      for g in ("grip_low", "grip_high")]
+        self.grip_members = [problem.groups["grip_low"], problem.groups["grip_high"]]
+        self.reaction = wp.zeros(2, dtype=wp.vec3d, device=model.device)
+        self.masses = model.masses.numpy().astype(np.float64)
+        self.volumes = self.masses / model.reference_densities.numpy().astype(np.float64)
+        self.every = max(1, sim.steps // RESPONSE_SAMPLES)
+        self.rows: list[tuple] = []
+
+    def sample(self, sim, moving: bool) -> None:
+        from warpsph.kernels.diagnostics import sum_reaction_force
+
+        if moving:
+            for slot, members in enumerate(self.grips):
+                wp.launch(sum_reaction_force, dim=1, device=self.model.device,
+                          inputs=[members, self.model.masses, sim.fields.acceleration, sim.spare.velocities,
+                                  sim.state.velocities, self.model.constraint, sim.dt, slot], outputs=[self.reaction])
+            force = self.reaction.numpy()[:, self.axis]
+        else:
+            force = np.zeros(2)
+        u = sim.state.displacements.numpy()[:, self.axis].astype(np.float64)
+        low, high = (float(u[m].mean()) for m in self.grip_members)
+        gauge, area = self.params.gauge_length, self.params.edge_length**2
+        damage = sim.state.damage.numpy().astype(np.float64)
+        kinetic, elastic = energies(self.masses, sim.state, sim.fields, self.volumes)
+        self.rows.append((sim.time, (high - low) / gauge, 0.5 * (force[1] - force[0]) / area,
+                          float(self.volumes[damage > 0].sum() / self.volumes.sum()),
+                          float((self.volumes * damage).sum() / self.volumes.sum()), kinetic, elastic))
+
+    def start(self, sim) -> None:
+        self.sample(sim, moving=False)
+
+    def after_step(self, sim) -> None:
+        if sim.step % self.every == 0 or sim.step == sim.steps:
+            self.sample(sim, moving=True)
+
+    def snapshot(self) -> dict:
+        return {"response": np.array(self.rows, dtype=np.float64).reshape(-1, len(RESPONSE_HEADER))}
+
+    def restore(self, arrays: dict) -> None:
+        self.rows = [tuple(row) for row in np.asarray(arrays["response"])]
+
+    def finish(self, sim, outcome, record, out_dir) -> None:
+        table = np.array(self.rows).reshape(-1, len(RESPONSE_HEADER))
+        if out_dir is not None:
+            write_csv(out_dir / "response.csv", RESPONSE_HEADER, list(table.T))
+        if outcome.status != "completed" or not len(table):
+            return
+        stress = table[:, 2] * (1.0 if self.params.loading == "tension" else -1.0)
+        peak = int(np.argmax(stress))
+        damaged = np.flatnonzero(table[:, 3] > 0)
+        record["response"] = {
+            "peak_stress": float(stress[peak]), "strain_at_peak": float(table[peak, 1]),
+            "final_strain": float(table[-1, 1]), "final_stress": float(table[-1, 2]),
+            "final_damaged_volume_fraction": float(table[-1, 3]),
+            "damage_onset": None if not damaged.size else {"time": float(table[damaged[0], 0]),
+                                                           "applied_strain": float(table[damaged[0], 1]),
+                                                           "axial_stress": float(table[damaged[0], 2])},
+        }
+
+
+class Specimen(ScenarioBase):
+    name = "specimen"
+    summary = "Voxel box in uniaxial tension or compression, with a spherical pore or inclusion (SOLIDS.md)."
+    Parameters = SpecimenParameters
+    outputs = ("response.csv",)
+
+    def build(self, params: SpecimenParameters) -> Problem:
+        geometry = build_geometry(params)
+        n = geometry.positions.shape[0]
+        sign = 1.0 if params.loading == "tension" else -1.0
+        v = [None, None, None]
+        low, high = list(v), list(v)
+        a = AXES.index(params.axis)
+        low[a], high[a] = -sign * params.grip_speed, sign * params.grip_speed
+        materials = {"matrix": params.matrix}
+        if params.generate == "inclusion":
+            materials["inclusion"] = params.inclusion
+        return Problem(positions=geometry.positions, volumes=np.full(n, params.spacing**3),
+                       material_id=geometry.material_id, materials=materials, spacing=params.spacing,
+                       numerics=params.numerics, end_time=params.end_time, frames=params.frames,
+                       groups=geometry.groups,
+                       conditions=[PrescribedVelocity("grip_low", tuple(low), params.ramp_time),
+                                   PrescribedVelocity("grip_high", tuple(high), params.ramp_time),
+                                   NoDamage("grip_zone")],
+                       context=geometry)
+
+    def recorders(self, params, problem, model, sim) -> list:
+        return [Response(params, problem, model, sim)]
+
+    def describe(self, params: SpecimenParameters, problem: Problem) -> dict:
+        geometry = problem.context
+        pore_volume = geometry.removed * params.spacing**3
+        return {
+            "edge_voxels": params.voxels, "edge": params.edge_length, "sphere_radius": params.sphere_radius,
+            "sphere_radius_voxels": params.sphere_radius / params.spacing,
+            "pore_voxels": geometry.removed,
+            "pore_equivalent_radius": (3.0 * pore_volume / (4.0 * math.pi)) ** (1.0 / 3.0),
+            "inclusion_particles": int(geometry.groups["inclusion"].size),
+            "grip_layers": params.grip_layers, "gauge_length": params.gauge_length, "grip_speed": params.grip_speed,
+            "strain_rate": params.resolved_strain_rate, "ramp_time": params.ramp_time,
+            "transit_time": params.transit_time,
+            "damage_free_particles": int(geometry.groups["grip_zone"].size),
+        }
+
+    def notes(self, params: SpecimenParameters) -> list[str]:
+        r = params.sphere_radius
+        if r > 0 and 0.5 * params.edge_length < 5.0 * r:
+            return [f"the box half-width is {0.5 * params.edge_length / r:.2g} R: the sphere's stress field still "
+                    f"reaches the faces (SOLIDS.md 1.9: about 2.5% along the axis at 5 R)"]
+        return []
+
+    def done(self, record: dict) -> str:
+        response = record.get("response")
+        if not response:
+            return ""
+        return (f"peak axial stress {response['peak_stress'] / 1e6:.4g} MPa at strain {response['strain_at_peak']:.3g}, "
+                f"damaged volume fraction {response['final_damaged_volume_fraction']:.3g}")
+
+
+SCENARIO = Specimen()
