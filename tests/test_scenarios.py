@@ -107,6 +107,15 @@ def test_box_below_damage_onset_has_the_matrix_youngs_modulus(tmp_path, loading)
     # a 9-voxel gauge, its free surfaces and the dynamic loading (20 transits): a few percent;
     # a wrong area or gauge length would be off by 30% or more
     assert np.all(np.abs(ratio - 1.0) < 0.05), ratio
+    # Poisson's ratio 0.3 in the kernels: the core contracts (or swells) across the axis by -nu eps
+    import meshio
+
+    mesh = meshio.read(out / "specimen_0001.vtu")
+    x, strain = mesh.point_data["reference_position"], mesh.point_data["strain"].reshape(-1, 3, 3)
+    core = (np.abs(x[:, 0]) < 2.5e-6) & (np.abs(x[:, 1]) < 2e-6) & (np.abs(x[:, 2]) < 2e-6)
+    for lateral in (1, 2):
+        # measured -0.3003: the core's float32 strains and the lateral faces 4 dx away
+        assert strain[core, lateral, lateral].mean() / strain[core, 0, 0].mean() == pytest.approx(-0.3, rel=0.02)
 
 
 def test_specimen_outputs_carry_materials_positions_and_3d_tensors(tmp_path):
@@ -118,6 +127,9 @@ def test_specimen_outputs_carry_materials_positions_and_3d_tensors(tmp_path):
     assert main(["scenario", "specimen", *args, *SMALL[:2], *SMALL[4:], "--out", str(out)]) == 0
     record = json.loads((out / "run.json").read_text())
     assert record["derived"]["materials"] == ["matrix", "inclusion"]
+    # the time step follows the stiffer quartz's P wave, sqrt(E (1 - nu) / ((1 + nu)(1 - 2 nu)) / rho)
+    quartz = 94.5e9 * (1 - 0.074) / ((1 + 0.074) * (1 - 2 * 0.074)) / 2650
+    assert record["derived"]["p_wave_speed"] == pytest.approx(quartz**0.5, rel=1e-12)
     centres = (np.arange(12) + 0.5 - 6.0)
     expected = int((np.add.outer(np.add.outer(centres**2, centres**2), centres**2) < 2.5**2).sum())
     assert record["derived"]["inclusion_particles"] == expected  # voxel centres inside R, counted exactly
