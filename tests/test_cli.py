@@ -491,6 +491,19 @@ def test_list(capsys):
     assert any(re.match(r"bar\s+\S", line) for line in captured.out.splitlines()), captured.out
 
 
+def test_plot_writes_a_png_of_the_run(bar_run, tmp_path, capsys):
+    """`warpsph plot` reads a finished run (its parameters where run.json now keeps them) and
+    writes a real PNG: the signature, and a figure of the size it asks for."""
+    target = tmp_path / "profiles.png"
+    assert main(["plot", str(bar_run.out), "--output", str(target)]) == 0
+    data = target.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    assert width > 800 and height > 400, (width, height)
+    assert main(["plot", str(tmp_path)]) == 2  # not a run directory
+    assert "must hold a finished bar run" in capsys.readouterr().err
+
+
 def test_bar_help_shows_defaults(capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "200")  # no wrapping in the middle of "(default: 151)"
     with pytest.raises(SystemExit) as exit_info:

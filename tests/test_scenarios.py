@@ -155,3 +155,29 @@ def test_cavity_removes_the_voxels_inside_the_sphere(tmp_path):
     removed = int((np.add.outer(np.add.outer(centres**2, centres**2), centres**2) < 9.0).sum())
     assert record["derived"]["pore_voxels"] == removed
     assert record["derived"]["particles_total"] == 12**3 - removed
+
+
+def test_the_generic_resume_continues_a_specimen_bit_for_bit(tmp_path):
+    """An interrupted specimen run (stopped at a step boundary, as on SIGINT) resumed by
+    `warpsph resume` writes the same files as an uninterrupted one: the generic driver's
+    checkpoint carries the response recorder's rows too."""
+    from warpsph.driver import run_scenario
+    from warpsph.flags import parse
+    from warpsph.scenarios.specimen import SCENARIO
+
+    args = ["--generate", "cavity", "--radius-voxels", "2.5", "--edge-voxels", "12", "--end-strain", "4e-4",
+            "--frames", "3"]
+    whole = tmp_path / "whole"
+    assert main(["scenario", "specimen", *args, *QUIET, "--out", str(whole)]) == 0
+    stopped = tmp_path / "stopped"
+    stopped.mkdir()
+    calls = iter(range(10**6))
+    record = run_scenario(SCENARIO, parse(SCENARIO.Parameters, args), stopped, "cpu", log=lambda *a: None,
+                          stop_requested=lambda: next(calls) >= 500)
+    assert record["status"] == "interrupted" and record["derived"]["steps"] == 500
+    assert main(["resume", str(stopped), "--quiet"]) == 0
+    assert json.loads((stopped / "run.json").read_text())["status"] == "completed"
+    names = ["response.csv", "energy.csv", "specimen.pvd"] + [f"specimen_{k:04d}.vtu" for k in range(4)]
+    for name in names:
+        assert (stopped / name).read_bytes() == (whole / name).read_bytes(), name
+    assert json.loads((whole / "run.json").read_text())["response"]["damage_onset"] is not None  # it damaged

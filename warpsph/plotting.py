@@ -66,7 +66,7 @@ def plot_bar_run(run_dir: Path, output: Path) -> Path:
     ax.legend(fontsize=8)
     fig.suptitle(f"bar N = {params['particles']}, {params['layers']}x{params['layers']} layers, "
                  f"h = {params['numerics']['smoothing_length'] * 1e3:g} mm (support "
-                 f"{derived['support_radius'] * 1e3:g} mm), damage model {params['numerics']['damage_model']}, "
+                 f"{derived['support_radius'] * 1e3:g} mm), damage model {material.get('damage_model', params['numerics'].get('damage_model'))}, "
                  f"v = {params['velocity']:.4g} m/s, t = {params['end_time'] * 1e6:.3g} us, "
                  f"{params['numerics'].get('formulation', 'ulsph')}, device {record['device']}",
                  fontsize=10)
