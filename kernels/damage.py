@@ -165,6 +165,7 @@ def update_damage_and_stress(
     x_i = positions[i]
     material_i = materials[material_id[i]]
     mode = nonlocal_average
+    beta_i = pcw_beta(material_i)
     average = equivalent_strain[i]
     if mode != NONLOCAL_NONE and material_i.damage_model != DAMAGE_NONE:
         average = wp.float32(0.0)
@@ -185,24 +186,31 @@ def update_damage_and_stress(
                 break
             r = wp.length(x_i - positions[j])
             if r < kernel.support_radius:
-                material_j = materials[material_id[j]]
-                if material_j.damage_model == DAMAGE_NONE:
+                damageable = True
+                beta_j = beta_i
+                if materials.shape[0] > 1:  # a one-material table skips the per-neighbour row load
+                    material_j = materials[material_id[j]]
+                    damageable = material_j.damage_model != DAMAGE_NONE
+                    beta_j = pcw_beta(material_j)
+                if not damageable:
                     excluded += 1
                 else:
+                    volume_j = masses[j] / densities[j]
+                    w = cubic_spline(r, kernel)
                     if mode == NONLOCAL_ENERGY:
                         # Y_j / ((alpha + beta) E0 / 2), with D_j of the previous step
-                        scaled = equivalent_strain[j] / (1.0 + pcw_beta(material_j) * old_damage[j])
-                        average += (masses[j] / densities[j]) * scaled * scaled * cubic_spline(r, kernel)
+                        scaled = equivalent_strain[j] / (1.0 + beta_j * old_damage[j])
+                        average += volume_j * scaled * scaled * w
                     else:
-                        average += (masses[j] / densities[j]) * equivalent_strain[j] * cubic_spline(r, kernel)
-                    damageable_weight += (masses[j] / densities[j]) * cubic_spline(r, kernel)
+                        average += volume_j * equivalent_strain[j] * w
+                    damageable_weight += volume_j * w  # used only where a neighbour was excluded
         if excluded == 0:
             average = average / shepard_sum[i]
         else:
             average = average / damageable_weight
         if mode == NONLOCAL_ENERGY:
             # eq. (11) at equality, i's own D in (1 + beta D)^2: the strain whose Y is Y_bar_i
-            average = (1.0 + pcw_beta(material_i) * old_damage[i]) * wp.sqrt(average)
+            average = (1.0 + beta_i * old_damage[i]) * wp.sqrt(average)
 
     d = old_damage[i]
     if damage_allowed[i] != 0:

@@ -191,10 +191,14 @@ def compute_acceleration(
             m_j = masses[j]
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
-            material_id_j = material_id[j]
-            material_j = materials[material_id_j]
+            material_j = material_i
+            same_material = True
+            if materials.shape[0] > 1:  # a one-material table skips the per-neighbour row load
+                material_id_j = material_id[j]
+                material_j = materials[material_id_j]
+                same_material = material_id_j == material_id_i
             intact = wp.min(stiffness_i, stiffness_ratio(damage[j], material_j))
-            constants = pair_constants(material_i, material_j, material_id_j == material_id_i)
+            constants = pair_constants(material_i, material_j, same_material)
             # (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle
             total += (m_j / (rho_j * rho_i)) * ((stress_correction_i + stress_correction[j]) * grad_w)
             share_sum = neighbour_share_i + shepard_sum[j] - m_j / rho_j * self_weight
@@ -266,10 +270,14 @@ def compute_acceleration_collocated(
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
             corrected = l_i * grad_w
-            material_id_j = material_id[j]
-            material_j = materials[material_id_j]
+            material_j = material_i
+            same_material = True
+            if materials.shape[0] > 1:  # a one-material table skips the per-neighbour row load
+                material_id_j = material_id[j]
+                material_j = materials[material_id_j]
+                same_material = material_id_j == material_id_i
             intact = wp.min(stiffness_i, stiffness_ratio(damage[j], material_j))
-            constants = pair_constants(material_i, material_j, material_id_j == material_id_i)
+            constants = pair_constants(material_i, material_j, same_material)
             if momentum.form == MOMENTUM_DIFFERENCE:
                 total += (m_j / (rho_j * rho_i)) * ((stress_cauchy[j] - sigma_i) * corrected)
             else:
