@@ -91,6 +91,28 @@ def pair_constants(material_i: MaterialParams, material_j: MaterialParams, same_
 
 
 @wp.func
+def pair_material(
+    material_id_i: wp.int32,
+    material_i: MaterialParams,
+    stiffness_i: wp.float32,
+    j: wp.int32,
+    damage_j: wp.float32,
+    material_id: wp.array(dtype=wp.int32),
+    materials: wp.array(dtype=MaterialParams),
+):
+    """(the pair's remaining stiffness min(E(D_i)/E0_i, E(D_j)/E0_j), c_ij [m/s], E_ij [Pa]) for
+    particle i and neighbour j; a one-material table skips the per-neighbour row load."""
+    material_j = material_i
+    same_material = True
+    if materials.shape[0] > 1:
+        material_id_j = material_id[j]
+        material_j = materials[material_id_j]
+        same_material = material_id_j == material_id_i
+    constants = pair_constants(material_i, material_j, same_material)
+    return wp.vec3(wp.min(stiffness_i, stiffness_ratio(damage_j, material_j)), constants[0], constants[1])
+
+
+@wp.func
 def pair_stabilisation(
     x_ij: wp.vec3,
     r: wp.float32,
@@ -191,14 +213,9 @@ def compute_acceleration(
             m_j = masses[j]
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
-            material_j = material_i
-            same_material = True
-            if materials.shape[0] > 1:  # a one-material table skips the per-neighbour row load
-                material_id_j = material_id[j]
-                material_j = materials[material_id_j]
-                same_material = material_id_j == material_id_i
-            intact = wp.min(stiffness_i, stiffness_ratio(damage[j], material_j))
-            constants = pair_constants(material_i, material_j, same_material)
+            pair = pair_material(material_id_i, material_i, stiffness_i, j, damage[j], material_id, materials)
+            intact = pair[0]
+            constants = wp.vec2(pair[1], pair[2])
             # (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle
             total += (m_j / (rho_j * rho_i)) * ((stress_correction_i + stress_correction[j]) * grad_w)
             share_sum = neighbour_share_i + shepard_sum[j] - m_j / rho_j * self_weight
@@ -270,14 +287,9 @@ def compute_acceleration_collocated(
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
             corrected = l_i * grad_w
-            material_j = material_i
-            same_material = True
-            if materials.shape[0] > 1:  # a one-material table skips the per-neighbour row load
-                material_id_j = material_id[j]
-                material_j = materials[material_id_j]
-                same_material = material_id_j == material_id_i
-            intact = wp.min(stiffness_i, stiffness_ratio(damage[j], material_j))
-            constants = pair_constants(material_i, material_j, same_material)
+            pair = pair_material(material_id_i, material_i, stiffness_i, j, damage[j], material_id, materials)
+            intact = pair[0]
+            constants = wp.vec2(pair[1], pair[2])
             if momentum.form == MOMENTUM_DIFFERENCE:
                 total += (m_j / (rho_j * rho_i)) * ((stress_cauchy[j] - sigma_i) * corrected)
             else:
