@@ -3,9 +3,15 @@
 Symplectic Euler: ``v^{n+1} = v^n + a^n dt``, ``x^{n+1} = x^n + (v^{n+1} + xsph^n) dt``. A particle
 may have any of its three axes prescribed (``constraint``, bits below): a velocity axis moves at
 ``s(t) v_a`` and a displacement axis sits at ``u_a = s(t) U_a`` (its velocity the rate that gets it
-there in one step), both without XSPH, where s(t) = min(1, t / ramp_time) is a linear ramp
-(s = 1 from the first step when ramp_time is 0). The pulled bar's grips are velocity axes with no
+there in one step), both without XSPH, where s(t) = (1 - cos(pi t / T)) / 2 up to the ramp time T
+and 1 after it: a smooth ramp, whose rate starts and ends at zero, so that it launches no wave
+front (s = 1 from the first step when T is 0). The pulled bar's grips are velocity axes with no
 ramp; a fixed particle is a zero displacement.
+
+Dynamic relaxation (``damping`` c > 0 [1/s]): mass-proportional damping, the free particles'
+``dv/dt = a - c v`` integrated with the central (trapezoidal) rule
+``v^{n+1} = ((1 - c dt / 2) v^n + a^n dt) / (1 + c dt / 2)``, stable for any c. With c = 0 the
+update is the undamped one, operation for operation.
 """
 
 import warp as wp
@@ -22,10 +28,10 @@ DISPLACEMENT_X = wp.constant(8)
 
 @wp.func
 def ramp(time: wp.float32, ramp_time: wp.float32):
-    """s(t) = min(1, t / ramp_time), 1 when ramp_time is 0 [-]."""
+    """s(t) = (1 - cos(pi t / T)) / 2 for t < T, else 1; 1 when T is 0 [-]."""
     scale = wp.float32(1.0)
-    if ramp_time > 0.0:
-        scale = wp.min(time / ramp_time, 1.0)
+    if ramp_time > 0.0 and time < ramp_time:
+        scale = 0.5 * (1.0 - wp.cos(wp.pi * time / ramp_time))
     return scale
 
 
@@ -42,15 +48,19 @@ def integrate_particles(
     ramp_time: wp.array(dtype=wp.vec3),
     time: wp.float32,
     dt: wp.float32,
+    damping: wp.float32,
     # outputs
     new_positions: wp.array(dtype=wp.vec3),
     new_displacements: wp.array(dtype=wp.vec3),
     new_velocities: wp.array(dtype=wp.vec3),
 ):
     """Advance one particle by dt [s] to ``time`` [s], the end of the step; ``prescribed`` holds
-    each constrained axis's velocity [m/s] or displacement [m] amplitude."""
+    each constrained axis's velocity [m/s] or displacement [m] amplitude; ``damping`` [1/s] is the
+    dynamic-relaxation coefficient (0: none)."""
     i = wp.tid()
     v = velocities[i] + acceleration[i] * dt
+    if damping > 0.0:
+        v = ((1.0 - 0.5 * damping * dt) * velocities[i] + acceleration[i] * dt) / (1.0 + 0.5 * damping * dt)
     motion = v + xsph_velocity[i]
     code = constraint[i]
     if code != 0:

@@ -24,12 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from warpsph.boundary import NoDamage, PrescribedVelocity
+from warpsph.boundary import NoDamage, PrescribedDisplacement, PrescribedVelocity
 from warpsph.model import cell_order
 from warpsph.output import write_csv
 from warpsph.params import Material, Numerics, ParameterError, finite_positive, nested, param
 from warpsph.problem import Problem
 from warpsph.recorders import Recorder, energies
+from warpsph.relaxation import RelaxationMonitor, RelaxationRule
 from warpsph.scenario import ScenarioBase
 
 CLAY_MATRIX = Material(youngs_modulus=5.0e9, density=2350.0, poisson_ratio=0.3, damage_model="1",
@@ -37,6 +38,7 @@ CLAY_MATRIX = Material(youngs_modulus=5.0e9, density=2350.0, poisson_ratio=0.3, 
 GENERATORS = ("box", "cavity", "inclusion")
 LOADINGS = ("tension", "compression")
 AXES = ("x", "y", "z")
+BOUNDARIES = ("grips", "exact")
 RESPONSE_HEADER = ["t", "applied_strain", "axial_stress", "damaged_volume_fraction", "mean_damage", "kinetic",
                    "elastic"]
 RESPONSE_SAMPLES = 200
@@ -58,6 +60,12 @@ class SpecimenParameters:
     axis: str = param("x", "loading axis", choices=AXES)
     loading: str = param("tension", "tension (grips pulled apart) or compression (pushed together)",
                          choices=LOADINGS)
+    boundary: str = param("grips", "grips: the support-thick layers of the two faces normal to the axis move "
+                          "along it (frictionless), the other faces free; exact: the outer layers of every face "
+                          "are held at the closed-form displacement of the sphere in an infinite body under the "
+                          "remote stress (SOLIDS.md 1.2), which removes the finite-size error", choices=BOUNDARIES)
+    remote_stress: float | None = param(None, "remote uniaxial stress S of --boundary exact [Pa] (default: a quarter "
+                                        "of the matrix's E eps_t0, elastic even at a pore's 2 S)", metavar="PA")
     end_strain: float = param(1.0e-3, "nominal strain at the end: change of the grips' separation over the gauge "
                               "length between the innermost grip layers [-]",
                               metavar="EPS")
@@ -65,6 +73,15 @@ class SpecimenParameters:
                                       "the matrix P wave across the box)", metavar="PER_S")
     ramp_transits: float = param(2.0, "the grips' velocity rises linearly from 0 over this many P-wave transits "
                                  "of the box [-]", metavar="K")
+    relax: bool = param(False, "dynamic relaxation: mass-proportional damping (--damping-factor times the box's "
+                        "critical value) and a stop once kinetic over elastic energy falls below --relax-tolerance "
+                        "after the ramp")
+    relax_tolerance: float = param(1e-6, "kinetic over elastic energy at which a relaxed run counts as static [-]",
+                                   metavar="RATIO")
+    damping_factor: float = param(1.0, "damping of --relax as a multiple of 2 pi c_s / L, the critical value of "
+                                  "the box's lowest mode [-]", metavar="F")
+    hold_transits: float = param(40.0, "--boundary exact: P-wave transits of the box the load is held for after "
+                                 "the ramp (a relaxed run stops earlier) [-]", metavar="K")
     frames: int = param(10, "VTU frames after t = 0 [-]", metavar="K")
     matrix: Material = nested(lambda: CLAY_MATRIX, "matrix material (default: synthetic COx-like clay, "
                               "SOLIDS.md section 2; TOML table [materials.matrix])", prefix="matrix-",
@@ -106,6 +123,19 @@ class SpecimenParameters:
             finite_positive("strain_rate", self.strain_rate)
         if not (math.isfinite(self.ramp_transits) and 0.0 <= self.ramp_transits <= 1000.0):
             raise ParameterError("ramp_transits", self.ramp_transits, "in [0, 1000]")
+        if self.remote_stress is not None:
+            if self.boundary != "exact":
+                raise ParameterError("remote_stress", self.remote_stress, "left out unless --boundary exact")
+            if not (isinstance(self.remote_stress, (int, float)) and math.isfinite(self.remote_stress)
+                    and self.remote_stress != 0.0):
+                raise ParameterError("remote_stress", self.remote_stress, "a finite, non-zero stress (negative: "
+                                     "compression)")
+        if not (math.isfinite(self.relax_tolerance) and 0.0 < self.relax_tolerance < 1.0):
+            raise ParameterError("relax_tolerance", self.relax_tolerance, "in (0, 1)")
+        if not (math.isfinite(self.damping_factor) and 0.0 < self.damping_factor <= 100.0):
+            raise ParameterError("damping_factor", self.damping_factor, "in (0, 100]")
+        if not (math.isfinite(self.hold_transits) and 0.0 < self.hold_transits <= 10000.0):
+            raise ParameterError("hold_transits", self.hold_transits, "in (0, 10000]")
         if not isinstance(self.frames, int) or not 1 <= self.frames <= 10000:
             raise ParameterError("frames", self.frames, "an integer in [1, 10000]")
 
@@ -202,8 +232,28 @@ class SpecimenParameters:
 
     @property
     def end_time(self) -> float:
-        """The end strain is reached then: the ramp costs half its duration [s]."""
+        """Grips: the end strain is reached then (the ramp costs half its duration); exact: the ramp
+        and the hold [s]."""
+        if self.boundary == "exact":
+            return self.ramp_time + self.hold_transits * self.transit_time
         return self.end_strain / self.resolved_strain_rate + 0.5 * self.ramp_time
+
+    @property
+    def resolved_remote_stress(self) -> float:
+        """S of --boundary exact [Pa]."""
+        if self.remote_stress is not None:
+            return self.remote_stress
+        return 0.25 * self.matrix.youngs_modulus * self.matrix.initial_failure_strain
+
+    @property
+    def damping(self) -> float:
+        """Mass-proportional damping [1/s]: 0 unless --relax."""
+        if not self.relax:
+            return 0.0
+        from warpsph.relaxation import critical_damping
+
+        return self.damping_factor * critical_damping(self.edge_length, math.sqrt(self.matrix.shear_modulus /
+                                                                                   self.matrix.density))
 
     @property
     def grip_speed(self) -> float:
@@ -218,6 +268,8 @@ class SpecimenGeometry:
     groups: dict
     removed: int
     """Voxels removed for the pore."""
+    equivalent_radius: float
+    """Radius of the sphere of the pore's (or the inclusion's) voxel volume [m] (0 for a box)."""
 
 
 def build_geometry(params: SpecimenParameters) -> SpecimenGeometry:
@@ -234,14 +286,36 @@ def build_geometry(params: SpecimenParameters) -> SpecimenGeometry:
     positions, inside = lattice[order], inside[order]
     a = AXES.index(params.axis)
     depth = half - np.abs(positions[:, a])  # distance from the nearer loaded face
-    gripped = depth < params.grip_layers * dx
+    held_depth = depth if params.boundary == "grips" else half - np.abs(positions).max(axis=1)  # any face
+    thickness = params.grip_layers * dx
+    gripped = depth < thickness
     inner_grip = (params.grip_layers - 0.5) * dx
-    free_of_damage = depth - inner_grip <= (params.numerics.support_radius + dx) * (1.0 + 1e-6)
+    free_of_damage = held_depth - inner_grip <= (params.numerics.support_radius + dx) * (1.0 + 1e-6)
     groups = {"grip_low": np.flatnonzero(gripped & (positions[:, a] < 0)),
               "grip_high": np.flatnonzero(gripped & (positions[:, a] > 0)),
+              "shell": np.flatnonzero(held_depth < thickness),
               "grip_zone": np.flatnonzero(free_of_damage),
               "matrix": np.flatnonzero(~inside), "inclusion": np.flatnonzero(inside)}
-    return SpecimenGeometry(positions, inside.astype(np.int32), groups, removed)
+    removed_or_included = removed if params.generate == "cavity" else int(inside.sum())
+    radius = (3.0 * removed_or_included * dx**3 / (4.0 * math.pi)) ** (1.0 / 3.0)
+    return SpecimenGeometry(positions, inside.astype(np.int32), groups, removed, radius)
+
+
+def far_field_solution(params: SpecimenParameters, radius: float):
+    """The closed-form field the exact boundary imposes: the sphere of volume-equivalent radius
+    (SOLIDS.md 1.9, point 4) in an infinite matrix under S along the axis (warpsph.elasticity); a
+    plain box takes the uniform uniaxial field (an "inclusion" of the matrix itself, which perturbs
+    nothing)."""
+    from warpsph.elasticity import SphereInMatrix
+
+    m = params.matrix
+    inclusion = params.inclusion if params.generate == "inclusion" else m if params.generate == "box" else None
+    radius = params.spacing if params.generate == "box" else radius
+    return SphereInMatrix(radius=radius, youngs_modulus=m.youngs_modulus,
+                          poisson_ratio=m.poisson_ratio, remote_stress=params.resolved_remote_stress,
+                          axis=AXES.index(params.axis),
+                          inclusion_youngs_modulus=inclusion.youngs_modulus if inclusion else None,
+                          inclusion_poisson_ratio=inclusion.poisson_ratio if inclusion else None)
 
 
 class Response(Recorder):
@@ -255,6 +329,10 @@ class Response(Recorder):
         self.grips = [wp.array(problem.groups[g].astype(np.int32), dtype=wp.int32, device=model.device)
                       for g in ("grip_low", "grip_high")]
         self.grip_members = [problem.groups["grip_low"], problem.groups["grip_high"]]
+        low, high = (float(problem.positions[m, self.axis].mean()) for m in self.grip_members)
+        # rigid grips stretch the length between their innermost layers; held faces follow the
+        # field, so their centroids' distance is the gauge
+        self.gauge = params.gauge_length if params.boundary == "grips" else high - low
         self.reaction = wp.zeros(2, dtype=wp.vec3d, device=model.device)
         self.masses = model.masses.numpy().astype(np.float64)
         self.volumes = self.masses / model.reference_densities.numpy().astype(np.float64)
@@ -274,7 +352,7 @@ class Response(Recorder):
             force = np.zeros(2)
         u = sim.state.displacements.numpy()[:, self.axis].astype(np.float64)
         low, high = (float(u[m].mean()) for m in self.grip_members)
-        gauge, area = self.params.gauge_length, self.params.edge_length**2
+        gauge, area = self.gauge, self.params.edge_length**2
         damage = sim.state.damage.numpy().astype(np.float64)
         kinetic, elastic = energies(self.masses, sim.state, sim.fields, self.volumes)
         self.rows.append((sim.time, (high - low) / gauge, 0.5 * (force[1] - force[0]) / area,
@@ -313,6 +391,36 @@ class Response(Recorder):
         }
 
 
+class FarFieldCheck(Recorder):
+    """run.json's "verification" (--boundary exact): the final SPH stress against the closed form
+    outside the sphere (R >= a + support, clear of the held shell by a support) and, for an
+    inclusion, its mean strain against Eshelby's uniform one (R <= a - support); per unit S."""
+
+    def __init__(self, params: SpecimenParameters, problem: Problem):
+        self.params, self.problem = params, problem
+
+    def finish(self, sim, outcome, record, out_dir) -> None:
+        from warpsph.verification import comparison_masks, interior_strain_errors, stress_errors
+
+        if outcome.status != "completed":
+            return
+        params, geometry = self.params, self.problem.context
+        solution = far_field_solution(params, geometry.equivalent_radius)
+        reference = geometry.positions
+        masks = comparison_masks(reference, geometry.equivalent_radius, params.numerics.support_radius,
+                                 0.5 * params.edge_length, params.grip_layers * params.spacing)
+        stress = sim.fields.stress_pk1.numpy().astype(np.float64)
+        axis = AXES.index(params.axis)
+        equator = masks["outside"] & (np.abs(reference[:, axis]) < params.spacing)
+        out = {"equivalent_radius": geometry.equivalent_radius, "remote_stress": params.resolved_remote_stress,
+               "outside": stress_errors(solution, reference, stress, masks["outside"], axis),
+               "equator": stress_errors(solution, reference, stress, equator, axis) if equator.any() else None}
+        if params.generate == "inclusion" and masks["inside"].any():
+            strain = sim.fields.strain.numpy().astype(np.float64)
+            out["inclusion"] = interior_strain_errors(solution, strain, masks["inside"])
+        record["verification"] = out
+
+
 class Specimen(ScenarioBase):
     name = "specimen"
     summary = "Voxel box in uniaxial tension or compression, with a spherical pore or inclusion (SOLIDS.md)."
@@ -330,17 +438,34 @@ class Specimen(ScenarioBase):
         materials = {"matrix": params.matrix}
         if params.generate == "inclusion":
             materials["inclusion"] = params.inclusion
+        if params.boundary == "exact":
+            solution = far_field_solution(params, geometry.equivalent_radius)
+            conditions = [PrescribedDisplacement("shell", solution.displacement, "xyz", params.ramp_time)]
+        else:
+            conditions = [PrescribedVelocity("grip_low", tuple(low), params.ramp_time),
+                          PrescribedVelocity("grip_high", tuple(high), params.ramp_time)]
+        relaxation = None
+        if params.relax:
+            relaxation = RelaxationRule(params.relax_tolerance, start_time=params.ramp_time,
+                                        check_every=max(1, round(0.05 * params.transit_time / self._dt(params))))
         return Problem(positions=geometry.positions, volumes=np.full(n, params.spacing**3),
                        material_id=geometry.material_id, materials=materials, spacing=params.spacing,
                        numerics=params.numerics, end_time=params.end_time, frames=params.frames,
-                       groups=geometry.groups,
-                       conditions=[PrescribedVelocity("grip_low", tuple(low), params.ramp_time),
-                                   PrescribedVelocity("grip_high", tuple(high), params.ramp_time),
-                                   NoDamage("grip_zone")],
-                       context=geometry)
+                       groups=geometry.groups, conditions=conditions + [NoDamage("grip_zone")],
+                       damping=params.damping, relaxation=relaxation, context=geometry)
+
+    @staticmethod
+    def _dt(params: SpecimenParameters) -> float:
+        fastest = max(m.p_wave_speed for m in (params.matrix, params.inclusion) if m is not None)
+        return params.numerics.courant * params.spacing / fastest
 
     def recorders(self, params, problem, model, sim) -> list:
-        return [Response(params, problem, model, sim)]
+        recorders = [Response(params, problem, model, sim)]
+        if problem.relaxation is not None:
+            recorders.append(RelaxationMonitor(problem.relaxation, model))
+        if params.boundary == "exact":
+            recorders.append(FarFieldCheck(params, problem))
+        return recorders
 
     def describe(self, params: SpecimenParameters, problem: Problem) -> dict:
         geometry = problem.context
@@ -355,11 +480,15 @@ class Specimen(ScenarioBase):
             "strain_rate": params.resolved_strain_rate, "ramp_time": params.ramp_time,
             "transit_time": params.transit_time,
             "damage_free_particles": int(geometry.groups["grip_zone"].size),
+            "equivalent_radius": geometry.equivalent_radius, "damping": params.damping,
+            "remote_stress": params.resolved_remote_stress if params.boundary == "exact" else None,
+            "held_particles": int(geometry.groups["shell" if params.boundary == "exact" else "grip_low"].size
+                                  + (0 if params.boundary == "exact" else geometry.groups["grip_high"].size)),
         }
 
     def notes(self, params: SpecimenParameters) -> list[str]:
         r = params.sphere_radius
-        if r > 0 and 0.5 * params.edge_length < 5.0 * r:
+        if params.boundary == "grips" and r > 0 and 0.5 * params.edge_length < 5.0 * r:
             return [f"the box half-width is {0.5 * params.edge_length / r:.2g} R: the sphere's stress field still "
                     f"reaches the faces (SOLIDS.md 1.9: about 2.5% along the axis at 5 R)"]
         return []

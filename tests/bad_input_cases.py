@@ -93,6 +93,13 @@ SPECIMEN_CASES = [
                                     "--inclusion-poisson-ratio", "0.07", "--inclusion-density", "2650"], None,
      "--inclusion-youngs-modulus must be a finite number > 0 (got -90000000000.0)"),
     ("unknown generator", ["--generate", "sphere"], None, "--generate: invalid choice: 'sphere'"),
+    ("remote stress with grips", ["--remote-stress", "1e5"], None,
+     "--remote-stress must be left out unless --boundary exact (got 100000.0)"),
+    ("zero remote stress", ["--boundary", "exact", "--remote-stress", "0"], None,
+     "--remote-stress must be a finite, non-zero stress"),
+    ("relaxation tolerance of 1", ["--relax", "--relax-tolerance", "1"], None,
+     "--relax-tolerance must be in (0, 1) (got 1.0)"),
+    ("unknown boundary", ["--boundary", "clamped"], None, "--boundary: invalid choice: 'clamped'"),
 ]
 
 SCENARIO_CASES = {"bar": CASES, "specimen": SPECIMEN_CASES}

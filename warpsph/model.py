@@ -115,6 +115,8 @@ class Model:
     """Named particle groups, host index arrays."""
     p_wave_speed: float
     """The fastest P-wave speed of the materials present [m/s], which sets the time step."""
+    damping: float = 0.0
+    """Mass-proportional damping of dynamic relaxation [1/s] (kernels.integration); 0: none."""
 
     @property
     def particle_count(self) -> int:
@@ -158,6 +160,7 @@ class Model:
             rest_volumes=np.asarray(problem.volumes, dtype=np.float64),
             groups={name: np.asarray(members, np.int64) for name, members in problem.groups.items()},
             p_wave_speed=problem.p_wave_speed,
+            damping=problem.damping,
         )
 
     def state(self) -> "State":

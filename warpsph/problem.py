@@ -41,6 +41,11 @@ class Problem:
     speed_limit: float | None = None
     """Particle speed [m/s] above which the run counts as flying apart; None: half the slowest
     material's bar wave speed."""
+    damping: float = 0.0
+    """Mass-proportional damping of dynamic relaxation [1/s]; 0: none (the dynamics as they are)."""
+    relaxation: object = None
+    """A warpsph.relaxation.RelaxationRule: stop once the body is at rest under its load; None: run
+    to end_time."""
     context: object = None
     """What the scenario keeps for its own recorders (the bar's lattice stations, say)."""
 
@@ -91,6 +96,8 @@ class Problem:
             if members.size and (members.min() < 0 or members.max() >= n):
                 raise ParameterError(f"group {name}", (int(members.min()), int(members.max())),
                                      f"indices in [0, {n})")
+        if not (math.isfinite(self.damping) and self.damping >= 0.0):
+            raise ParameterError("damping", self.damping, "a finite number >= 0")
         if not (math.isfinite(self.end_time) and self.end_time > 0):
             raise ParameterError("end_time", self.end_time, "a finite number > 0")
         if self.end_time > self.MAX_STEPS * self.time_step_cfl:

@@ -165,6 +165,8 @@ class EnergyBalance(Recorder):
         return np.array(self.rows)
 
     def finish(self, sim, outcome, record, out_dir) -> None:
+        if sim.converged_at is not None and self.rows[-1][0] != sim.time:
+            self.sample(sim)  # a relaxed run ends between samples: its final state is one
         if out_dir is not None:
             write_csv(Path(out_dir) / self.file, ENERGY_HEADER, list(self.table.T))
 

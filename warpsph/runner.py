@@ -41,6 +41,8 @@ class Simulation:
         self.frame_steps = {round(k * self.steps / frames) for k in range(frames + 1)}
         self.speed_limit = speed_limit
         self.step = 0
+        self.converged_at: int | None = None
+        """The step at which a recorder found the body at rest (dynamic relaxation): the run ends."""
         if restart is None:
             self.solver.initialise(self.state)
             self.initial_neighbour_count = self.solver.fields.neighbour_count.numpy().copy()
@@ -117,7 +119,8 @@ def run(simulation: Simulation, recorders=(), progress: bool = False, checkpoint
     """Advance to the end, or to an instability, or until ``stop_requested()`` turns true (checked
     at each step boundary; the state is then checkpointed to ``checkpoint_path``). Recorders see
     the start (fresh runs), every step, every frame after the guard has passed it, and give their
-    checkpoint arrays; a checkpoint is also written every ``checkpoint_every`` steps."""
+    checkpoint arrays; a checkpoint is also written every ``checkpoint_every`` steps. A recorder
+    that sets ``sim.converged_at`` (warpsph.relaxation) ends the run there, completed."""
     sim, first = simulation, simulation.step
     if first == 0:
         for recorder in recorders:
@@ -131,7 +134,7 @@ def run(simulation: Simulation, recorders=(), progress: bool = False, checkpoint
     status, failure = "completed", None
     start = wallclock.perf_counter()
     try:
-        while sim.step < sim.steps:
+        while sim.step < sim.steps and sim.converged_at is None:
             if stop_requested is not None and stop_requested():
                 save_checkpoint(checkpoint_path, sim, recorders)
                 status = "interrupted"
@@ -156,8 +159,9 @@ def _one_step(sim: Simulation, recorders) -> None:
     for recorder in recorders:
         recorder.after_step(sim)
     n = sim.step
-    if n % CHECK_EVERY_STEPS == 0 or n in sim.frame_steps:
+    last = n in sim.frame_steps or sim.converged_at is not None  # a relaxed run's final state is a frame
+    if n % CHECK_EVERY_STEPS == 0 or last:
         sim.check()
-        if n in sim.frame_steps:
+        if last:
             for recorder in recorders:
                 recorder.frame(sim)

@@ -174,7 +174,7 @@ class Solver:
             wp.launch(integration.integrate_particles, dim=n, device=dev,
                       inputs=[state_in.positions, state_in.displacements, state_in.velocities, fields.acceleration,
                               fields.xsph_velocity, model.reference_positions, model.constraint, model.prescribed,
-                              model.ramp_time, state_in.time + dt, dt],
+                              model.ramp_time, state_in.time + dt, dt, model.damping],
                       outputs=[state_out.positions, state_out.displacements, state_out.velocities])
         state_out.time = state_in.time + dt
         self.evaluate(state_out, state_in.densities, state_in.damage)

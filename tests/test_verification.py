@@ -1,0 +1,55 @@
+"""3D verification against closed-form elasticity (SOLIDS.md 1.1-1.4), short forms for the CPU:
+a pore and an elastic inclusion of 4 spacings in a box of half-width 2.5 radii, loaded by the
+exact displacement of the infinite-body solution on its outer layers (which removes the box's
+finite-size error), brought to rest by dynamic relaxation, compared particle by particle with
+the exact field (warpsph.verification) where a kernel support does not straddle the sphere's
+surface or the held layers. The resolved forms are `warpsph study cavity` and `... inclusion`."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from warpsph.cli import main
+
+BOX = ["--edge-voxels", "20", "--radius-voxels", "4", "--boundary", "exact", "--relax", "--frames", "1",
+       "--device", "cpu", "--quiet"]
+
+
+def run(tmp_path, name, *args) -> dict:
+    out = tmp_path / name
+    assert main(["scenario", "specimen", *BOX, *args, "--out", str(out)]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["relaxation"]["converged"]  # at rest: kinetic below 1e-6 of elastic energy
+    return record
+
+
+@pytest.mark.parametrize("nu", [0.2, 0.3])
+def test_stress_around_a_spherical_pore(tmp_path, nu):
+    """Southwell-Gough: sigma_xx on the equatorial plane falls from K_t S at the surface to S;
+    measured (nu = 0.3) 2.2% of S at most, 1.3% RMS on the equator from r = a + support out, and
+    3.8% RMS over every component elsewhere outside (a = 4 spacings, volume-equivalent radius)."""
+    v = run(tmp_path, f"pore{nu}", "--generate", "cavity", "--matrix-poisson-ratio", str(nu))["verification"]
+    # a 4-spacing pore, the field compared from a + 1.9 dx: a few percent of S
+    assert v["equator"]["axial_max"] < 0.05
+    assert v["outside"]["tensor_rms"] < 0.06
+    # the equator's peak is the concentration, not the far field: it must be seen
+    assert v["equator"]["exact_axial_max"] > 1.15 and abs(v["equator"]["sph_axial_max"] - v["equator"]["exact_axial_max"]) < 0.05
+
+
+@pytest.mark.parametrize("contrast", [3.0, 1.0 / 3.0])
+def test_uniform_strain_inside_an_elastic_inclusion(tmp_path, contrast):
+    """Eshelby: the strain inside is uniform, its volumetric part scaled by (3K + 4mu)/(3K_i + 4mu)
+    and its deviatoric part by 1/(1 + beta(mu_i/mu - 1)); nu = 0.25 on both sides. Measured at
+    a = 4: volumetric 1.0% and 1.8%, deviatoric 3.4% and 0.25% off (3x stiffer, 3x softer)."""
+    e = 5.0e9 * contrast
+    record = run(tmp_path, f"inclusion{contrast:.2f}", "--generate", "inclusion", "--matrix-poisson-ratio", "0.25",
+                 "--inclusion-youngs-modulus", repr(e), "--inclusion-poisson-ratio", "0.25",
+                 "--inclusion-density", "2350")
+    inside = record["verification"]["inclusion"]
+    assert inside["particles"] >= 20  # R <= a - support still holds some particles at a = 4
+    # the issue's 5% (at a >= 8 spacings) already holds at 4
+    assert abs(inside["volumetric_error"]) < 0.05 and inside["deviatoric_error"] < 0.05
+    assert inside["axial_spread"] < 0.05  # uniform: the spread over the interior is small
+    assert record["verification"]["equator"]["axial_max"] < 0.05

@@ -1,0 +1,57 @@
+"""The SPH stress and strain of a relaxed specimen against the closed-form sphere solution.
+
+Compared where the comparison means something (SOLIDS.md 1.9): a particle within a kernel
+support of the sphere's surface carries a kernel average of a field that changes over half a
+radius, and one within a support of the held outer layers sees the boundary's own stencil, so
+both are left out. What remains is compared at each particle's reference position against the
+exact field of :mod:`warpsph.elasticity`, per unit of the remote stress S.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def comparison_masks(reference: np.ndarray, radius: float, support: float, half_edge: float,
+                     shell: float) -> dict[str, np.ndarray]:
+    """Which particles each measure uses: 'outside' (R >= a + support, and deeper than the held
+    shell plus a support from every face) and 'inside' (R <= a - support)."""
+    r = np.linalg.norm(reference, axis=1)
+    depth = half_edge - np.abs(reference).max(axis=1)
+    clear = depth > shell + support
+    return {"outside": (r >= radius + support) & clear, "inside": r <= radius - support}
+
+
+def stress_errors(solution, reference: np.ndarray, stress: np.ndarray, mask: np.ndarray, axis: int) -> dict:
+    """Max and RMS of |sigma_aa(SPH) - sigma_aa(exact)| / S over the masked particles, and of
+    the whole tensor's Frobenius norm, with the count and the largest exact sigma_aa / S there."""
+    s = solution.remote_stress
+    exact = solution.stress(reference[mask])
+    error = (stress[mask] - exact) / s
+    axial = np.abs(error[:, axis, axis])
+    tensor = np.linalg.norm(error.reshape(-1, 9), axis=1)
+    return {"particles": int(mask.sum()), "axial_max": float(axial.max()), "axial_rms": float(np.sqrt(np.mean(axial**2))),
+            "tensor_max": float(tensor.max()), "tensor_rms": float(np.sqrt(np.mean(tensor**2))),
+            "exact_axial_max": float(exact[:, axis, axis].max() / s),
+            "sph_axial_max": float(stress[mask][:, axis, axis].max() / s)}
+
+
+def interior_strain_errors(solution, strain: np.ndarray, mask: np.ndarray) -> dict:
+    """The inclusion's mean strain against Eshelby's uniform one (relative error of its volumetric
+    and deviatoric parts) and the spread of the SPH strain inside (std over |mean|, axial)."""
+    exact = solution.interior_strain()
+    sph = strain[mask]
+    mean = sph.mean(axis=0)
+
+    def parts(e):
+        volumetric = np.trace(e)
+        return volumetric, e - volumetric / 3.0 * np.eye(3)
+
+    v_sph, d_sph = parts(mean)
+    v_exact, d_exact = parts(exact)
+    axis = int(np.argmax(np.abs(np.diag(exact))))
+    return {"particles": int(mask.sum()),
+            "volumetric_error": float((v_sph - v_exact) / v_exact),
+            "deviatoric_error": float(np.linalg.norm(d_sph - d_exact) / np.linalg.norm(d_exact)),
+            "axial_spread": float(sph[:, axis, axis].std() / abs(mean[axis, axis])),
+            "exact_axial": float(exact[axis, axis]), "sph_axial": float(mean[axis, axis])}
