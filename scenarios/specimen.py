@@ -22,14 +22,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import warp as wp
 
 from warpsph.boundary import NoDamage, PrescribedDisplacement, PrescribedVelocity
 from warpsph.model import cell_order
-from warpsph.output import write_csv
 from warpsph.params import Material, Numerics, ParameterError, finite_positive, nested, param
 from warpsph.problem import Problem
-from warpsph.recorders import Recorder, energies
+from warpsph.recorders import Recorder
+from warpsph.response import DamageOnset, UniaxialResponse
 from warpsph.relaxation import RelaxationMonitor, RelaxationRule
 from warpsph.scenario import ScenarioBase
 
@@ -39,10 +38,6 @@ GENERATORS = ("box", "cavity", "inclusion")
 LOADINGS = ("tension", "compression")
 AXES = ("x", "y", "z")
 BOUNDARIES = ("grips", "exact")
-RESPONSE_HEADER = ["t", "applied_strain", "axial_stress", "damaged_volume_fraction", "mean_damage", "kinetic",
-                   "elastic"]
-RESPONSE_SAMPLES = 200
-"""Rows of response.csv per run (each copies the state to the host)."""
 
 
 @dataclass(frozen=True)
@@ -318,77 +313,8 @@ def far_field_solution(params: SpecimenParameters, radius: float):
                           inclusion_poisson_ratio=inclusion.poisson_ratio if inclusion else None)
 
 
-class Response(Recorder):
-    """response.csv: applied nominal strain (the grips' mean axial displacements over the gauge
-    length), mean axial
-    stress (the grips' reaction force over the L^2 cross-section), damaged volume fraction (D > 0)
-    and volume-mean damage, kinetic and elastic energy [J], about RESPONSE_SAMPLES times a run."""
-
-    def __init__(self, params: SpecimenParameters, problem: Problem, model, sim):
-        self.params, self.model, self.axis = params, model, AXES.index(params.axis)
-        self.grips = [wp.array(problem.groups[g].astype(np.int32), dtype=wp.int32, device=model.device)
-                      for g in ("grip_low", "grip_high")]
-        self.grip_members = [problem.groups["grip_low"], problem.groups["grip_high"]]
-        low, high = (float(problem.positions[m, self.axis].mean()) for m in self.grip_members)
-        # rigid grips stretch the length between their innermost layers; held faces follow the
-        # field, so their centroids' distance is the gauge
-        self.gauge = params.gauge_length if params.boundary == "grips" else high - low
-        self.reaction = wp.zeros(2, dtype=wp.vec3d, device=model.device)
-        self.masses = model.masses.numpy().astype(np.float64)
-        self.volumes = self.masses / model.reference_densities.numpy().astype(np.float64)
-        self.every = max(1, sim.steps // RESPONSE_SAMPLES)
-        self.rows: list[tuple] = []
-
-    def sample(self, sim, moving: bool) -> None:
-        from warpsph.kernels.diagnostics import sum_reaction_force
-
-        if moving:
-            for slot, members in enumerate(self.grips):
-                wp.launch(sum_reaction_force, dim=1, device=self.model.device,
-                          inputs=[members, self.model.masses, sim.fields.acceleration, sim.spare.velocities,
-                                  sim.state.velocities, self.model.constraint, sim.dt, slot], outputs=[self.reaction])
-            force = self.reaction.numpy()[:, self.axis]
-        else:
-            force = np.zeros(2)
-        u = sim.state.displacements.numpy()[:, self.axis].astype(np.float64)
-        low, high = (float(u[m].mean()) for m in self.grip_members)
-        gauge, area = self.gauge, self.params.edge_length**2
-        damage = sim.state.damage.numpy().astype(np.float64)
-        kinetic, elastic = energies(self.masses, sim.state, sim.fields, self.volumes)
-        self.rows.append((sim.time, (high - low) / gauge, 0.5 * (force[1] - force[0]) / area,
-                          float(self.volumes[damage > 0].sum() / self.volumes.sum()),
-                          float((self.volumes * damage).sum() / self.volumes.sum()), kinetic, elastic))
-
-    def start(self, sim) -> None:
-        self.sample(sim, moving=False)
-
-    def after_step(self, sim) -> None:
-        if sim.step % self.every == 0 or sim.step == sim.steps:
-            self.sample(sim, moving=True)
-
-    def snapshot(self) -> dict:
-        return {"response": np.array(self.rows, dtype=np.float64).reshape(-1, len(RESPONSE_HEADER))}
-
-    def restore(self, arrays: dict) -> None:
-        self.rows = [tuple(row) for row in np.asarray(arrays["response"])]
-
-    def finish(self, sim, outcome, record, out_dir) -> None:
-        table = np.array(self.rows).reshape(-1, len(RESPONSE_HEADER))
-        if out_dir is not None:
-            write_csv(out_dir / "response.csv", RESPONSE_HEADER, list(table.T))
-        if outcome.status != "completed" or not len(table):
-            return
-        stress = table[:, 2] * (1.0 if self.params.loading == "tension" else -1.0)
-        peak = int(np.argmax(stress))
-        damaged = np.flatnonzero(table[:, 3] > 0)
-        record["response"] = {
-            "peak_stress": float(stress[peak]), "strain_at_peak": float(table[peak, 1]),
-            "final_strain": float(table[-1, 1]), "final_stress": float(table[-1, 2]),
-            "final_damaged_volume_fraction": float(table[-1, 3]),
-            "damage_onset": None if not damaged.size else {"time": float(table[damaged[0], 0]),
-                                                           "applied_strain": float(table[damaged[0], 1]),
-                                                           "axial_stress": float(table[damaged[0], 2])},
-        }
+def geometry_radius(problem: Problem) -> float:
+    return problem.context.equivalent_radius
 
 
 class FarFieldCheck(Recorder):
@@ -400,7 +326,7 @@ class FarFieldCheck(Recorder):
         self.params, self.problem = params, problem
 
     def finish(self, sim, outcome, record, out_dir) -> None:
-        from warpsph.verification import comparison_masks, interior_strain_errors, stress_errors
+        from warpsph.verification import comparison_masks, interior_strain_errors, onset_prediction, stress_errors
 
         if outcome.status != "completed":
             return
@@ -418,6 +344,13 @@ class FarFieldCheck(Recorder):
         if params.generate == "inclusion" and masks["inside"].any():
             strain = sim.fields.strain.numpy().astype(np.float64)
             out["inclusion"] = interior_strain_errors(solution, strain, masks["inside"])
+        onset = record.get("first_damage")
+        if onset and params.matrix.damageable:
+            # the elastic field's equivalent strain there, averaged as the damage kernel averages it
+            out["onset"] = onset_prediction(solution, reference, self.problem.volumes, onset["particles"][0],
+                                            params.numerics.support_radius, params.matrix.youngs_modulus,
+                                            params.matrix.initial_failure_strain)
+            out["onset"]["measured_remote_stress"] = onset["remote_stress"]
         record["verification"] = out
 
 
@@ -455,12 +388,33 @@ class Specimen(ScenarioBase):
                        damping=params.damping, relaxation=relaxation, context=geometry)
 
     @staticmethod
+    def _load_scale(params: SpecimenParameters):
+        """t -> the remote stress the exact boundary imposes then [Pa] (its ramp); None for grips."""
+        if params.boundary != "exact":
+            return None
+        stress, ramp = params.resolved_remote_stress, params.ramp_time
+
+        def load(t: float) -> float:
+            return stress * (0.5 * (1.0 - math.cos(math.pi * t / ramp)) if 0.0 < t < ramp else 1.0 if t > 0 else 0.0)
+
+        return load
+
+    @staticmethod
     def _dt(params: SpecimenParameters) -> float:
         fastest = max(m.p_wave_speed for m in (params.matrix, params.inclusion) if m is not None)
         return params.numerics.courant * params.spacing / fastest
 
     def recorders(self, params, problem, model, sim) -> list:
-        recorders = [Response(params, problem, model, sim)]
+        axis = AXES.index(params.axis)
+        low, high = problem.groups["grip_low"], problem.groups["grip_high"]
+        # rigid grips stretch the length between their innermost layers; held faces follow the
+        # field, so their centroids' distance is the gauge
+        gauge = params.gauge_length if params.boundary == "grips" else \
+            float(problem.positions[high, axis].mean() - problem.positions[low, axis].mean())
+        recorders = [UniaxialResponse(model, sim, low, high, axis, gauge, params.edge_length**2,
+                                      compression=params.loading == "compression"),
+                     DamageOnset(model, problem.positions, geometry_radius(problem), params.numerics.support_radius,
+                                 axis, load_scale=self._load_scale(params))]
         if problem.relaxation is not None:
             recorders.append(RelaxationMonitor(problem.relaxation, model))
         if params.boundary == "exact":

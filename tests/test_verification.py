@@ -53,3 +53,25 @@ def test_uniform_strain_inside_an_elastic_inclusion(tmp_path, contrast):
     assert abs(inside["volumetric_error"]) < 0.05 and inside["deviatoric_error"] < 0.05
     assert inside["axial_spread"] < 0.05  # uniform: the spread over the interior is small
     assert record["verification"]["equator"]["axial_max"] < 0.05
+
+
+def test_damage_starts_on_the_pore_equator_at_the_kernel_averaged_concentration(tmp_path):
+    """A damageable clay matrix (eps_t0 = 3e-4) round a pore of 4 spacings, the exact far field
+    raised slowly (10 transits) to 1.2 MPa: the first damaged particles sit on the equator, next to
+    the surface; damage then grows in the plane normal to the load; and the remote stress at the
+    first damage is where the elastic field's equivalent strain, averaged by the damage kernel over
+    the support, reaches eps_t0. Measured: 1.031 MPa against 0.969 MPa from that average (+6.4%),
+    and against E eps_t0 / 2.005 = 0.748 MPa from the exact surface concentration."""
+    record = run(tmp_path, "onset", "--generate", "cavity", "--remote-stress", "1.2e6", "--ramp-transits", "10",
+                 "--hold-transits", "5")
+    first, support, a = record["first_damage"], record["derived"]["support_radius"], record["derived"]["equivalent_radius"]
+    assert all(d < 1.0 for d in first["off_plane_over_support"])  # on the equator, within one support
+    assert all(r < 1.0 + support / a for r in first["distance_over_radius"])  # next to the surface
+    spread = first["final_spread"]
+    assert spread["particles"] > 2 * len(first["particles"])  # it grew
+    assert spread["rms_along_axis"] < 0.3 * spread["rms_across_axis"]  # as a disc normal to the load
+    onset = record["verification"]["onset"]
+    # the SPH strain near the surface and the slow ramp's residual lag; the surface value
+    # (a 38% gap) would fail this
+    assert onset["measured_remote_stress"] == pytest.approx(onset["predicted_remote_stress"], rel=0.1)
+    assert onset["averaged_concentration"] < onset["point_concentration"] < 2.005  # averaging lowers the peak

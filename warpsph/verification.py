@@ -9,6 +9,8 @@ exact field of :mod:`warpsph.elasticity`, per unit of the remote stress S.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 
@@ -55,3 +57,33 @@ def interior_strain_errors(solution, strain: np.ndarray, mask: np.ndarray) -> di
             "deviatoric_error": float(np.linalg.norm(d_sph - d_exact) / np.linalg.norm(d_exact)),
             "axial_spread": float(sph[:, axis, axis].std() / abs(mean[axis, axis])),
             "exact_axial": float(exact[axis, axis]), "sph_axial": float(mean[axis, axis])}
+
+
+def spline_weight(r: np.ndarray, support: float) -> np.ndarray:
+    """W(r) of eq. (4) in float64 on the host (kernels/spline.py's cubic_spline) [1/m^3]."""
+    q = np.asarray(r, dtype=np.float64) / support
+    w = np.where(q < 0.5, 0.5 - 3 * q**2 + 3 * q**3, np.where(q < 1.0, (1 - q) ** 3, 0.0))
+    return 16.0 / (np.pi * support**3) * w
+
+
+def equivalent_strain(strain: np.ndarray) -> np.ndarray:
+    """Mazars' tensile equivalent strain sqrt(sum of the positive principal strains squared) [-]
+    (kernels/kinematics.py's tensile_equivalent_strain)."""
+    principal = np.linalg.eigvalsh(strain)
+    return np.sqrt(np.sum(np.clip(principal, 0.0, None) ** 2, axis=-1))
+
+
+def onset_prediction(solution, reference: np.ndarray, volumes: np.ndarray, particle: int, support: float,
+                     youngs_modulus: float, initial_failure_strain: float) -> dict:
+    """Where the elastic field says damage starts at ``particle``: its equivalent strain per unit
+    of S/E at the particle itself and averaged by the damage kernel's Shepard-normalised spline
+    over its support (the strain the non-local rule compares with eps_t0), and the remote stress
+    E eps_t0 / k_averaged [Pa] at which that average reaches eps_t0."""
+    unit = replace(solution, remote_stress=1.0)
+    r = np.linalg.norm(reference - reference[particle], axis=1)
+    near = r < support
+    eq = equivalent_strain(unit.strain(reference[near])) * youngs_modulus
+    weight = volumes[near] * spline_weight(r[near], support)
+    averaged = float(np.sum(weight * eq) / np.sum(weight))
+    return {"point_concentration": float(eq[np.argmin(r[near])]), "averaged_concentration": averaged,
+            "predicted_remote_stress": youngs_modulus * initial_failure_strain / averaged}
