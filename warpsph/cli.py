@@ -109,8 +109,11 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--rerun", action="store_true", help="rerun cases that already finished")
     study.add_argument("--formulation", choices=FORMULATIONS, default="ulsph",
                        help="ulsph (the paper's) writes out/study/<name>; tlsph writes out/study/<name>-tlsph")
-    study.add_argument("--size", choices=("paper", "short"), default="paper",
-                       help="paper: the paper's bars; short: 3 x 3 layers, N = 67-134 (the test suite's form)")
+    study.add_argument("--size", choices=("paper", "short", "cpu", "gpu"), default="paper",
+                       help="paper: the paper's bars, and the sphere studies' largest form for the device (a = 4, 8 "
+                       "voxels on the CPU, also 16 on a GPU); short: 3 x 3 layers, N = 67-134, and spheres of a = 4 "
+                       "(the test suite's form); cpu, gpu: the sphere studies' a = 4, 8 and a = 4, 8, 16 on any "
+                       "device (the bars of paper)")
     bench = commands.add_parser("bench", help="time the full step of the bar pipeline, per phase",
                                 formatter_class=fmt)
     bench.add_argument("--device", metavar="DEVICE", default=None,
@@ -370,15 +373,16 @@ def main(argv: list[str] | None = None) -> int:
                 raise UsageError(f"--output cannot be written ({error.strerror or error})")
             return EXIT_OK
         if args.command == "study":
-            from warpsph.study import STUDIES, run_study
+            from warpsph.study import SPECIMEN_STUDIES, STUDIES, run_study
+            from warpsph.study_spheres import run_sphere_study
 
             device = resolve_device(args.device)
             names = list(STUDIES) if args.name == "all" else [args.name]
             try:
                 for name in names:
-                    run_study(name, args.out, device, rerun=args.rerun, jobs=args.jobs,
-                              log=lambda msg: print(msg, file=sys.stderr), size=args.size,
-                              formulation=args.formulation)
+                    runner = run_sphere_study if name in SPECIMEN_STUDIES else run_study
+                    runner(name, args.out, device, rerun=args.rerun, jobs=args.jobs,
+                           log=lambda msg: print(msg, file=sys.stderr), size=args.size, formulation=args.formulation)
             except RuntimeError as error:
                 print(f"warpsph: error: {error}", file=sys.stderr)
                 return EXIT_UNSTABLE

@@ -1,6 +1,7 @@
 """The paper's studies (Figs. 4, 5, 6) as sets of bar runs, their summaries and figures.
 
-A study is a list of :class:`Case` objects, each one ``warpsph scenario bar`` run with its own
+A study is a list of :class:`Case` objects, each one ``warpsph scenario bar`` run (or, for the
+sphere studies of :mod:`warpsph.study_spheres`, ``warpsph scenario specimen``) with its own
 output directory under ``out/study/<study>/<case>/``. Cases run as separate processes: as many
 at once as there are CPU cores on the CPU device (Warp's CPU backend uses one thread per
 process), one after another on a GPU. A case whose directory already holds a completed run with
@@ -34,13 +35,17 @@ STUDY_FRAMES = 10
 
 @dataclass
 class Case:
-    """One bar run of a study."""
+    """One run of a study: a bar, unless another scenario is named."""
 
     name: str
     args: list[str]
-    """Flags of ``warpsph scenario bar`` (without --out, --device, --frames, --quiet)."""
+    """Flags of ``warpsph scenario <scenario>`` (without --out, --device, --frames, --quiet)."""
     labels: dict = field(default_factory=dict)
     """What distinguishes the case in tables and legends (N, convention, h, model, ...)."""
+    scenario: str = "bar"
+    """The scenario the case runs (case.json names it unless it is the bar)."""
+    frames: int = STUDY_FRAMES
+    """VTU frames after t = 0 (a large specimen needs only its final state)."""
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,8 @@ SIZES = {
     "short": StudySize(bars=(67, 101, 134), h_bar=101, h_values=(4e-3, 6e-3, 8e-3), fixed_h=6e-3,
                        control_ratio=2.0, extra=("--layers", "3")),
 }
+SIZES["cpu"] = SIZES["gpu"] = SIZES["paper"]
+"""The sphere studies' sizes depend on the device (warpsph.study_spheres); the bars' do not."""
 
 
 def study_cases(name: str, size: str = "paper", formulation: str = "ulsph") -> list[Case]:
@@ -147,32 +154,46 @@ STUDIES = {
     "ablation": "what sets the width: local damage, eq. (8c)'s energy average (with and without eq. 8b), no "
                 "viscosity, no hourglass control, at h = 2.5 mm, N = 101/151/201, both supports; fixed-h/dx controls",
     "table1": "Table 1's literal 7 m/s load: an elastic bar",
+    "cavity": "SOLIDS.md 1.1: a spherical pore (nu = 0.2, 0.3) under the exact far field, a = 4, 8 voxels (16 on a "
+              "GPU), and between velocity-driven grips in boxes of half-width 2.5, 4, 5 radii",
+    "inclusion": "SOLIDS.md 1.4: an elastic sphere 3x stiffer and 3x softer than the matrix, the inclusion's "
+                 "mean strain against Eshelby's, a = 4, 8 voxels (16 on a GPU)",
 }
+SPECIMEN_STUDIES = ("cavity", "inclusion")
+"""Studies of specimen runs (warpsph.study_spheres runs them); the others are bar studies."""
+BAR_STUDIES = tuple(name for name in STUDIES if name not in SPECIMEN_STUDIES)
 
 
 EXIT_UNSTABLE = 3
 """The exit code of a bar run that went unstable (warpsph.cli)."""
 
 
-def _completed(case_dir: Path, args: list[str], unstable_is_a_result: bool = False) -> bool:
-    """A finished run of these arguments: completed, or, where an unstable run is a result (an
-    ablation's variant), recorded as unstable."""
+def _completed(case_dir: Path, args: list[str], unstable_is_a_result: bool = False, scenario: str = "bar") -> bool:
+    """A finished run of these arguments (of this scenario): completed, or, where an unstable
+    run is a result (an ablation's variant), recorded as unstable."""
     try:
         record = json.loads((case_dir / "run.json").read_text())
         stored = json.loads((case_dir / "case.json").read_text())
     except (OSError, ValueError):
         return False
     finished = ("completed", "unstable") if unstable_is_a_result else ("completed",)
-    return record.get("status") in finished and stored.get("args") == args
+    return (record.get("status") in finished and stored.get("args") == args
+            and stored.get("scenario", "bar") == scenario)
 
 
-def _same_run_elsewhere(directory: Path, args: list[str]) -> Path | None:
+def _same_run_elsewhere(directory: Path, args: list[str], scenario: str = "bar") -> Path | None:
     """A completed case of another study under the same root with exactly these arguments (the
     mesh study's bars are the ablation's defaults); an unstable one is never copied."""
     for stored in sorted(directory.parent.glob("*/*/case.json")):
-        if stored.parent.parent != directory and _completed(stored.parent, args):
+        if stored.parent.parent != directory and _completed(stored.parent, args, scenario=scenario):
             return stored.parent
     return None
+
+
+def _case_record(case: Case, args: list[str]) -> dict:
+    """case.json: the bar's as it always was; another scenario's also names it."""
+    record = {"name": case.name, "args": args, "labels": case.labels}
+    return record if case.scenario == "bar" else {**record, "scenario": case.scenario}
 
 
 def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Case, str]:
@@ -180,26 +201,27 @@ def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Cas
     another study's identical run (a run is bit for bit determined by its arguments and device);
     returns (case, 'ran'|'reused'|'copied from ...'|'unstable'|error text)."""
     case_dir = directory / case.name
-    args = case.args + ["--device", device, "--frames", str(STUDY_FRAMES)]
-    if not rerun and _completed(case_dir, args, unstable_is_a_result=case.labels.get("variant") is not None):
+    args = case.args + ["--device", device, "--frames", str(case.frames)]
+    if not rerun and _completed(case_dir, args, unstable_is_a_result=case.labels.get("variant") is not None,
+                                scenario=case.scenario):
         return case, "reused"
-    source = None if rerun else _same_run_elsewhere(directory, args)
+    source = None if rerun else _same_run_elsewhere(directory, args, case.scenario)
     if source is not None:
         shutil.rmtree(case_dir, ignore_errors=True)
         shutil.copytree(source, case_dir)
-        write_json(case_dir / "case.json", {"name": case.name, "args": args, "labels": case.labels})
+        write_json(case_dir / "case.json", _case_record(case, args))
         return case, f"copied from {source.parent.name}/{source.name}"
-    command = [sys.executable, "-m", "warpsph", "scenario", "bar", *args, "--out", str(case_dir), "--quiet",
+    command = [sys.executable, "-m", "warpsph", "scenario", case.scenario, *args, "--out", str(case_dir), "--quiet",
                "--overwrite"]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     done = subprocess.run(command, capture_output=True, text=True, env=env)
     if done.returncode == EXIT_UNSTABLE and case.labels.get("variant") is not None:
         # an ablation that makes the bar unstable is a finding, not a failure of the study
-        write_json(case_dir / "case.json", {"name": case.name, "args": args, "labels": case.labels})
+        write_json(case_dir / "case.json", _case_record(case, args))
         return case, "unstable"
     if done.returncode != 0:
         return case, f"failed (exit {done.returncode}): {done.stderr.strip().splitlines()[-1:] or ''}"
-    write_json(case_dir / "case.json", {"name": case.name, "args": args, "labels": case.labels})
+    write_json(case_dir / "case.json", _case_record(case, args))
     return case, "ran"
 
 
@@ -214,13 +236,15 @@ def estimated_cost(case: Case) -> float:
     return particles * setup.steps * (setup.numerics.support_radius / setup.spacing) ** 3
 
 
-def run_cases(cases: list[Case], directory: Path, device: str, rerun: bool, jobs: int | None, log) -> list[str]:
-    """Run cases in parallel processes on the CPU, one at a time on a GPU; returns failures."""
+def run_cases(cases: list[Case], directory: Path, device: str, rerun: bool, jobs: int | None, log,
+              cost=estimated_cost) -> list[str]:
+    """Run cases in parallel processes on the CPU, one at a time on a GPU, the costliest first
+    (``cost(case)``, by default the bar's estimate); returns failures."""
     directory.mkdir(parents=True, exist_ok=True)
     # a GPU runs one case at a time unless told otherwise: the paper's bars are small for a GPU,
     # so a few at once can share it (--jobs)
     workers = (jobs or 1) if device.startswith("cuda") else (jobs or os.cpu_count() or 1)
-    cases = sorted(cases, key=estimated_cost, reverse=True)
+    cases = sorted(cases, key=cost, reverse=True)
     failures = []
     with ThreadPoolExecutor(max_workers=workers) as pool:
         futures = [pool.submit(run_case, case, directory, device, rerun) for case in cases]
