@@ -143,12 +143,14 @@ def update_damage_and_stress(
     # outputs
     nonlocal_strain: wp.array(dtype=wp.float32),
     new_damage: wp.array(dtype=wp.float32),
+    remaining_stiffness: wp.array(dtype=wp.float32),
     stress_pk1: wp.array(dtype=wp.mat33),
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
 ):
     """Non-local strain eps_bar_i [-] by ``nonlocal_average`` (module docstring; the default
     ``sum_j V_j eps_j W_ij / S_i``), D_i = max(D_i_old, D(eps_bar_i)) with i's own material law,
+    its remaining stiffness E(D_i)/E0_i of eq. (9) (what the momentum pass scales its pair terms by),
     the first Piola-Kirchhoff stress P_i (the paper's measure), Cauchy sigma_i = P F^T / J [Pa],
     and the per-particle factor of the variational momentum form [Pa]: sigma_i L_i
     (updated-Lagrangian: current configuration) or P_i L_i (total-Lagrangian: reference).
@@ -163,11 +165,12 @@ def update_damage_and_stress(
     """
     i = wp.tid()
     x_i = positions[i]
-    material_i = materials[material_id[i]]
+    id_i = material_id[i]
     mode = nonlocal_average
-    beta_i = pcw_beta(material_i)
+    # scalars, not the material's row, live through the loop (registers on a GPU)
+    beta_i = pcw_beta(materials[id_i])
     average = equivalent_strain[i]
-    if mode != NONLOCAL_NONE and material_i.damage_model != DAMAGE_NONE:
+    if mode != NONLOCAL_NONE and materials[id_i].damage_model != DAMAGE_NONE:
         average = wp.float32(0.0)
         damageable_weight = wp.float32(0.0)
         excluded = int(0)
@@ -212,6 +215,7 @@ def update_damage_and_stress(
             # eq. (11) at equality, i's own D in (1 + beta D)^2: the strain whose Y is Y_bar_i
             average = (1.0 + beta_i * old_damage[i]) * wp.sqrt(average)
 
+    material_i = materials[id_i]
     d = old_damage[i]
     if damage_allowed[i] != 0:
         d = wp.max(d, damage_from_strain(average, material_i))
@@ -220,6 +224,7 @@ def update_damage_and_stress(
     f = deformation_gradient[i]
     nonlocal_strain[i] = average
     new_damage[i] = d
+    remaining_stiffness[i] = stiffness_ratio(d, material_i)
     sigma = p * wp.transpose(f) / wp.determinant(f)
     stress_pk1[i] = p
     stress_cauchy[i] = sigma

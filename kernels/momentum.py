@@ -53,7 +53,7 @@ round back to it: a one-material body is bit for bit what it was before the tabl
 
 import warp as wp
 
-from warpsph.kernels.damage import MaterialParams, stiffness_ratio
+from warpsph.kernels.damage import MaterialParams
 from warpsph.kernels.neighbours import Neighbours
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
 
@@ -76,40 +76,34 @@ class MomentumParams:
     """Linear artificial-viscosity coefficient alpha [-]; 0 switches it off."""
     hourglass_coefficient: wp.float32
     """Hourglass-control strength gamma [-]; 0 switches it off."""
+    wave_speed: wp.float32
+    """P-wave speed of the table's first material [m/s]: a one-material body's c, uniform."""
+    youngs_modulus: wp.float32
+    """E0 of the table's first material [Pa]: a one-material body's hourglass modulus, uniform."""
 
 
 @wp.func
-def pair_constants(material_i: MaterialParams, material_j: MaterialParams, same_material: wp.bool):
-    """(c_ij [m/s], E_ij [Pa]) of a pair: the viscosity's wave speed and the hourglass modulus
-    (module docstring); one material's own values where both sides are that material."""
-    constants = wp.vec2(material_i.wave_speed, material_i.youngs_modulus)
-    if not same_material:
-        e_i = material_i.youngs_modulus
-        e_j = material_j.youngs_modulus
-        constants = wp.vec2(0.5 * (material_i.wave_speed + material_j.wave_speed), 2.0 * e_i * e_j / (e_i + e_j))
-    return constants
-
-
-@wp.func
-def pair_material(
+def pair_constants(
     material_id_i: wp.int32,
-    material_i: MaterialParams,
-    stiffness_i: wp.float32,
     j: wp.int32,
-    damage_j: wp.float32,
     material_id: wp.array(dtype=wp.int32),
     materials: wp.array(dtype=MaterialParams),
+    momentum: MomentumParams,
 ):
-    """(the pair's remaining stiffness min(E(D_i)/E0_i, E(D_j)/E0_j), c_ij [m/s], E_ij [Pa]) for
-    particle i and neighbour j; a one-material table skips the per-neighbour row load."""
-    material_j = material_i
-    same_material = True
+    """(c_ij [m/s], E_ij [Pa]) of particle i and neighbour j: the viscosity's wave speed and the
+    hourglass modulus (module docstring); i's own values where j is of i's material. A
+    one-material table's values are the uniform ones of ``momentum``: no row is loaded, and no
+    per-particle value lives in a register through the loop."""
+    constants = wp.vec2(momentum.wave_speed, momentum.youngs_modulus)
     if materials.shape[0] > 1:
         material_id_j = material_id[j]
-        material_j = materials[material_id_j]
-        same_material = material_id_j == material_id_i
-    constants = pair_constants(material_i, material_j, same_material)
-    return wp.vec3(wp.min(stiffness_i, stiffness_ratio(damage_j, material_j)), constants[0], constants[1])
+        c_i = materials[material_id_i].wave_speed
+        e_i = materials[material_id_i].youngs_modulus
+        constants = wp.vec2(c_i, e_i)
+        if material_id_j != material_id_i:
+            e_j = materials[material_id_j].youngs_modulus
+            constants = wp.vec2(0.5 * (c_i + materials[material_id_j].wave_speed), 2.0 * e_i * e_j / (e_i + e_j))
+    return constants
 
 
 @wp.func
@@ -163,7 +157,7 @@ def compute_acceleration(
     deformation_gradient: wp.array(dtype=wp.mat33),
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
-    damage: wp.array(dtype=wp.float32),
+    remaining_stiffness: wp.array(dtype=wp.float32),
     material_id: wp.array(dtype=wp.int32),
     kernel: KernelParams,
     materials: wp.array(dtype=MaterialParams),
@@ -187,8 +181,7 @@ def compute_acceleration(
     rho_i = densities[i]
     stress_correction_i = stress_correction[i]
     material_id_i = material_id[i]
-    material_i = materials[material_id_i]
-    stiffness_i = stiffness_ratio(damage[i], material_i)
+    stiffness_i = remaining_stiffness[i]
     h = kernel.support_radius
     self_weight = cubic_spline(0.0, kernel)
     neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
@@ -213,9 +206,8 @@ def compute_acceleration(
             m_j = masses[j]
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
-            pair = pair_material(material_id_i, material_i, stiffness_i, j, damage[j], material_id, materials)
-            intact = pair[0]
-            constants = wp.vec2(pair[1], pair[2])
+            intact = wp.min(stiffness_i, remaining_stiffness[j])
+            constants = pair_constants(material_id_i, j, material_id, materials, momentum)
             # (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle
             total += (m_j / (rho_j * rho_i)) * ((stress_correction_i + stress_correction[j]) * grad_w)
             share_sum = neighbour_share_i + shepard_sum[j] - m_j / rho_j * self_weight
@@ -240,7 +232,7 @@ def compute_acceleration_collocated(
     deformation_gradient: wp.array(dtype=wp.mat33),
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
-    damage: wp.array(dtype=wp.float32),
+    remaining_stiffness: wp.array(dtype=wp.float32),
     material_id: wp.array(dtype=wp.int32),
     kernel: KernelParams,
     materials: wp.array(dtype=MaterialParams),
@@ -260,8 +252,7 @@ def compute_acceleration_collocated(
     sigma_i = stress_cauchy[i]
     l_i = correction[i]
     material_id_i = material_id[i]
-    material_i = materials[material_id_i]
-    stiffness_i = stiffness_ratio(damage[i], material_i)
+    stiffness_i = remaining_stiffness[i]
     h = kernel.support_radius
     self_weight = cubic_spline(0.0, kernel)
     neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
@@ -287,9 +278,8 @@ def compute_acceleration_collocated(
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
             corrected = l_i * grad_w
-            pair = pair_material(material_id_i, material_i, stiffness_i, j, damage[j], material_id, materials)
-            intact = pair[0]
-            constants = wp.vec2(pair[1], pair[2])
+            intact = wp.min(stiffness_i, remaining_stiffness[j])
+            constants = pair_constants(material_id_i, j, material_id, materials, momentum)
             if momentum.form == MOMENTUM_DIFFERENCE:
                 total += (m_j / (rho_j * rho_i)) * ((stress_cauchy[j] - sigma_i) * corrected)
             else:

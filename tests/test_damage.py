@@ -87,8 +87,8 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
     n = x.shape[0]
     search, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
     outputs = [wp.zeros(n, dtype=wp.float32, device=device), wp.zeros(n, dtype=wp.float32, device=device),
-               wp.zeros(n, dtype=wp.mat33, device=device), wp.zeros(n, dtype=wp.mat33, device=device),
-               wp.zeros(n, dtype=wp.mat33, device=device)]
+               wp.zeros(n, dtype=wp.float32, device=device), wp.zeros(n, dtype=wp.mat33, device=device),
+               wp.zeros(n, dtype=wp.mat33, device=device), wp.zeros(n, dtype=wp.mat33, device=device)]
 
     def arr(a, dtype):
         return wp.array(np.asarray(a, np.float32 if dtype != wp.int32 else np.int32), dtype=dtype, device=device)
@@ -104,8 +104,10 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
                       correction, kernel_params(SUPPORT), materials,
                       nonlocal_code(Numerics(nonlocal_average=nonlocal_average)), 0],
               outputs=outputs)
-    return [o.numpy().astype(np.float64) for o in outputs[:4]] + [outputs[4].numpy().astype(np.float64),
-                                                                   correction.numpy().astype(np.float64)], SPACING, SUPPORT
+    host = [o.numpy().astype(np.float64) for o in outputs]
+    # non-local strain, D, P, sigma, sigma L, L, and the remaining stiffness E(D)/E0 last
+    return [host[0], host[1], host[3], host[4], host[5], correction.numpy().astype(np.float64), host[2]], \
+        SPACING, SUPPORT
 
 
 def _random_damage_inputs(rng, n, damaged_fraction=0.5):
@@ -130,8 +132,8 @@ def test_damage_pass_against_float64_reference(device, rng):
     x = jittered_lattice(rng, spacing=1.0e-3)
     n = x.shape[0]
     equivalent, strain, deformation, old, allowed = _random_damage_inputs(rng, n, damaged_fraction=0.3)
-    (average, new, pk1, cauchy, stress_correction, correction), spacing, support = launch_damage_pass(device, x, equivalent, strain, deformation,
-                                                                       old, allowed, material, "1")
+    (average, new, pk1, cauchy, stress_correction, correction, remaining), spacing, support = launch_damage_pass(
+        device, x, equivalent, strain, deformation, old, allowed, material, "1")
     _, _, _, w, _ = pair_geometry(x, support)
     volumes = np.full(n, spacing**3)
     ref_average = (w * volumes * equivalent[None, :]).sum(1) / (w * volumes).sum(1)
@@ -144,6 +146,7 @@ def test_damage_pass_against_float64_reference(device, rng):
     lam, mu = material.lame_lambda, material.shear_modulus
     elastic = lam * np.trace(strain, axis1=1, axis2=2)[:, None, None] * np.eye(3) + 2 * mu * strain
     ref_pk1 = (1 - new)[:, None, None] * elastic  # model 1: E(D)/E0 = 1 - D
+    np.testing.assert_allclose(remaining, 1 - new, atol=1e-7)  # the momentum pass's scaling, float32
     np.testing.assert_allclose(pk1, ref_pk1, rtol=0, atol=2e-6 * np.abs(elastic).max())  # float32
     ref_cauchy = np.einsum("iab,icb->iac", pk1, deformation) / np.linalg.det(deformation)[:, None, None]
     np.testing.assert_allclose(cauchy, ref_cauchy, rtol=0, atol=2e-6 * np.abs(elastic).max())  # float32

@@ -20,6 +20,15 @@ from warpsph.params import Material
 FORMS = {"difference": 0, "symmetric": 1, "variational": 2}
 
 
+def stiffness_input(damage, damage_model="1", table=None, material_id=None):
+    """E(D)/E0 per particle (eq. 9), the damage pass's output the momentum pass reads [-]."""
+    rows = table if table is not None else [replace(Material(), damage_model=damage_model)]
+    ids = np.zeros(len(damage), int) if material_id is None else np.asarray(material_id)
+    beta = np.array([m.critical_failure_strain / m.initial_failure_strain - 1.0 if m.damage_model == "2" else 0.0
+                     for m in rows])[ids]
+    return (1.0 - damage) / (1.0 + beta * damage)
+
+
 def material_table(device, n, damage_model="1", table=None, material_id=None):
     """(material_id, materials) device arrays: one Table 1 material with this damage law (its
     P-wave speed is 6758.5 m/s, its E0 70.8 GPa), or the list ``table`` indexed by material_id."""
@@ -38,6 +47,7 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
     params.form = FORMS[form]
     params.viscosity_alpha = viscosity
     params.hourglass_coefficient = hourglass
+    params.wave_speed, params.youngs_modulus = Material().p_wave_speed, Material().youngs_modulus  # the table's row
     material_id, materials = material_table(device, n)
 
     def vec(a):
@@ -54,7 +64,8 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
                       shepard,
                       mat(np.broadcast_to(np.eye(3), (n, 3, 3)) if deformation is None else deformation), mat(stress),
                       mat(np.einsum("iab,ibc->iac", np.asarray(stress, np.float64), correction.numpy())),
-                      wp.array(np.zeros(n) if damage is None else damage, dtype=wp.float32, device=device),
+                      wp.array(stiffness_input(np.zeros(n) if damage is None else damage), dtype=wp.float32,
+                               device=device),
                       material_id, kernel_params(SUPPORT), materials, params],
               outputs=[out])
     return out.numpy().astype(np.float64), masses.numpy().astype(np.float64)
@@ -187,6 +198,8 @@ def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, 
     params.form = FORMS["variational"]
     params.viscosity_alpha = viscosity
     params.hourglass_coefficient = hourglass
+    first = table[0] if table is not None else Material()
+    params.wave_speed, params.youngs_modulus = first.p_wave_speed, first.youngs_modulus  # the table's first row
     ids, materials = material_table(device, n, damage_model, table, material_id)
     positions = vec(x)
     search = NeighbourSearch(positions, SUPPORT)
@@ -198,7 +211,8 @@ def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, 
                       vec(np.zeros((n, 3)) if velocities is None else velocities), scalar(masses), scalar(densities),
                       mat(identity), scalar(np.ones(n) if shepard is None else shepard),
                       mat(identity if deformation is None else deformation), mat(zero), mat(zero),
-                      scalar(np.zeros(n) if damage is None else damage),
+                      scalar(stiffness_input(np.zeros(n) if damage is None else damage, damage_model, table,
+                                             material_id)),
                       ids, kernel_params(SUPPORT), materials, params],
               outputs=[out])
     return out.numpy().astype(np.float64)

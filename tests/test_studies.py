@@ -188,3 +188,52 @@ def test_an_unstable_ablation_case_is_a_row_not_a_crash(studies, tmp_path):
     rows = summarise(cases, directory)
     assert rows[0]["status"] == "unstable" and "width_half_peak" not in rows[0]
     assert len(study_figures("ablation", cases, directory)) > 0
+
+
+def test_cavity_study_short_form(studies, tmp_path):
+    """warpsph study cavity --size short (`study all` ran it already: its cases are reused): a
+    pore of 4 voxels under the exact far field and between grips in a box of half-width 2.5
+    radii; summary.csv holds the measures of the runs, the grips' errors (recomputed from the
+    final frame) come from the same code as run.json's, the figures are real PNGs, and the
+    report gains the sphere section with its figures."""
+    import matplotlib.image
+
+    from warpsph.report import write_report
+    from warpsph.study_spheres import load_sphere_run, measure_case, sphere_cases, stress_checks
+
+    assert main(["study", "cavity", "--size", "short", "--device", "cpu", "--out", str(studies)]) == 0
+    directory = studies / "cavity"
+    cases = sphere_cases("cavity", "short")
+    assert [c.name for c in cases] == ["a4_nu0.3_exact", "a4_nu0.3_grips_w2.5"]
+    assert json.loads((directory / cases[0].name / "case.json").read_text())["scenario"] == "specimen"
+    lines = (directory / "summary.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:3] == ["case", "boundary", "status"] and len(lines) == 3
+    rows = {cells[0]: dict(zip(header, cells)) for cells in (line.split(",") for line in lines[1:])}
+    exact, grips = (measure_case(directory / c.name) for c in cases)
+    for key in ("equator_axial_max", "outside_tensor_rms", "band_sph_peak", "remote_stress"):
+        np.testing.assert_allclose(float(rows[cases[0].name][key]), exact[key], rtol=1e-5)  # written with %.6g
+        np.testing.assert_allclose(float(rows[cases[1].name][key]), grips[key], rtol=1e-5)
+    # the frame-based measure (the grips') reproduces run.json's verification of the exact case
+    run = load_sphere_run(directory / cases[0].name)
+    again = stress_checks(run, run.record["verification"]["remote_stress"])
+    for where in ("equator", "outside"):
+        for key in ("particles", "axial_max", "axial_rms", "tensor_rms"):
+            # the VTU holds the float32 stress the recorder read
+            np.testing.assert_allclose(again[where][key], run.record["verification"][where][key], rtol=1e-5)
+    assert exact["converged"] == 1.0 and exact["equator_axial_max"] < 0.05  # measured 2.2% at a = 4
+    assert exact["band_sph_peak"] > 1.5  # the concentration is seen next to the surface (exact 2.05 on it)
+    # a 2.5-radius box between grips misses the far field the exact boundary supplies
+    assert grips["equator_axial_max"] > 2 * exact["equator_axial_max"]
+    for png in ("cavity_nu0.3_profiles.png", "cavity_grips_profiles.png"):
+        image = matplotlib.image.imread(directory / png)
+        assert image.shape[0] > 300 and image.shape[1] > 800 and image.std() > 0.05  # 72 dpi, not blank
+    inclusion = (studies / "inclusion" / "summary.csv").read_text().splitlines()
+    assert len(inclusion) == 3 and (studies / "inclusion" / "inclusion_strain_profiles.png").is_file()
+    output = tmp_path / "validation.md"
+    assert main(["report", "--studies", str(studies), "--output", str(output)]) == 0
+    text = output.read_text()
+    assert "## Spheres in a matrix" in text and "### An elastic sphere" in text
+    assert f"| a4_nu0.3_exact | 4 ({exact['radius_voxels']:.3f}) | 0.3 |" in text
+    for png in ("cavity_nu0.3_profiles.png", "cavity_grips_profiles.png", "inclusion_strain_profiles.png"):
+        assert f"](validation/{png})" in text and (tmp_path / "validation" / png).is_file()

@@ -144,8 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="CPU: leave subnormal-float arithmetic on, to measure what flushing them buys")
     report = commands.add_parser("report", help="regenerate docs/validation.md (from finished studies) or "
                                  "docs/benchmarks.md (from bench JSON files)", formatter_class=fmt)
-    report.add_argument("what", nargs="?", choices=("validation", "benchmarks"), default="validation",
-                        help="which report")
+    report.add_argument("what", nargs="?", choices=("validation", "benchmarks", "spheres"), default="validation",
+                        help="which report (spheres: the sphere studies' section of validation.md on its own, "
+                        "docs/validation_spheres.md)")
     report.add_argument("--studies", type=Path, default=Path("out/study"), help="studies' root directory")
     report.add_argument("--results", type=Path, default=Path("docs/results"), help="bench JSON directory")
     report.add_argument("--output", type=Path, default=None,
@@ -417,9 +418,13 @@ def main(argv: list[str] | None = None) -> int:
                 print(output)
                 return EXIT_OK
             from warpsph.report import write_report
+            from warpsph.report_spheres import write_spheres_report
 
             try:
-                print(write_report(args.studies, args.output or Path("docs/validation.md")))
+                if args.what == "spheres":
+                    print(write_spheres_report(args.studies, args.output or Path("docs/validation_spheres.md")))
+                else:
+                    print(write_report(args.studies, args.output or Path("docs/validation.md")))
             except FileNotFoundError as error:
                 raise UsageError(str(error))
             return EXIT_OK

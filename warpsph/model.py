@@ -64,11 +64,14 @@ def material_params(material: Material) -> MaterialParams:
     return params
 
 
-def momentum_params(numerics: Numerics) -> MomentumParams:
+def momentum_params(numerics: Numerics, first_material: Material) -> MomentumParams:
+    """The momentum pass's constants; a one-material table's c and E0 ride along as uniforms."""
     params = MomentumParams()
     params.form = _MOMENTUM_CODES[numerics.momentum_form]
     params.viscosity_alpha = numerics.viscosity_alpha
     params.hourglass_coefficient = numerics.hourglass
+    params.wave_speed = first_material.p_wave_speed
+    params.youngs_modulus = first_material.youngs_modulus
     return params
 
 
@@ -156,7 +159,7 @@ class Model:
             constraints=constraints,
             numerics=problem.numerics,
             kernel=kernel_params(problem.numerics.support_radius),
-            momentum_constants=momentum_params(problem.numerics),
+            momentum_constants=momentum_params(problem.numerics, table[0]),
             rest_volumes=np.asarray(problem.volumes, dtype=np.float64),
             groups={name: np.asarray(members, np.int64) for name, members in problem.groups.items()},
             p_wave_speed=problem.p_wave_speed,
@@ -219,6 +222,8 @@ class Fields:
         """First Piola-Kirchhoff stress P [Pa] (the paper's plotted stress)."""
         self.stress_cauchy = zeros(wp.mat33)
         """Cauchy stress sigma [Pa], used in the momentum balance."""
+        self.remaining_stiffness = zeros(wp.float32)
+        """E(D)/E0 of eq. (9) [-], which scales the momentum pass's viscous and hourglass pair terms."""
         self.stress_correction = zeros(wp.mat33)
         """sigma L [Pa], the per-particle factor of the variational momentum form."""
         self.local_stress_pk1 = None

@@ -17,7 +17,8 @@ import numpy as np
 from warpsph.analysis import (PAPER_PEAK_DAMAGE, WIDTH_FRACTION, compare_models, damage_summary, linear_fit, load_run,
                               measure, relative_spread)
 from warpsph.report_ablation import ablation_section, peak_flag, peaks_cell
-from warpsph.study import STUDIES, study_cases, time_matched_cases
+from warpsph.report_spheres import has_sphere_studies, spheres_section
+from warpsph.study import BAR_STUDIES, study_cases, time_matched_cases
 
 MESH_TOLERANCE = 0.15
 """The issue's bound: widths at fixed h within 15% of their mean."""
@@ -350,7 +351,7 @@ def _table1_section(studies: Path) -> list[str]:
 
 def write_report(studies: Path, output: Path) -> Path:
     studies, output = Path(studies), Path(output)
-    missing = [n for n in STUDIES if not (studies / n / "study.json").is_file()]
+    missing = [n for n in BAR_STUDIES if not (studies / n / "study.json").is_file()]
     if missing:
         raise FileNotFoundError(f"no finished study {missing[0]!r} under {studies}: run 'warpsph study all' first")
     target = output.parent / "validation"
@@ -374,6 +375,8 @@ def write_report(studies: Path, output: Path) -> Path:
         lines += ablation_section(studies, _run_device(studies, "ablation"), _figures(studies, "ablation", target),
                                   figdir)
     lines += _formulations_section(studies, figdir, target)
+    if has_sphere_studies(studies):  # absent: the bar studies' report as it was
+        lines += spheres_section(studies, figdir, target)
     notes = output.parent / "validation_notes.md"  # the hand-written comparison with the paper
     if notes.is_file():
         lines += [notes.read_text().strip(), ""]

@@ -142,7 +142,7 @@ class Solver:
                               fields.shepard_sum, fields.equivalent_strain, fields.strain, fields.deformation_gradient,
                               previous_damage, model.damage_allowed, model.material_id, fields.correction,
                               model.kernel, model.materials, self.nonlocal_average, int(tl)],
-                      outputs=[fields.nonlocal_strain, state.damage,
+                      outputs=[fields.nonlocal_strain, state.damage, fields.remaining_stiffness,
                                fields.local_stress_pk1 if smooth else fields.stress_pk1,
                                fields.local_stress_cauchy if smooth else fields.stress_cauchy,
                                fields.stress_correction])
@@ -167,7 +167,8 @@ class Solver:
                               self.reference_densities if self.total_lagrangian else state_in.densities,
                               fields.correction, fields.shepard_sum,
                               fields.deformation_gradient,
-                              fields.stress_cauchy, fields.stress_correction, state_in.damage, model.material_id,
+                              fields.stress_cauchy, fields.stress_correction, fields.remaining_stiffness,
+                              model.material_id,
                               model.kernel, model.materials, model.momentum_constants],
                       outputs=[fields.acceleration])
         with self.phase("integration"):
