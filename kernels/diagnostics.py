@@ -92,31 +92,49 @@ def constrained_part(vector: wp.vec3, code: wp.int32):
 
 
 @wp.kernel
-def accumulate_boundary_work(
+def boundary_power_partials(
     members: wp.array(dtype=wp.int32),
     masses: wp.array(dtype=wp.float32),
     acceleration: wp.array(dtype=wp.vec3),
     new_velocities: wp.array(dtype=wp.vec3),
     constraint: wp.array(dtype=wp.int32),
+    chunk: wp.int32,
+    # outputs
+    partials: wp.array(dtype=wp.float64),
+):
+    """partials[c] = sum over chunk c of the members of (-m_k a_k) . v_k on the constrained axes
+    [W]: the power of the forces that hold the prescribed axes.
+
+    a_k is the acceleration the body's forces would give particle k; the condition overrides it,
+    which takes the opposite force (plus m dv/dt while a ramp changes the velocity: the host adds
+    the constrained particles' kinetic energy). One thread per chunk of ``chunk`` members, each in
+    member order, float64: the same sums on every device, and a boundary of a million particles
+    is not one thread's loop."""
+    c = wp.tid()
+    start = c * chunk
+    total = wp.float64(0.0)
+    for k in range(start, wp.min(start + chunk, members.shape[0])):
+        p = members[k]
+        total += wp.float64(-masses[p] * wp.dot(constrained_part(acceleration[p], constraint[p]), new_velocities[p]))
+    partials[c] = total
+
+
+@wp.kernel
+def accumulate_boundary_work(
+    partials: wp.array(dtype=wp.float64),
     dt: wp.float32,
     # outputs
     work: wp.array(dtype=wp.float64),
 ):
-    """work[0] += dt * sum_k (-m_k a_k) . v_k over the constrained axes of constrained particles [J].
-
-    a_k is the acceleration the body's forces would give particle k; the condition overrides it,
-    which takes the opposite force (plus m dv/dt while a ramp changes the velocity: the host adds
-    the constrained particles' kinetic energy). Its power is the work input.
-    One thread, float64, a fixed order: the same sum on every device."""
+    """work[0] += dt * the sum of the chunks' powers, in chunk order [J]. One thread."""
     total = wp.float64(0.0)
-    for k in range(members.shape[0]):
-        p = members[k]
-        total += wp.float64(-masses[p] * wp.dot(constrained_part(acceleration[p], constraint[p]), new_velocities[p]))
+    for c in range(partials.shape[0]):
+        total += partials[c]
     work[0] = work[0] + total * wp.float64(dt)
 
 
 @wp.kernel
-def sum_reaction_force(
+def reaction_partials(
     members: wp.array(dtype=wp.int32),
     masses: wp.array(dtype=wp.float32),
     acceleration: wp.array(dtype=wp.vec3),
@@ -124,18 +142,34 @@ def sum_reaction_force(
     new_velocities: wp.array(dtype=wp.vec3),
     constraint: wp.array(dtype=wp.int32),
     dt: wp.float32,
-    slot: wp.int32,
+    chunk: wp.int32,
     # outputs
-    reaction: wp.array(dtype=wp.vec3d),
+    partials: wp.array(dtype=wp.vec3d),
 ):
-    """reaction[slot] = sum_k m_k ((v_k_new - v_k_old) / dt - a_k) along each particle's constrained
-    axes [N]: the force the boundary condition applies to the group. One thread, float64."""
+    """partials[c] = sum over chunk c of m_k ((v_k_new - v_k_old) / dt - a_k) along each member's
+    constrained axes [N]: the force the boundary condition applies, chunk by chunk in member order."""
+    c = wp.tid()
+    start = c * chunk
     total = wp.vec3d(0.0)
-    for k in range(members.shape[0]):
+    for k in range(start, wp.min(start + chunk, members.shape[0])):
         p = members[k]
         imposed = (new_velocities[p] - old_velocities[p]) / dt - acceleration[p]
         force = constrained_part(masses[p] * imposed, constraint[p])
         total += wp.vec3d(wp.float64(force[0]), wp.float64(force[1]), wp.float64(force[2]))
+    partials[c] = total
+
+
+@wp.kernel
+def sum_reaction_force(
+    partials: wp.array(dtype=wp.vec3d),
+    slot: wp.int32,
+    # outputs
+    reaction: wp.array(dtype=wp.vec3d),
+):
+    """reaction[slot] = the sum of the chunks' forces, in chunk order [N]. One thread."""
+    total = wp.vec3d(0.0)
+    for c in range(partials.shape[0]):
+        total += partials[c]
     reaction[slot] = total
 
 

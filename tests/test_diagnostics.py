@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpsph.kernels.diagnostics import (accumulate_boundary_work, check_particles, record_group_history,
-                                        sum_reaction_force)
+from warpsph.kernels.diagnostics import (accumulate_boundary_work, boundary_power_partials, check_particles,
+                                        reaction_partials, record_group_history, sum_reaction_force)
 
 
 def guard(device, positions, velocities, shepard, correction, limit=100.0):
@@ -76,19 +76,27 @@ def test_group_history_boundary_work_and_reaction(device, rng):
     def arr(a, dtype):
         return wp.array(np.asarray(a, np.float32 if dtype != wp.int32 else np.int32), dtype=dtype, device=device)
 
-    work = wp.array([5.0], dtype=wp.float64, device=device)
-    wp.launch(accumulate_boundary_work, dim=1, device=device,
+    # chunks of 3 members: two threads' partial sums, then their ordered total
+    chunk, chunks = 3, 2
+    power = wp.zeros(chunks, dtype=wp.float64, device=device)
+    wp.launch(boundary_power_partials, dim=chunks, device=device,
               inputs=[arr(members, wp.int32), arr(masses, wp.float32), arr(acceleration, wp.vec3), arr(new_v, wp.vec3),
-                      arr(constraint, wp.int32), 1e-6], outputs=[work])
+                      arr(constraint, wp.int32), chunk], outputs=[power])
+    work = wp.array([5.0], dtype=wp.float64, device=device)
+    wp.launch(accumulate_boundary_work, dim=1, device=device, inputs=[power, 1e-6], outputs=[work])
     held = acceleration[members] * mask
-    power = -np.sum(masses[members] * np.einsum("ia,ia->i", held, new_v[members]))
-    assert work.numpy()[0] == pytest.approx(5.0 + power * 1e-6, rel=1e-5)  # float32 products, float64 sum
+    each = -masses[members] * np.einsum("ia,ia->i", held, new_v[members])
+    # float32 products, float64 sums
+    np.testing.assert_allclose(power.numpy(), [each[:3].sum(), each[3:].sum()], rtol=1e-5)
+    assert work.numpy()[0] == pytest.approx(5.0 + each.sum() * 1e-6, rel=1e-5)
 
     dt = 1e-3
-    reaction = wp.zeros(2, dtype=wp.vec3d, device=device)
-    wp.launch(sum_reaction_force, dim=1, device=device,
+    forces = wp.zeros(chunks, dtype=wp.vec3d, device=device)
+    wp.launch(reaction_partials, dim=chunks, device=device,
               inputs=[arr(members, wp.int32), arr(masses, wp.float32), arr(acceleration, wp.vec3), arr(old_v, wp.vec3),
-                      arr(new_v, wp.vec3), arr(constraint, wp.int32), dt, 1], outputs=[reaction])
+                      arr(new_v, wp.vec3), arr(constraint, wp.int32), dt, chunk], outputs=[forces])
+    reaction = wp.zeros(2, dtype=wp.vec3d, device=device)
+    wp.launch(sum_reaction_force, dim=1, device=device, inputs=[forces, 1], outputs=[reaction])
     imposed = (new_v[members] - old_v[members]) / dt - acceleration[members]
     expected = np.sum(masses[members, None] * imposed * mask, axis=0)
     # float32 differences of ~10 m/s velocities over dt, against accelerations of 1e6

@@ -28,6 +28,37 @@ ENERGY_SAMPLES = 200
 """Energy balance samples per run (each copies v, P and eps to the host)."""
 
 
+REDUCTION_CHUNK = 1024
+"""Members one device thread sums in a boundary reduction; the chunks' sums then add in order."""
+
+
+class GroupReduction:
+    """Deterministic device sums over a group of particles: chunks of REDUCTION_CHUNK members, one
+    thread each in member order, then one thread over the chunks in order (kernels.diagnostics)."""
+
+    def __init__(self, members: np.ndarray, device):
+        self.device = device
+        self.members = wp.array(np.asarray(members, np.int32), dtype=wp.int32, device=device)
+        self.chunks = max(1, -(-len(members) // REDUCTION_CHUNK))
+        self.power = wp.zeros(self.chunks, dtype=wp.float64, device=device)
+        self.force = wp.zeros(self.chunks, dtype=wp.vec3d, device=device)
+
+    def add_work(self, model, sim, work: wp.array) -> None:
+        """work[0] += dt x the power of the forces holding the group's prescribed axes [J]."""
+        wp.launch(diagnostics.boundary_power_partials, dim=self.chunks, device=self.device,
+                  inputs=[self.members, model.masses, sim.fields.acceleration, sim.state.velocities, model.constraint,
+                          REDUCTION_CHUNK], outputs=[self.power])
+        wp.launch(diagnostics.accumulate_boundary_work, dim=1, device=self.device, inputs=[self.power, sim.dt],
+                  outputs=[work])
+
+    def reaction(self, model, sim, out: wp.array, slot: int) -> None:
+        """out[slot] = the force the boundary conditions apply to the group over the last step [N]."""
+        wp.launch(diagnostics.reaction_partials, dim=self.chunks, device=self.device,
+                  inputs=[self.members, model.masses, sim.fields.acceleration, sim.spare.velocities,
+                          sim.state.velocities, model.constraint, sim.dt, REDUCTION_CHUNK], outputs=[self.force])
+        wp.launch(diagnostics.sum_reaction_force, dim=1, device=self.device, inputs=[self.force, slot], outputs=[out])
+
+
 class Recorder:
     """The protocol, every method a no-op."""
 
@@ -125,7 +156,7 @@ class EnergyBalance(Recorder):
 
     def __init__(self, model, steps: int, file: str = "energy.csv"):
         self.model, self.file = model, file
-        self.members = wp.array(model.constraints.constrained_members, dtype=wp.int32, device=model.device)
+        self.held = GroupReduction(model.constraints.constrained_members, model.device)
         self.axis_mask = model.constraints.axis_mask
         self.work = wp.zeros(1, dtype=wp.float64, device=model.device)
         self.masses = model.masses.numpy().astype(np.float64)
@@ -145,10 +176,7 @@ class EnergyBalance(Recorder):
         self.sample(sim)
 
     def after_step(self, sim) -> None:
-        model = self.model
-        wp.launch(diagnostics.accumulate_boundary_work, dim=1, device=model.device,
-                  inputs=[self.members, model.masses, sim.fields.acceleration, sim.state.velocities,
-                          model.constraint, sim.dt], outputs=[self.work])
+        self.held.add_work(self.model, sim, self.work)
         if sim.step % self.every == 0 or sim.step == sim.steps:
             self.sample(sim)
 

@@ -9,7 +9,7 @@ import numpy as np
 import warp as wp
 
 from warpsph.output import write_csv
-from warpsph.recorders import Recorder, energies
+from warpsph.recorders import GroupReduction, Recorder, energies
 
 RESPONSE_HEADER = ["t", "applied_strain", "axial_stress", "damaged_volume_fraction", "mean_damage", "kinetic",
                    "elastic"]
@@ -27,7 +27,7 @@ class UniaxialResponse(Recorder):
                  compression: bool = False):
         self.model, self.axis, self.gauge, self.area, self.sign = model, axis, gauge, area, -1.0 if compression else 1.0
         self.members = [low, high]
-        self.groups = [wp.array(np.asarray(m, np.int32), dtype=wp.int32, device=model.device) for m in self.members]
+        self.groups = [GroupReduction(m, model.device) for m in self.members]
         self.reaction = wp.zeros(2, dtype=wp.vec3d, device=model.device)
         self.masses = model.masses.numpy().astype(np.float64)
         self.volumes = self.masses / model.reference_densities.numpy().astype(np.float64)
@@ -35,14 +35,10 @@ class UniaxialResponse(Recorder):
         self.rows: list[tuple] = []
 
     def sample(self, sim, moving: bool) -> None:
-        from warpsph.kernels.diagnostics import sum_reaction_force
-
         force = np.zeros(2)
         if moving:
-            for slot, members in enumerate(self.groups):
-                wp.launch(sum_reaction_force, dim=1, device=self.model.device,
-                          inputs=[members, self.model.masses, sim.fields.acceleration, sim.spare.velocities,
-                                  sim.state.velocities, self.model.constraint, sim.dt, slot], outputs=[self.reaction])
+            for slot, group in enumerate(self.groups):
+                group.reaction(self.model, sim, self.reaction, slot)
             force = self.reaction.numpy()[:, self.axis]
         u = sim.state.displacements.numpy()[:, self.axis].astype(np.float64)
         low, high = (float(u[m].mean()) for m in self.members)
