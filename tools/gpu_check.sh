@@ -31,7 +31,7 @@ if [ -n "${BEFORE_TGZ:-}" ]; then
 fi
 SPEC_TIMEOUT=${SPEC_TIMEOUT:-150}
 step "sphere cases: pore at a = 16 (nu 0.3), inclusion 3x stiffer at 16 (nu 0.25)"
-spec pore_a16 --generate cavity --radius-voxels 16 --edge-voxels 80 --boundary exact --relax
-spec stiff_a16 --generate inclusion --radius-voxels 16 --edge-voxels 80 --boundary exact --relax \
+spec pore_a16 --generate cavity --radius-voxels 16 --edge-voxels 80 --boundary exact --relax --hold-transits 10
+spec stiff_a16 --generate inclusion --radius-voxels 16 --edge-voxels 80 --boundary exact --relax --hold-transits 10 \
   --matrix-poisson-ratio 0.25 --inclusion-youngs-modulus 15e9 --inclusion-poisson-ratio 0.25 --inclusion-density 2350
 step "done"
