@@ -81,7 +81,7 @@ def test_wave_front_moves_at_the_wave_speed(elastic_run):
 
 def test_plateau_strain_behind_the_front_is_v_over_c(elastic_run):
     setup, _, _, snaps = elastic_run
-    eps0, c = setup.wave_strain, setup.material.wave_speed
+    eps0 = setup.wave_strain
     snap = snaps[3]  # t = 0.75 L/c: the front is at |x| = 0.25 L
     behind = (np.abs(snap["x"]) > 0.45 * L) & (np.abs(snap["x"]) < 0.85 * L)
     assert snap["strain"][behind].mean() == pytest.approx(eps0, rel=0.03)  # the 3%

@@ -1,7 +1,6 @@
 """Shepard sum and corrected gradient against brute-force float64 references (BAR.md 3.2-3.4)."""
 
 import numpy as np
-import pytest
 import warp as wp
 
 from conftest import jittered_lattice
