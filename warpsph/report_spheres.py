@@ -84,16 +84,21 @@ def _peaks(row: dict) -> str:
     return f"{row['band_sph_peak']:.3f} / {row['band_exact_peak']:.3f} / {row['exact_peak']:.3f}"
 
 
+def _compared_peak(row: dict) -> str:
+    return f"{row['equator_sph_axial_max']:.3f} / {row['equator_exact_axial_max']:.3f}"
+
+
 EXACT_HEADER = ["case", "a [voxels] (equivalent)", "nu", "particles", "equator: compared", "equator max / S",
                 "equator RMS / S", "outside: compared", "outside axial max / S", "outside tensor RMS / S",
-                "equator band peak sigma_aa/S: SPH / exact there / K_t", "relaxation", "steps", "wall [s]"]
+                "equator compared: peak sigma_aa/S SPH / exact", "equator band peak sigma_aa/S: SPH / exact there / K_t",
+                "relaxation", "steps", "wall [s]"]
 
 
 def _exact_row(row: dict) -> list[str]:
     return [row["case"], f"{row['a']} ({row['radius_voxels']:.3f})", f"{row['nu']:g}", str(row["particles"]),
             str(row["equator_particles"]), _pct(row["equator_axial_max"]), _pct(row["equator_axial_rms"]),
             str(row["outside_particles"]), _pct(row["outside_axial_max"]), _pct(row["outside_tensor_rms"]),
-            _peaks(row), _relaxed(row), str(row["steps"]), f"{row['wall_time_s']:.0f}"]
+            _compared_peak(row), _peaks(row), _relaxed(row), str(row["steps"]), f"{row['wall_time_s']:.0f}"]
 
 
 CONVERGENCE_KEYS = (("equator_axial_max", "equator max"), ("equator_axial_rms", "equator RMS"),
@@ -124,7 +129,8 @@ def _cavity_lines(studies: Path, figdir: str, target: Path) -> list[str]:
              f"Size `{study['size']}`; run on {_run_device(studies, 'cavity')}. Exact far field: box half-width "
              f"{EXACT_HALF_WIDTH:g} a (edge 5 a voxels), the exact displacement held on the outer layers of every face, "
              f"remote stress S = {exact[0]['remote_stress'] / 1e6:.4g} MPa (the specimen's default, a quarter of the "
-             "matrix's E eps_t0: elastic at the pore's 2 S). The "
+             "matrix's E eps_t0: elastic at the pore's 2 S). The compared peak is the largest sigma_aa / S of the "
+             "equator's compared particles (run.json's), against the exact field's largest there; the "
              "equator band peak is the largest sigma_aa / S of the particles within one spacing of the equatorial "
              "plane at any R (next to the surface, where the kernel straddles it), the exact field's largest at "
              "the same particles, and the surface value K_t.", ""]

@@ -447,8 +447,9 @@ def _stress_panels(ax_eq, ax_ax, members: list[tuple[str, SphereRun]], half_widt
         ax.legend(fontsize=7)
 
 
-SHADE_NOTE = ("shaded: within one support of the surface (solid) and of the held layers (hatched), per case; "
-              "dots: particles, lines: means over one-spacing bins of rho; a: the volume-equivalent radius")
+SHADE_NOTE = ("shaded, per case: within one support of the surface (solid), and the outer layers the measures leave "
+              "out (hatched: the held layers' thickness plus a support from a face); dots: particles, lines: means "
+              "over one-spacing bins of rho; a: the volume-equivalent radius")
 
 
 def cavity_profile_figure(members: list[tuple[str, SphereRun]], title: str, path: Path, half_width: float,
