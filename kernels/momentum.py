@@ -41,6 +41,11 @@ share of the Shepard sum, ``N_i = S_i - V_i W(0)``, so that gamma means the same
 whether the support holds 6 neighbours (support/dx = 1.26, where sum_j V_j W_ij is 0.14) or 60
 (0.84). It vanishes for any linear displacement field (so it keeps first-order consistency),
 is pairwise antisymmetric (momentum is conserved) and scaled by the same remaining stiffness.
+Its mismatch is a difference of two separations of about dx: in float32 each carries the
+rounding of the particles' coordinates, ~1e-7 |x|, which at small strain is not small beside the
+strain's own share eps dx (a 40-voxel box at eps = 1e-4: 5%). ``hourglass_from_displacements``
+forms it as ((F_i + F_j)/2 - I) X_ji - (u_j - u_i) from the displacements integrated on their own,
+the same quantity without the cancellation (off by default: the bar keeps its arithmetic).
 
 Two materials in one pair (:func:`pair_constants`): the viscosity takes the mean of the two P-wave
 speeds, ``c_ij = (c_i + c_j) / 2`` (Monaghan's pair mean), and the hourglass force the harmonic
@@ -80,6 +85,9 @@ class MomentumParams:
     """P-wave speed of the table's first material [m/s]: a one-material body's c, uniform."""
     youngs_modulus: wp.float32
     """E0 of the table's first material [Pa]: a one-material body's hourglass modulus, uniform."""
+    hourglass_from_displacements: wp.int32
+    """1: the hourglass mismatch from displacements, ((F_i + F_j)/2 - I) X_ji - (u_j - u_i), and the
+    kernels' ``current_positions`` argument holds u; 0: from positions (module docstring)."""
 
 
 @wp.func
@@ -127,6 +135,7 @@ def pair_stabilisation(
 ):
     """Viscous plus hourglass acceleration of particle i from neighbour j [m/s^2]; both scaled
     by the pair's remaining stiffness ``intact``. ``constants`` are the pair's (c_ij, E_ij),
+    ``x_ji`` is x_j - x_i, or u_j - u_i with ``momentum.hourglass_from_displacements``,
     ``deformation_sum`` is F_i + F_j and ``share_sum`` N_i + N_j (module docstring)."""
     force = wp.vec3(0.0)
     if momentum.viscosity_alpha > 0.0:
@@ -137,6 +146,11 @@ def pair_stabilisation(
     if momentum.hourglass_coefficient > 0.0:
         bond = x_ji / wp.length(x_ji)
         delta = wp.dot(0.5 * (deformation_sum * ref_ji) - x_ji, bond)
+        if momentum.hourglass_from_displacements != 0:
+            # x_ji holds u_j - u_i: the mismatch without the cancellation of two separations
+            separation = ref_ji + x_ji
+            bond = separation / wp.length(separation)
+            delta = wp.dot(0.5 * ((deformation_sum - 2.0 * wp.identity(n=3, dtype=wp.float32)) * ref_ji) - x_ji, bond)
         weight = 2.0 * cubic_spline(r, kernel) / share_sum
         stiffness = momentum.hourglass_coefficient * constants[1] / wp.dot(ref_ji, ref_ji)
         force -= (intact * stiffness * (m_j / (rho_j * rho_i)) * weight * delta) * bond

@@ -87,8 +87,9 @@ class SpecimenParameters:
                                         table="materials.inclusion", optional=True,
                                         required=("youngs_modulus", "poisson_ratio", "density"),
                                         fallback={"damage_model": "none"})
-    numerics: Numerics = nested(lambda: Numerics(smoothing_length=1.9e-6), "numerics (default support: 1.9 dx at "
-                                "the default dx, the paper's 151-particle bar's ratio)")
+    numerics: Numerics = nested(lambda: Numerics(smoothing_length=1.9e-6, hourglass_separation="displacements"),
+                                "numerics (default support: 1.9 dx at the default dx, the paper's 151-particle bar's "
+                                "ratio; the hourglass mismatch from displacements: a specimen's strains are small)")
 
     MIN_EDGE_VOXELS = 6
     MAX_EDGE_VOXELS = 400

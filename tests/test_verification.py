@@ -28,8 +28,9 @@ def run(tmp_path, name, *args) -> dict:
 @pytest.mark.parametrize("nu", [0.2, 0.3])
 def test_stress_around_a_spherical_pore(tmp_path, nu):
     """Southwell-Gough: sigma_xx on the equatorial plane falls from K_t S at the surface to S;
-    measured (nu = 0.3) 2.2% of S at most, 1.3% RMS on the equator from r = a + support out, and
-    3.8% RMS over every component elsewhere outside (a = 4 spacings, volume-equivalent radius)."""
+    measured (nu = 0.3; 0.2 within 0.1% of it) 1.5% of S at most, 1.0% RMS on the equator from
+    r = a + support out, and 3.1% RMS over every component elsewhere outside (a = 4 spacings,
+    volume-equivalent radius; 4.2%, 1.0% and 1.5% at a = 8, docs/validation_spheres.md)."""
     v = run(tmp_path, f"pore{nu}", "--generate", "cavity", "--matrix-poisson-ratio", str(nu))["verification"]
     # a 4-spacing pore, the field compared from a + 1.9 dx: a few percent of S
     assert v["equator"]["axial_max"] < 0.05
@@ -42,7 +43,8 @@ def test_stress_around_a_spherical_pore(tmp_path, nu):
 def test_uniform_strain_inside_an_elastic_inclusion(tmp_path, contrast):
     """Eshelby: the strain inside is uniform, its volumetric part scaled by (3K + 4mu)/(3K_i + 4mu)
     and its deviatoric part by 1/(1 + beta(mu_i/mu - 1)); nu = 0.25 on both sides. Measured at
-    a = 4: volumetric 1.0% and 1.8%, deviatoric 3.4% and 0.25% off (3x stiffer, 3x softer)."""
+    a = 4: volumetric 2.5% and 2.0%, deviatoric 2.1% and 0.3% off, spread 2.1% and 1.5% (3x
+    stiffer, 3x softer)."""
     e = 5.0e9 * contrast
     record = run(tmp_path, f"inclusion{contrast:.2f}", "--generate", "inclusion", "--matrix-poisson-ratio", "0.25",
                  "--inclusion-youngs-modulus", repr(e), "--inclusion-poisson-ratio", "0.25",

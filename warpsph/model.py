@@ -72,6 +72,7 @@ def momentum_params(numerics: Numerics, first_material: Material) -> MomentumPar
     params.hourglass_coefficient = numerics.hourglass
     params.wave_speed = first_material.p_wave_speed
     params.youngs_modulus = first_material.youngs_modulus
+    params.hourglass_from_displacements = int(numerics.hourglass_separation == "displacements")
     return params
 
 

@@ -69,6 +69,7 @@ KERNEL_SUPPORTS = ("h", "2h")
 MOMENTUM_FORMS = ("variational", "difference", "symmetric")
 FORMULATIONS = ("ulsph", "tlsph")
 NONLOCAL_AVERAGES = ("strain", "energy", "none")
+HOURGLASS_SEPARATIONS = ("positions", "displacements")
 
 
 @dataclass(frozen=True)
@@ -155,6 +156,10 @@ class Numerics:
                                   "(local damage)", flag="--nonlocal", choices=NONLOCAL_AVERAGES)
     smooth_stress: bool = param(False, "eq. (8b): replace each particle's stress by its Shepard-normalised kernel "
                                 "average before the momentum balance uses it")
+    hourglass_separation: str = param("positions", "the hourglass control's pair mismatch from the particles' "
+                                      "positions (the bar's) or from their displacements (free of the float32 "
+                                      "rounding of large coordinates, which at small strain rivals the strain: "
+                                      "kernels.momentum)", choices=HOURGLASS_SEPARATIONS)
 
     def validate(self) -> None:
         finite_positive("smoothing_length", self.smoothing_length)
@@ -174,6 +179,8 @@ class Numerics:
             raise ParameterError("formulation", self.formulation, f"one of {FORMULATIONS}")
         if self.nonlocal_average not in NONLOCAL_AVERAGES:
             raise ParameterError("nonlocal_average", self.nonlocal_average, f"one of {NONLOCAL_AVERAGES}")
+        if self.hourglass_separation not in HOURGLASS_SEPARATIONS:
+            raise ParameterError("hourglass_separation", self.hourglass_separation, f"one of {HOURGLASS_SEPARATIONS}")
         if not isinstance(self.smooth_stress, bool):
             raise ParameterError("smooth_stress", self.smooth_stress, "true or false")
         if self.formulation == "tlsph" and self.momentum_form != "variational":

@@ -104,6 +104,7 @@ class Solver:
                                       skin=0.0 if self.total_lagrangian else table_skin * support)
         self.reference_densities = model.reference_densities
         self.nonlocal_average = nonlocal_code(model.numerics)
+        self.hourglass_from_displacements = model.numerics.hourglass_separation == "displacements"
         self.phase = lambda name: nullcontext()
         """Context manager factory wrapped around each phase's launches (see warpsph.bench)."""
         self._guard_status = wp.zeros(1, dtype=wp.int32, device=model.device)
@@ -163,7 +164,8 @@ class Solver:
         with self.phase("momentum"):
             wp.launch(self.kernels["momentum"], dim=n, device=dev, block_dim=self.block_dim,
                       inputs=[self.search.neighbours, model.reference_positions if self.total_lagrangian else state_in.positions,
-                              state_in.positions, model.reference_positions, state_in.velocities, model.masses,
+                              state_in.displacements if self.hourglass_from_displacements else state_in.positions,
+                              model.reference_positions, state_in.velocities, model.masses,
                               self.reference_densities if self.total_lagrangian else state_in.densities,
                               fields.correction, fields.shepard_sum,
                               fields.deformation_gradient,
