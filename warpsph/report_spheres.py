@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warpsph.study_spheres import EXACT_HALF_WIDTH, GRIP_END_STRAIN, measure_case, sphere_cases
+from warpsph.study_spheres import EXACT_HALF_WIDTH, GRIP_END_STRAIN, equator_errors_within, measure_case, sphere_cases
 
 TOLERANCE = 0.05
 """The issue's bound: errors per unit S (cavity) and relative strain errors (inclusion) at a = 8."""
@@ -62,7 +62,8 @@ def _run_device(studies: Path, name: str) -> str:
                       + ("+dirty" if (r.get("source_commit") or "").endswith("+dirty") else "") for r in records})
     wall = sum(r["total_wall_time_s"] for r in records)
     return (f"{record['device']} ({device}), Warp {record['warp_version']}, warpsph commit {', '.join(commits)}; "
-            f"{len(records)} cases, {wall / 60:.1f} min of run time in all")
+            f"{len(records)} cases, {wall / 60:.1f} min of run time summed over the cases (each its own process, "
+            f"as many at once as the CPU has cores)")
 
 
 def _figures(studies: Path, name: str, figdir: str, target: Path, pattern: str = "*.png") -> list[str]:
@@ -84,11 +85,15 @@ def _peaks(row: dict) -> str:
     return f"{row['band_sph_peak']:.3f} / {row['band_exact_peak']:.3f} / {row['exact_peak']:.3f}"
 
 
+def _compared(row: dict) -> str:
+    return f"{row['equator_particles']} ({row['equator_rho_min']:.2f}-{row['equator_rho_max']:.2f})"
+
+
 def _compared_peak(row: dict) -> str:
     return f"{row['equator_sph_axial_max']:.3f} / {row['equator_exact_axial_max']:.3f}"
 
 
-EXACT_HEADER = ["case", "a [voxels] (equivalent)", "nu", "particles", "equator: compared", "equator max / S",
+EXACT_HEADER = ["case", "a [voxels] (equivalent)", "nu", "particles", "equator: compared (rho)", "equator max / S",
                 "equator RMS / S", "outside: compared", "outside axial max / S", "outside tensor RMS / S",
                 "equator compared: peak sigma_aa/S SPH / exact", "equator band peak sigma_aa/S: SPH / exact there / K_t",
                 "relaxation", "steps", "wall [s]"]
@@ -96,7 +101,7 @@ EXACT_HEADER = ["case", "a [voxels] (equivalent)", "nu", "particles", "equator: 
 
 def _exact_row(row: dict) -> list[str]:
     return [row["case"], f"{row['a']} ({row['radius_voxels']:.3f})", f"{row['nu']:g}", str(row["particles"]),
-            str(row["equator_particles"]), _pct(row["equator_axial_max"]), _pct(row["equator_axial_rms"]),
+            _compared(row), _pct(row["equator_axial_max"]), _pct(row["equator_axial_rms"]),
             str(row["outside_particles"]), _pct(row["outside_axial_max"]), _pct(row["outside_tensor_rms"]),
             _compared_peak(row), _peaks(row), _relaxed(row), str(row["steps"]), f"{row['wall_time_s']:.0f}"]
 
@@ -105,13 +110,26 @@ CONVERGENCE_KEYS = (("equator_axial_max", "equator max"), ("equator_axial_rms", 
                     ("outside_tensor_rms", "outside tensor RMS"))
 
 
-def _cavity_checks(exact: list[dict]) -> list[str]:
-    """Per nu: below 5% of S at a = 8, and falling with every step of resolution."""
+def _common_region(directory: Path, mine: list[dict]) -> list[dict]:
+    """The equator's errors of every resolution over the coarsest case's compared rho range."""
+    low, high = mine[0]["equator_rho_min"], mine[0]["equator_rho_max"]
+    out = []
+    for r in mine:
+        inside = equator_errors_within(directory / r["case"], low, high)
+        out.append({**r, "common_axial_max": inside["axial_max"], "common_axial_rms": inside["axial_rms"]})
+    return out
+
+
+def _cavity_checks(directory: Path, exact: list[dict]) -> list[str]:
+    """Per nu: below 5% of S at a = 8, and falling with every step of resolution, over each
+    case's compared region and over the coarsest case's."""
     rows = []
     for nu in sorted({r["nu"] for r in exact}):
-        mine = sorted((r for r in exact if r["nu"] == nu), key=lambda r: r["a"])
+        mine = _common_region(directory, sorted((r for r in exact if r["nu"] == nu), key=lambda r: r["a"]))
         fine = next((r for r in mine if r["a"] == FINE_RADIUS), None)
-        for key, label in CONVERGENCE_KEYS:
+        span = f"rho {mine[0]['equator_rho_min']:.2f}-{mine[0]['equator_rho_max']:.2f}"
+        for key, label in CONVERGENCE_KEYS + (("common_axial_max", f"equator max on {span}"),
+                                              ("common_axial_rms", f"equator RMS on {span}")):
             values = [r[key] for r in mine]
             falling = len(values) > 1 and bool(np.all(np.diff(values) < 0))
             rows.append([f"{nu:g}", label, " -> ".join(f"{v:.2%} (a = {r['a']})" for v, r in zip(values, mine)),
@@ -136,8 +154,11 @@ def _cavity_lines(studies: Path, figdir: str, target: Path) -> list[str]:
              "the same particles, and the surface value K_t.", ""]
     lines += _table(EXACT_HEADER, [_exact_row(r) for r in exact]) + [""]
     lines += ["The issue's claim: at a = 8 the error is below 5% of S, and it falls with resolution (as it "
-              "comes out; nothing here is tuned to it):", ""]
-    lines += _cavity_checks(exact) + [""]
+              "comes out; nothing here is tuned to it). The compared regions differ between resolutions: a "
+              "support from the surface and from the held layers leaves a thin shell of the coarse box "
+              "(rho in the table), while the fine one is compared closer to the surface, where the field changes "
+              "fastest; the last two rows of each nu compare the equator on the coarsest case's region only:", ""]
+    lines += _cavity_checks(studies / "cavity", exact) + [""]
     lines += _figures(studies, "cavity", figdir, target, "cavity_nu*.png")
     lines += _figures(studies, "cavity", figdir, target, "cavity_convergence.png")
     if grips:
@@ -148,12 +169,14 @@ def _cavity_lines(studies: Path, figdir: str, target: Path) -> list[str]:
 def _grip_lines(grips: list[dict], exact: list[dict]) -> list[str]:
     reference = next((r for r in exact if r["a"] == grips[0]["a"] and r["nu"] == grips[0]["nu"]), None)
     rows = [[r["case"], f"{r['half_width']:g}", str(r["particles"]), f"{r['remote_stress'] / 1e3:.1f}",
-             f"{r['reaction_over_transmitted']:.3f}", _pct(r["plane_load_spread"]), _pct(r["equator_axial_max"]),
+             f"{r['reaction_over_transmitted']:.3f}", _pct(r["plane_load_spread"]), _compared(r),
+             _pct(r["equator_axial_max"]),
              _pct(r["equator_axial_rms"]), _pct(r["outside_tensor_rms"]), _relaxed(r), str(r["steps"]),
              f"{r['wall_time_s']:.0f}"] for r in grips]
     if reference is not None:
         rows.append([f"{reference['case']} (exact far field)", f"{reference['half_width']:g}",
                      str(reference["particles"]), f"{reference['remote_stress'] / 1e3:.1f}", "n/a", "n/a",
+                     _compared(reference),
                      _pct(reference["equator_axial_max"]), _pct(reference["equator_axial_rms"]),
                      _pct(reference["outside_tensor_rms"]), _relaxed(reference), str(reference["steps"]),
                      f"{reference['wall_time_s']:.0f}"])
@@ -168,7 +191,8 @@ def _grip_lines(grips: list[dict], exact: list[dict]) -> list[str]:
             "loads ((max - min) / mean, zero at rest) are given beside it. The compared regions are those of the "
             "exact boundary (a support clear of the surface, and of the grips' layer thickness plus a support "
             "from every face).", ""] + _table(
-        ["case", "half-width / a", "particles", "S [kPa]", "reaction / S", "plane load spread", "equator max / S",
+        ["case", "half-width / a", "particles", "S [kPa]", "reaction / S", "plane load spread",
+         "equator: compared (rho)", "equator max / S",
          "equator RMS / S", "outside tensor RMS / S", "state at the end", "steps", "wall [s]"], rows) + [
         "", f"From half-width {min(r['half_width'] for r in grips):g} a to {widest['half_width']:g} a the equator's "
         f"largest error goes {' -> '.join(_pct(r['equator_axial_max']) for r in grips)} of S and the outside RMS "

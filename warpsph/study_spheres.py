@@ -312,6 +312,32 @@ def _band_peak(run: SphereRun, remote: float) -> tuple[float, float]:
     return float(run.stress[band][:, run.axis, run.axis].max() / remote), float(exact.max() / remote)
 
 
+def _compared_range(run: SphereRun) -> tuple[float, float]:
+    """rho = R/a of the nearest and farthest compared equator particles: the region the equator's
+    errors cover (at a = 4 in a 2.5-radius box it is a thin shell near rho = 1.5)."""
+    from warpsph.verification import comparison_masks
+
+    masks = comparison_masks(run.reference, run.radius, run.support, run.half_edge, run.shell)
+    rho = run.rho()[masks["outside"] & run.equator_band()]
+    return (float(rho.min()), float(rho.max())) if rho.size else (None, None)
+
+
+def equator_errors_within(case_dir: Path, low: float, high: float) -> dict:
+    """The equator's sigma_aa errors per unit S over its compared particles with low <= rho <= high
+    (a common region, to compare resolutions like for like): count, max and RMS."""
+    from warpsph.verification import comparison_masks
+
+    run = load_sphere_run(case_dir)
+    s = remote_stress(run)
+    masks = comparison_masks(run.reference, run.radius, run.support, run.half_edge, run.shell)
+    rho = run.rho()
+    chosen = masks["outside"] & run.equator_band() & (rho >= low) & (rho <= high)
+    exact = exact_solution(run, s).stress(run.reference[chosen])[:, run.axis, run.axis]
+    error = np.abs(run.stress[chosen][:, run.axis, run.axis] - exact) / s
+    return {"particles": int(chosen.sum()), "axial_max": float(error.max()) if error.size else None,
+            "axial_rms": float(np.sqrt(np.mean(error**2))) if error.size else None}
+
+
 def measure_case(case_dir: Path) -> dict:
     """One summary row: the stress errors per unit S (from run.json's "verification" for the
     exact boundary, from the final frame for the grips), the peaks, the inclusion's strain
@@ -330,6 +356,7 @@ def measure_case(case_dir: Path) -> dict:
         for key in ("particles", "axial_max", "axial_rms", "tensor_max", "tensor_rms", "exact_axial_max",
                     "sph_axial_max"):
             row[f"{where}_{key}"] = (checks[where] or {}).get(key)
+    row["equator_rho_min"], row["equator_rho_max"] = _compared_range(run)
     row["band_sph_peak"], row["band_exact_peak"] = _band_peak(run, s)
     row["exact_peak"] = solution.stress_concentration().stress
     for key in ("particles", "volumetric_error", "deviatoric_error", "axial_spread", "exact_axial", "sph_axial"):
@@ -452,6 +479,12 @@ SHADE_NOTE = ("shaded, per case: within one support of the surface (solid), and 
               "over one-spacing bins of rho; a: the volume-equivalent radius")
 
 
+def _wrapped(text: str, width: int) -> str:
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width))
+
+
 def cavity_profile_figure(members: list[tuple[str, SphereRun]], title: str, path: Path, half_width: float,
                           extra=None) -> Path:
     from warpsph.plotting import save_figure
@@ -462,7 +495,7 @@ def cavity_profile_figure(members: list[tuple[str, SphereRun]], title: str, path
     _stress_panels(axes[0], axes[1], members, half_width)
     if extra:
         extra(axes[2])
-    fig.suptitle(f"{title}\n{SHADE_NOTE}", fontsize=10)
+    fig.suptitle(f"{title}\n{_wrapped(SHADE_NOTE, 210 if extra else 165)}", fontsize=9)
     save_figure(fig, path, dpi=STUDY_DPI)
     return path
 
@@ -470,6 +503,7 @@ def cavity_profile_figure(members: list[tuple[str, SphereRun]], title: str, path
 ERROR_LINES = (("equator_axial_max", "equator: max |error| of sigma_aa", "-", "o"),
                ("equator_axial_rms", "equator: RMS error of sigma_aa", "--", "s"),
                ("outside_tensor_rms", "outside: RMS error of the tensor", ":", "^"))
+COMMON_LINE = ("common_axial_max", "equator: max |error| on the coarsest case's rho range", "-.", "D")
 
 
 def convergence_figure(rows: list[dict], path: Path) -> Path:
@@ -481,13 +515,16 @@ def convergence_figure(rows: list[dict], path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     for k, nu in enumerate(sorted({r["nu"] for r in rows})):
         mine = sorted((r for r in rows if r["nu"] == nu), key=lambda r: r["a"])
-        for key, label, ls, marker in ERROR_LINES:
+        for key, label, ls, marker in ERROR_LINES + ((COMMON_LINE,) if "common_axial_max" in mine[0] else ()):
             ax.plot([r["a"] for r in mine], [r[key] for r in mine], ls, marker=marker, color=f"C{k}",
                     label=f"nu = {nu:g}, {label}")
     ax.axhline(0.05, color="tab:red", lw=0.8, label="5% of S")
     ax.set(xscale="log", yscale="log", xlabel="pore radius a [voxels]", ylabel="error / S",
            title="cavity, exact far field: error against resolution")
+    from matplotlib.ticker import NullFormatter
+
     ax.set_xticks(sorted({r["a"] for r in rows}), [str(a) for a in sorted({r["a"] for r in rows})])
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
     save_figure(fig, path, dpi=STUDY_DPI)
@@ -554,7 +591,7 @@ def strain_figure(groups: dict[str, list[tuple[str, SphereRun]]], path: Path) ->
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, ncol=2)
     fig.suptitle("study inclusion: strain inside and outside the sphere against the exact field (Eshelby inside)\n"
-                 + SHADE_NOTE.replace("of the surface", "of the interface"), fontsize=10)
+                 + _wrapped(SHADE_NOTE.replace("of the surface", "of the interface"), 180), fontsize=9)
     save_figure(fig, path, dpi=STUDY_DPI)
     return path
 
@@ -575,8 +612,13 @@ def sphere_figures(name: str, cases: list[Case], directory: Path) -> list[Path]:
         figures.append(cavity_profile_figure(members, f"study cavity: exact far field on the held layers, nu = {nu:g}, "
                                              f"box half-width {EXACT_HALF_WIDTH:g} a",
                                              directory / f"cavity_nu{nu:g}_profiles.png", EXACT_HALF_WIDTH))
-    rows = {case.name: {**case.labels, **measure_case(directory / case.name)} for case, _ in runs}
+    rows = {case.name: {"case": case.name, **case.labels, **measure_case(directory / case.name)} for case, _ in runs}
     exact_rows = [rows[case.name] for case, _ in exact]
+    for nu in {r["nu"] for r in exact_rows}:  # every resolution on the coarsest one's compared range
+        mine = sorted((r for r in exact_rows if r["nu"] == nu), key=lambda r: r["a"])
+        for r in mine:
+            r["common_axial_max"] = equator_errors_within(directory / r["case"], mine[0]["equator_rho_min"],
+                                                          mine[0]["equator_rho_max"])["axial_max"]
     if len({r["a"] for r in exact_rows}) > 1:
         figures.append(convergence_figure(exact_rows, directory / "cavity_convergence.png"))
     grips = [(case, run) for case, run in runs if case.labels["boundary"] == "grips"]
