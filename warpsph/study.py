@@ -325,11 +325,18 @@ def run_study(name: str, out: Path, device: str, rerun: bool = False, jobs: int 
         log(f"study {name}: {len(extra)} model-2 cases, their profiles recorded when model 1's centre reached 0.28")
         failures += run_cases(extra, directory, device, rerun, jobs, log)
         cases = cases + extra
+    return finish_study(name, cases, directory, failures, summarise, study_figures,
+                        {"size": size, "device": device, "formulation": formulation}, log)
+
+
+def finish_study(name: str, cases: list[Case], directory: Path, failures: list[str], summary, figures, about: dict,
+                 log) -> dict:
+    """A study's end: refuse failed cases, then summary.csv (``summary(cases, directory)``),
+    study.json (with ``about``: size, device, formulation) and ``figures(name, cases, directory)``."""
     if failures:
         raise RuntimeError(f"study {name}: {len(failures)} case(s) failed: " + "; ".join(failures))
-    rows = summarise(cases, directory)
-    write_json(directory / "study.json", {"study": name, "size": size, "device": device, "formulation": formulation,
-                                          "cases": [case.name for case in cases]})
-    figures = study_figures(name, cases, directory)
-    log(f"study {name}: summary.csv and {len(figures)} figure(s) in {directory}")
-    return {"rows": rows, "figures": figures}
+    rows = summary(cases, directory)
+    write_json(directory / "study.json", {"study": name, **about, "cases": [case.name for case in cases]})
+    made = figures(name, cases, directory)
+    log(f"study {name}: summary.csv and {len(made)} figure(s) in {directory}")
+    return {"rows": rows, "figures": made}

@@ -25,8 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warpsph.output import write_json
-from warpsph.study import Case, run_cases, study_directory
+from warpsph.study import Case, finish_study, run_cases, study_directory
 
 EXACT_HALF_WIDTH = 2.5
 """Box half-width of the exact-boundary cases, in sphere radii (edge = 5 a voxels)."""
@@ -167,14 +166,8 @@ def run_sphere_study(name: str, out: Path, device: str, rerun: bool = False, job
     cases = sphere_cases(name, size, formulation)
     log(f"study {name} ({size}): {len(cases)} cases on {device} -> {directory}")
     failures = run_cases(cases, directory, device, rerun, jobs, log, cost=specimen_cost)
-    if failures:
-        raise RuntimeError(f"study {name}: {len(failures)} case(s) failed: " + "; ".join(failures))
-    rows = summarise(cases, directory)
-    write_json(directory / "study.json", {"study": name, "size": size, "device": device, "formulation": formulation,
-                                          "cases": [case.name for case in cases]})
-    figures = sphere_figures(name, cases, directory)
-    log(f"study {name}: summary.csv and {len(figures)} figure(s) in {directory}")
-    return {"rows": rows, "figures": figures}
+    return finish_study(name, cases, directory, failures, summarise, sphere_figures,
+                        {"size": size, "device": device, "formulation": formulation}, log)
 
 
 # ---- measures ---------------------------------------------------------------------------------
