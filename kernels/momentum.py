@@ -144,13 +144,16 @@ def pair_stabilisation(
         pi_ij = -momentum.viscosity_alpha * constants[0] * mu_ij / (0.5 * (rho_i + rho_j))
         force -= (intact * m_j * pi_ij) * grad_w
     if momentum.hourglass_coefficient > 0.0:
-        bond = x_ji / wp.length(x_ji)
-        delta = wp.dot(0.5 * (deformation_sum * ref_ji) - x_ji, bond)
+        bond = wp.vec3(0.0)
+        delta = wp.float32(0.0)
         if momentum.hourglass_from_displacements != 0:
             # x_ji holds u_j - u_i: the mismatch without the cancellation of two separations
             separation = ref_ji + x_ji
             bond = separation / wp.length(separation)
             delta = wp.dot(0.5 * ((deformation_sum - 2.0 * wp.identity(n=3, dtype=wp.float32)) * ref_ji) - x_ji, bond)
+        else:
+            bond = x_ji / wp.length(x_ji)
+            delta = wp.dot(0.5 * (deformation_sum * ref_ji) - x_ji, bond)
         weight = 2.0 * cubic_spline(r, kernel) / share_sum
         stiffness = momentum.hourglass_coefficient * constants[1] / wp.dot(ref_ji, ref_ji)
         force -= (intact * stiffness * (m_j / (rho_j * rho_i)) * weight * delta) * bond
