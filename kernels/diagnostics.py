@@ -59,6 +59,19 @@ def check_particles(
 
 
 @wp.kernel
+def flag_damage(
+    damage: wp.array(dtype=wp.float32),
+    # outputs
+    flag: wp.array(dtype=wp.int32),
+):
+    """flag[0] = 1 if any particle's D > 0 (an order-independent integer maximum): whether damage
+    has started, for one int's copy to the host instead of every particle's D."""
+    i = wp.tid()
+    if damage[i] > 0.0:
+        wp.atomic_max(flag, 0, 1)
+
+
+@wp.kernel
 def record_group_history(
     members: wp.array(dtype=wp.int32),
     strain: wp.array(dtype=wp.mat33),

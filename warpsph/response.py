@@ -88,7 +88,7 @@ class DamageOnset(Recorder):
     the plane normal to the axis over the support), the remote stress then (``load_scale(t)``, if
     the load is known in closed form) and the non-local strain that set them off; and at the end
     how the damage spreads (its extent along the axis against across it). Checked every
-    ``every`` steps (each check copies D to the host), so the step is found to within that."""
+    ``every`` steps (each check copies one flag to the host), so the step is found to within that."""
 
     name = "first_damage"
 
@@ -97,12 +97,18 @@ class DamageOnset(Recorder):
         self.model, self.reference, self.radius, self.support, self.axis = model, reference, radius, support, axis
         self.load_scale, self.every = load_scale, every
         self.found = None
+        self.flag = wp.zeros(1, dtype=wp.int32, device=model.device)
 
     def after_step(self, sim) -> None:
+        from warpsph.kernels.diagnostics import flag_damage
+
         if self.found is not None or sim.step % self.every:
             return
-        damage = sim.state.damage.numpy()
-        hit = np.flatnonzero(damage > 0)
+        wp.launch(flag_damage, dim=self.model.particle_count, device=self.model.device, inputs=[sim.state.damage],
+                  outputs=[self.flag])
+        if int(self.flag.numpy()[0]) == 0:  # one int to the host until damage starts
+            return
+        hit = np.flatnonzero(sim.state.damage.numpy() > 0)
         if hit.size:
             x = self.reference[hit]
             self.found = {"step": sim.step, "time": sim.time, "particles": hit.tolist(),
