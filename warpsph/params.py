@@ -65,6 +65,7 @@ def finite_positive(name: str, value: float) -> None:
 
 
 DAMAGE_MODELS = ("1", "2", "none")
+MATERIAL_KINDS = ("elastic", "rigid")
 KERNEL_SUPPORTS = ("h", "2h")
 MOMENTUM_FORMS = ("variational", "difference", "symmetric")
 FORMULATIONS = ("ulsph", "tlsph")
@@ -74,8 +75,12 @@ HOURGLASS_SEPARATIONS = ("positions", "displacements")
 
 @dataclass(frozen=True)
 class Material:
-    """Isotropic elastic material with PCW damage; defaults are the paper's Table 1."""
+    """Isotropic elastic material with PCW damage; defaults are the paper's Table 1. A rigid one
+    (``kind = "rigid"``) has only a density: each connected piece of it moves as one rigid body
+    (warpsph.bodies), carries no stress and no damage, and does not set the time step."""
 
+    kind: str = param("elastic", "elastic (with the damage law below) or rigid (a rigid body per connected piece; "
+                      "only the density counts)", choices=MATERIAL_KINDS)
     youngs_modulus: float = param(70.8e9, "Young's modulus E0 [Pa]", metavar="PA")
     density: float = param(1550.0, "mass density rho0 [kg/m^3]", metavar="KG_PER_M3")
     poisson_ratio: float = param(0.0, "Poisson's ratio nu [-], in (-1, 0.5) (the paper gives none for the bar; "
@@ -86,8 +91,12 @@ class Material:
                                            metavar="EPS")
 
     def validate(self) -> None:
-        finite_positive("youngs_modulus", self.youngs_modulus)
+        if self.kind not in MATERIAL_KINDS:
+            raise ParameterError("kind", self.kind, f"one of {MATERIAL_KINDS}")
         finite_positive("density", self.density)
+        if self.rigid:
+            return
+        finite_positive("youngs_modulus", self.youngs_modulus)
         if not (isinstance(self.poisson_ratio, (int, float)) and math.isfinite(self.poisson_ratio)
                 and -1.0 < self.poisson_ratio < 0.5):
             raise ParameterError("poisson_ratio", self.poisson_ratio, "in (-1, 0.5)")
@@ -130,7 +139,12 @@ class Material:
     @property
     def damageable(self) -> bool:
         """True if the material has a damage law."""
-        return self.damage_model != "none"
+        return self.damage_model != "none" and not self.rigid
+
+    @property
+    def rigid(self) -> bool:
+        """True for a rigid material (no stress, no damage, no wave speed)."""
+        return self.kind == "rigid"
 
 
 @dataclass(frozen=True)

@@ -57,9 +57,15 @@ class Problem:
 
     @property
     def p_wave_speed(self) -> float:
-        """The fastest P-wave speed of the materials present [m/s]: it sets the time step."""
-        present = np.unique(self.material_id)
-        return max(list(self.materials.values())[k].p_wave_speed for k in present)
+        """The fastest P-wave speed of the deformable materials present [m/s]: it sets the time
+        step (a rigid body carries no wave)."""
+        return max(m.p_wave_speed for m in self.present_materials if not m.rigid)
+
+    @property
+    def present_materials(self) -> list[Material]:
+        """The materials some particle is made of, in table order."""
+        table = list(self.materials.values())
+        return [table[k] for k in np.unique(self.material_id)]
 
     @property
     def time_step_cfl(self) -> float:
@@ -74,8 +80,7 @@ class Problem:
     def resolved_speed_limit(self) -> float:
         if self.speed_limit is not None:
             return self.speed_limit
-        present = np.unique(self.material_id)
-        return 0.5 * min(list(self.materials.values())[k].wave_speed for k in present)
+        return 0.5 * min(m.wave_speed for m in self.present_materials if not m.rigid)
 
     def validate(self) -> None:
         """Consistency of the arrays (a scenario's own parameters are validated before it builds)."""
@@ -90,6 +95,10 @@ class Problem:
                                  f"({n},) indices into the {len(self.materials)} materials")
         for material in self.materials.values():
             material.validate()
+        if all(m.rigid for m in self.present_materials):
+            raise ParameterError("materials", [m.kind for m in self.present_materials],
+                                 "at least one deformable material among those present (a body of rigid "
+                                 "particles only has no strain to compute)")
         self.numerics.validate()
         for name, members in self.groups.items():
             members = np.asarray(members)
