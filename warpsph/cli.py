@@ -87,10 +87,16 @@ def build_parser() -> argparse.ArgumentParser:
     resume.add_argument("run_dir", metavar="DIR", type=Path, help="output directory of the interrupted run")
     resume.add_argument("--device", metavar="DEVICE", default=None, help="default: the device the run used")
     resume.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
-    plot = commands.add_parser("plot", help="PNG of a bar run's profiles and centre stress-strain curve",
+    plot = commands.add_parser("plot", help="PNG pictures of a run: a bar's profiles and centre stress-strain "
+                               "curve (profiles.png); a specimen's damage on the mid-slices (damage_slices.png), "
+                               "damage iso-surface (damage_isosurface.png) and response (response.png)",
                                formatter_class=fmt)
-    plot.add_argument("run_dir", type=Path, help="output directory of a bar run")
-    plot.add_argument("--output", type=Path, default=None, help="PNG to write (default: RUN_DIR/profiles.png)")
+    plot.add_argument("run_dir", type=Path, help="output directory of a bar or specimen run")
+    plot.add_argument("--output", type=Path, default=None,
+                      help="bar: the PNG to write (default: RUN_DIR/profiles.png); specimen: the directory its "
+                      "PNGs go to (default: RUN_DIR)")
+    plot.add_argument("--level", metavar="D", type=number("float", 0.0, high=1.0), default=0.5,
+                      help="specimen: the damage of the iso-surface (one never reached: half the peak damage)")
     scenario = commands.add_parser("scenario", help="run a scenario", formatter_class=fmt)
     scenarios = scenario.add_subparsers(dest="scenario", metavar="SCENARIO", parser_class=_Parser)
     from warpsph.scenario import available
@@ -363,6 +369,28 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{name:10s} {scenario.summary}")
             return EXIT_OK
         if args.command == "plot":
+            from warpsph.driver import read_record
+
+            record = read_record(args.run_dir)
+            if not isinstance(record, dict):
+                raise UsageError(f"run_dir {str(args.run_dir)!r} must hold a finished bar run or specimen run "
+                                 f"(no readable run.json)")
+            scenario = record.get("scenario", "bar")  # run.json had no scenario before there were others
+            if scenario == "specimen":
+                from warpsph.plot_specimen import missing_input, plot_specimen_run
+
+                missing = missing_input(args.run_dir, record)
+                if missing:
+                    raise UsageError(f"run_dir {str(args.run_dir)!r} must hold a finished specimen run (no {missing})")
+                try:
+                    lines = plot_specimen_run(args.run_dir, args.output, args.level)
+                except OSError as error:
+                    raise UsageError(f"--output cannot be written ({error.strerror or error})")
+                print("\n".join(lines))
+                return EXIT_OK
+            if scenario != "bar":
+                raise UsageError(f"run_dir {str(args.run_dir)!r} holds a run of scenario {scenario!r}; warpsph plot "
+                                 f"draws bar and specimen runs")
             missing = [n for n in ("run.json", "profile.csv", "centre.csv") if not (args.run_dir / n).is_file()]
             if missing:
                 raise UsageError(f"run_dir {str(args.run_dir)!r} must hold a finished bar run (no {missing[0]})")
