@@ -286,3 +286,33 @@ def smooth_stress(
         stress_correction[i] = p * correction[i]
     else:
         stress_correction[i] = sigma * correction[i]
+
+
+@wp.kernel
+def accumulate_dissipation(
+    nonlocal_strain: wp.array(dtype=wp.float32),
+    old_damage: wp.array(dtype=wp.float32),
+    new_damage: wp.array(dtype=wp.float32),
+    material_id: wp.array(dtype=wp.int32),
+    materials: wp.array(dtype=MaterialParams),
+    rest_volumes: wp.array(dtype=wp.float64),
+    old_dissipation: wp.array(dtype=wp.float64),
+    # outputs
+    new_dissipation: wp.array(dtype=wp.float64),
+):
+    """Each particle's damage dissipation, the integral of V0 Y dD [J], one step further: eq. (10)'s
+    energy release ``Y = (alpha + beta) E0 eps_bar^2 / (2 (1 + beta D)^2)`` at the step's end
+    (the eps_bar and D that eq. (11) balanced at equality) times the step's increase of D. Over a
+    complete failure of model 1 it sums to E0 eps_t0 eps_tu / 2 per unit volume, the area under
+    the bilinear law (the rectangle rule's error falls with the increments)."""
+    i = wp.tid()
+    increase = new_damage[i] - old_damage[i]
+    total = old_dissipation[i]
+    if increase > 0.0:
+        material = materials[material_id[i]]
+        beta = pcw_beta(material)
+        d = new_damage[i]
+        eps = nonlocal_strain[i]
+        release = (1.0 + beta) * material.youngs_modulus * eps * eps / (2.0 * (1.0 + beta * d) * (1.0 + beta * d))
+        total += rest_volumes[i] * wp.float64(release) * wp.float64(increase)
+    new_dissipation[i] = total

@@ -12,9 +12,15 @@ Dynamic relaxation (``damping`` c > 0 [1/s]): mass-proportional damping, the fre
 ``dv/dt = a - c v`` integrated with the central (trapezoidal) rule
 ``v^{n+1} = ((1 - c dt / 2) v^n + a^n dt) / (1 + c dt / 2)``, stable for any c. With c = 0 the
 update is the undamped one, operation for operation.
+
+A particle of a rigid body (``body_id`` >= 0) takes the body's motion of the new time
+(kernels.bodies), whatever its own acceleration: that acceleration is its share of the body's
+force, already reduced.
 """
 
 import warp as wp
+
+from warpsph.kernels.bodies import rotated_offset
 
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
@@ -49,6 +55,12 @@ def integrate_particles(
     time: wp.float32,
     dt: wp.float32,
     damping: wp.float32,
+    body_id: wp.array(dtype=wp.int32),
+    body_reference_centre: wp.array(dtype=wp.vec3),
+    body_translation: wp.array(dtype=wp.vec3),
+    body_velocity: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
     # outputs
     new_positions: wp.array(dtype=wp.vec3),
     new_displacements: wp.array(dtype=wp.vec3),
@@ -56,7 +68,8 @@ def integrate_particles(
 ):
     """Advance one particle by dt [s] to ``time`` [s], the end of the step; ``prescribed`` holds
     each constrained axis's velocity [m/s] or displacement [m] amplitude; ``damping`` [1/s] is the
-    dynamic-relaxation coefficient (0: none)."""
+    dynamic-relaxation coefficient (0: none); ``body_*`` are the rigid bodies' reference centres
+    and their motion at the new time (empty arrays when there are none)."""
     i = wp.tid()
     v = velocities[i] + acceleration[i] * dt
     if damping > 0.0:
@@ -86,6 +99,13 @@ def integrate_particles(
                 # exactly where the condition puts it, not where the rate's round-off would
                 u_new[a] = ramp(time, ramps[a]) * amplitude[a]
                 x_new[a] = reference[a] + u_new[a]
+    b = body_id[i]
+    if b >= 0:
+        offset = reference_positions[i] - body_reference_centre[b]
+        turn = rotated_offset(body_rotation[b], offset)
+        u_new = body_translation[b] + turn
+        x_new = reference_positions[i] + u_new
+        v = body_velocity[b] + wp.cross(body_angular_velocity[b], offset + turn)
     new_velocities[i] = v
     new_positions[i] = x_new
     new_displacements[i] = u_new

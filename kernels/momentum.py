@@ -51,7 +51,9 @@ Two materials in one pair (:func:`pair_constants`): the viscosity takes the mean
 speeds, ``c_ij = (c_i + c_j) / 2`` (Monaghan's pair mean), and the hourglass force the harmonic
 mean of the two moduli, ``E_ij = 2 E_i E_j / (E_i + E_j)``, the stiffness of a bond whose halves lie
 in either material, springs in series: a stiff inclusion does not stiffen the soft side's bonds.
-Both are symmetric in i and j, so the pair terms stay antisymmetric, and a pair of one material
+A pair with a rigid side (kernels.bodies; a rigid row has E = c = 0) takes the deformable side's
+c and E: the bond's only compliance is the matrix half's. Both rules are symmetric in i and j, so
+the pair terms stay antisymmetric, and a pair of one material
 takes that material's own value by a branch, not through the formula, which float32 need not
 round back to it: a one-material body is bit for bit what it was before the table.
 """
@@ -110,7 +112,11 @@ def pair_constants(
         constants = wp.vec2(c_i, e_i)
         if material_id_j != material_id_i:
             e_j = materials[material_id_j].youngs_modulus
-            constants = wp.vec2(0.5 * (c_i + materials[material_id_j].wave_speed), 2.0 * e_i * e_j / (e_i + e_j))
+            c_j = materials[material_id_j].wave_speed
+            if e_i == 0.0:  # i rigid (a rigid row has E = c = 0): the deformable side's values
+                constants = wp.vec2(c_j, e_j)
+            elif e_j != 0.0:
+                constants = wp.vec2(0.5 * (c_i + c_j), 2.0 * e_i * e_j / (e_i + e_j))
     return constants
 
 

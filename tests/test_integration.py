@@ -21,8 +21,16 @@ def integrate(device, x, u, v, a, xsph, reference, constraint, prescribed, ramp_
     wp.launch(integrate_particles, dim=n, device=device,
               inputs=[vec(x), vec(u), vec(v), vec(a), vec(xsph), vec(reference),
                       wp.array(np.asarray(constraint, np.int32), dtype=wp.int32, device=device), vec(prescribed),
-                      vec(ramp_time), time, dt, damping], outputs=outs)
+                      vec(ramp_time), time, dt, damping, wp.full(n, -1, dtype=wp.int32, device=device),
+                      *no_bodies(device)], outputs=outs)
     return [o.numpy().astype(np.float64) for o in outs]
+
+
+def no_bodies(device):
+    """The body arrays of a particle set with no rigid body."""
+    empty = [wp.zeros(0, dtype=wp.vec3, device=device) for _ in range(3)]
+    return [empty[0], empty[1], empty[2], wp.zeros(0, dtype=wp.quat, device=device),
+            wp.zeros(0, dtype=wp.vec3, device=device)]
 
 
 def smooth(t, ramp):

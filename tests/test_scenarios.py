@@ -143,7 +143,8 @@ def test_specimen_outputs_carry_materials_positions_and_3d_tensors(tmp_path):
     assert np.array_equal(ids, inside.astype(ids.dtype))
     assert mesh.point_data["strain"].shape == (12**3, 9) and mesh.point_data["stress"].shape == (12**3, 9)
     header = (out / "response.csv").read_text().splitlines()[0]
-    assert header == "t,applied_strain,axial_stress,damaged_volume_fraction,mean_damage,kinetic,elastic"
+    assert header == ("t,applied_strain,axial_stress,damaged_volume_fraction,mean_damage,kinetic,elastic,"
+                      "damage_dissipation,max_body_translation,max_body_rotation")
     assert record["response"]["peak_stress"] > 0.0
 
 

@@ -38,12 +38,22 @@ class Option:
     metavar: str | None
     choices: tuple | None
     group: str
+    nargs: int | None = None
+    """Values a tuple field takes (``--crop Z0 Z1 Y0 Y1 X0 X1``; a TOML list); None: one."""
 
 
 def _kind(annotation) -> type:
-    """int, float, str or bool of a field's annotation (``X | None`` gives X)."""
+    """int, float, str or bool of a field's annotation (``X | None`` gives X; ``tuple[X, ...]`` X)."""
     args = [a for a in typing.get_args(annotation) if a is not type(None)]
-    return args[0] if args else annotation
+    kind = args[0] if args else annotation
+    return typing.get_args(kind)[0] if typing.get_origin(kind) is tuple else kind
+
+
+def _nargs(annotation) -> int | None:
+    """The length of a ``tuple[X, X, ...]`` annotation (``| None`` allowed); None for one value."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    kind = args[0] if args else annotation
+    return len(typing.get_args(kind)) if typing.get_origin(kind) is tuple else None
 
 
 def _is_nested(f) -> bool:
@@ -76,13 +86,14 @@ def options(cls, base=None, prefix: str = "", dest_prefix: str = "", table: str 
         flag = meta["flag"] or f"--{prefix}{f.name.replace('_', '-')}"
         key = flag[2:] if not prefix else flag[2 + len(prefix):]
         out.append(Option(f"{dest_prefix}{f.name}", flag, key, table, _kind(hints[f.name]), default, meta["help"],
-                          meta["metavar"], tuple(meta["choices"]) if meta["choices"] else None, group))
+                          meta["metavar"], tuple(meta["choices"]) if meta["choices"] else None, group,
+                          _nargs(hints[f.name])))
     return out
 
 
 def _without_default(option: Option) -> Option:
     return Option(option.dest, option.flag, option.key, option.table, option.kind, None, option.help, option.metavar,
-                  option.choices, option.group)
+                  option.choices, option.group, option.nargs)
 
 
 def number(kind: str, low=None, low_open=True, integer=False, high=None):
@@ -113,7 +124,10 @@ def add_arguments(parser: argparse.ArgumentParser, opts: list[Option]) -> None:
             group.add_argument(o.flag, dest=o.dest, action="store_true", default=o.default, help=o.help)
             continue
         kind = {int: number("int", integer=True), float: number("float")}.get(o.kind)
-        group.add_argument(o.flag, dest=o.dest, metavar=o.metavar if o.choices is None else None, type=kind,
+        metavar = o.metavar if o.choices is None else None
+        if o.nargs is not None and metavar is not None and " " in metavar:
+            metavar = tuple(metavar.split())
+        group.add_argument(o.flag, dest=o.dest, metavar=metavar, type=kind, nargs=o.nargs,
                            choices=o.choices, default=o.default, help=o.help)
 
 
@@ -130,7 +144,8 @@ def build(cls, values: dict, base=None, dest_prefix: str = ""):
                 sub_base = getattr(base, f.name) if base is not None else meta["factory"]()
                 kwargs[f.name] = build(type(sub_base), values, sub_base, sub_dest)
         elif "help" in meta and f"{dest_prefix}{f.name}" in values:
-            kwargs[f.name] = values[f"{dest_prefix}{f.name}"]
+            value = values[f"{dest_prefix}{f.name}"]
+            kwargs[f.name] = tuple(value) if isinstance(value, list) else value
         elif base is not None:
             kwargs[f.name] = getattr(base, f.name)
     return cls(**kwargs)
@@ -143,7 +158,8 @@ def _build_optional(f, values: dict, sub_dest: str):
     given = {g.name: values[sub_dest + g.name] for g in fields(sub_cls) if values.get(sub_dest + g.name) is not None}
     if not given:
         return None
-    missing = [name for name in meta["required"] if name not in given]
+    required = meta["required"](given) if callable(meta["required"]) else meta["required"]
+    missing = [name for name in required if name not in given]
     if missing:
         table = meta["table"] or f.name
         raise UsageError(f"material [{table}] is incomplete: it needs {', '.join(k.replace('_', '-') for k in missing)} "
@@ -244,12 +260,25 @@ def defaults_error(key: str, actions: dict, known_tables: list[str]) -> None:
     raise UsageError(f"config key {key!r} is unknown (allowed: {', '.join(sorted(k for k in actions if '.' not in k))})")
 
 
+def _single(action):
+    """The same flag taking one value (to convert a TOML list's items one by one)."""
+    import copy
+
+    one = copy.copy(action)
+    one.nargs = None
+    return one
+
+
 def _converted(key: str, value, action):
     """A TOML value through its flag's type and choices."""
     if action.nargs == 0:  # a switch
         if not isinstance(value, bool):
             raise UsageError(f"config key {key!r} must be true or false (got {value!r})")
         return value
+    if action.nargs is not None and action.nargs != 0:  # a tuple field: a list of that many values
+        if not isinstance(value, list) or len(value) != action.nargs:
+            raise UsageError(f"config key {key!r} must be a list of {action.nargs} values (got {value!r})")
+        return [_converted(key, item, _single(action)) for item in value]
     is_path = action.type is not None and getattr(action.type, "__name__", "") in ("Path", "directory")
     if isinstance(value, (bool, dict, list)) or (action.type is not None and isinstance(value, str) and not is_path):
         kind = "a path" if is_path else "a number" if action.type else "a string"

@@ -16,11 +16,12 @@ import math
 import numpy as np
 import warp as wp
 
+from warpsph.bodies import RigidBodies
 from warpsph.boundary import ConstraintArrays, compile_conditions
 from warpsph.kernels.damage import MaterialParams
 from warpsph.kernels.momentum import MomentumParams
 from warpsph.kernels.spline import KernelParams
-from warpsph.params import Material, Numerics
+from warpsph.params import Material, Numerics, ParameterError
 
 _DAMAGE_CODES = {"none": 0, "1": 1, "2": 2}
 _MOMENTUM_CODES = {"difference": 0, "symmetric": 1, "variational": 2}
@@ -42,6 +43,41 @@ def cell_order(positions: np.ndarray, cell_width: float) -> np.ndarray:
     return np.lexsort((np.arange(cells.shape[0]), cells[:, 0], cells[:, 1], cells[:, 2]))
 
 
+def bytes_per_particle(support_over_dx: float) -> float:
+    """Device memory one particle needs [bytes]: its state twice (double-buffered), its derived
+    fields, the model's arrays and its row of the neighbour table (the neighbours of a lattice
+    within the support and the table's skin, 4 bytes each, with room to spare)."""
+    state = 2 * (3 * 12 + 2 * 4 + 8)
+    fields = 6 * 36 + 2 * 12 + 6 * 4
+    model = 3 * 12 + 6 * 4 + 8
+    neighbours = 4 * 1.6 * (4.0 / 3.0) * math.pi * (support_over_dx * 1.25) ** 3
+    return state + fields + model + neighbours + 64  # + the hash grid's cells and the bodies' lists
+
+
+def available_memory(device) -> float | None:
+    """Free memory of a device [bytes]: the card's, or the host's for the CPU; None if unknown."""
+    import os
+
+    device = wp.get_device(device)
+    if device.is_cuda:
+        return float(device.free_memory)
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_fits(particles: int, support_over_dx: float, device) -> None:
+    """ParameterError if ``particles`` would not fit the device's free memory, said before anything
+    is allocated."""
+    needed = particles * bytes_per_particle(support_over_dx)
+    available = available_memory(device)
+    if available is not None and needed > available:
+        raise ParameterError("particles", particles, f"a number that fits the device: about {needed / 2**30:.3g} GiB "
+                             f"needed, {available / 2**30:.3g} GiB free on {wp.get_device(device).alias} (crop an "
+                             f"image, --coarsen it, or use a larger device)")
+
+
 def kernel_params(support_radius: float) -> KernelParams:
     """Kernel constants for a support radius [m] (eq. 4: 16 / (pi h^3))."""
     kernel = KernelParams()
@@ -51,8 +87,15 @@ def kernel_params(support_radius: float) -> KernelParams:
 
 
 def material_params(material: Material) -> MaterialParams:
-    """One row of the device material table."""
+    """One row of the device material table; a rigid material's has its density and zero moduli,
+    wave speed and damage law (kernels.bodies: it carries no stress)."""
     params = MaterialParams()
+    if material.rigid:
+        params.youngs_modulus = params.lame_lambda = params.shear_modulus = params.wave_speed = 0.0
+        params.reference_density = material.density
+        params.damage_model = _DAMAGE_CODES["none"]
+        params.initial_failure_strain, params.critical_failure_strain = 1.0, 2.0  # unused: no damage law
+        return params
     params.youngs_modulus = material.youngs_modulus
     params.lame_lambda = material.lame_lambda
     params.shear_modulus = material.shear_modulus
@@ -119,6 +162,12 @@ class Model:
     """Named particle groups, host index arrays."""
     p_wave_speed: float
     """The fastest P-wave speed of the materials present [m/s], which sets the time step."""
+    bodies: RigidBodies = None
+    """The rigid bodies (warpsph.bodies; none: count 0)."""
+    rest_volume_array: wp.array = None
+    """V0 [m^3] per particle on the device (float64), for the damage dissipation."""
+    track_dissipation: bool = False
+    """Accumulate each particle's damage dissipation every step (State.dissipation)."""
     damping: float = 0.0
     """Mass-proportional damping of dynamic relaxation [1/s] (kernels.integration); 0: none."""
 
@@ -135,11 +184,17 @@ class Model:
         """Put a :class:`warpsph.problem.Problem` on a device."""
         problem.validate()
         device = wp.get_device(device)
+        check_fits(problem.particle_count, problem.numerics.support_radius / problem.spacing, device)
         table = list(problem.materials.values())
         ids = np.asarray(problem.material_id, np.int32)
         rho0 = np.array([m.density for m in table], dtype=np.float64)[ids]
         masses = rho0 * np.asarray(problem.volumes, dtype=np.float64)
         constraints = compile_conditions(problem.conditions, problem.groups, np.asarray(problem.positions, np.float64))
+        held_rigid = np.flatnonzero((constraints.constraint != 0) & (problem.resolved_body_id >= 0))
+        if held_rigid.size:
+            raise ParameterError("conditions", f"{held_rigid.size} particles of rigid bodies held",
+                                 "kinematic conditions on deformable particles only (a body moves as its "
+                                 "matrix pushes it)")
 
         def array(values, dtype, host=np.float32):
             return wp.array(np.asarray(values, host), dtype=dtype, device=device)
@@ -164,6 +219,9 @@ class Model:
             rest_volumes=np.asarray(problem.volumes, dtype=np.float64),
             groups={name: np.asarray(members, np.int64) for name, members in problem.groups.items()},
             p_wave_speed=problem.p_wave_speed,
+            bodies=RigidBodies(problem.resolved_body_id, masses, problem.positions, problem.spacing, device),
+            rest_volume_array=wp.array(np.asarray(problem.volumes, np.float64), dtype=wp.float64, device=device),
+            track_dissipation=problem.track_dissipation,
             damping=problem.damping,
         )
 
@@ -176,6 +234,8 @@ class Model:
             velocities=wp.zeros(n, dtype=wp.vec3, device=device),
             densities=wp.clone(self.reference_densities),
             damage=wp.zeros(n, dtype=wp.float32, device=device),
+            dissipation=wp.zeros(n, dtype=wp.float64, device=device),
+            **self.bodies.motion_arrays(),
         )
         return state
 
@@ -194,6 +254,17 @@ class State:
     """rho = rho0 / det F [kg/m^3]."""
     damage: wp.array
     """D [-], in [0, 1], never decreasing."""
+    dissipation: wp.array
+    """Damage dissipation of each particle so far, the integral of V0 Y dD [J] (float64; zero
+    unless the model tracks it)."""
+    body_translation: wp.array
+    """d_b = x_b - X_b of each rigid body [m], vec3 (kernels.bodies)."""
+    body_velocity: wp.array
+    """V_b [m/s], vec3."""
+    body_rotation: wp.array
+    """R_b as a unit quaternion, quat."""
+    body_angular_velocity: wp.array
+    """w_b [rad/s], vec3."""
     time: float = 0.0
     """t [s]."""
 

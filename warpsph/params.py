@@ -23,12 +23,13 @@ def param(default, help: str, flag: str | None = None, metavar: str | None = Non
 
 
 def nested(factory, title: str, prefix: str = "", table: str | None = None, optional: bool = False,
-           required: tuple[str, ...] = (), fallback: dict | None = None):
+           required=(), fallback: dict | None = None):
     """A dataclass inside another (a material, the numerics); factory makes its default (a class,
     or a function returning an instance). Its flags are its own fields' with ``prefix``
     (``--matrix-youngs-modulus``), its TOML keys sit in ``table`` ([materials.matrix]) or at the top
     level. optional: the field is None unless one of its flags or keys is given; then
-    ``required`` must be among them and ``fallback`` replaces the class defaults of the rest."""
+    ``required`` (names, or a function of the given names and values that returns them) must be
+    among them and ``fallback`` replaces the class defaults of the rest."""
     meta = {"title": title, "prefix": prefix, "table": table, "optional": optional, "required": required,
             "fallback": fallback or {}, "factory": factory}
     if optional:

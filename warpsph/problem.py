@@ -48,6 +48,11 @@ class Problem:
     to end_time."""
     context: object = None
     """What the scenario keeps for its own recorders (the bar's lattice stations, say)."""
+    body_id: np.ndarray | None = None
+    """Rigid body of each particle (n,): 0, 1, ... for a particle of a rigid material, -1 for a
+    deformable one; None: no rigid material (warpsph.bodies)."""
+    track_dissipation: bool = False
+    """Accumulate the damage dissipation (the integral of Y dD) of each particle every step."""
 
     MAX_STEPS = 1_000_000
 
@@ -82,6 +87,31 @@ class Problem:
             return self.speed_limit
         return 0.5 * min(m.wave_speed for m in self.present_materials if not m.rigid)
 
+    @property
+    def resolved_body_id(self) -> np.ndarray:
+        """body_id, or -1 everywhere when there is none."""
+        if self.body_id is None:
+            return np.full(self.particle_count, -1, np.int32)
+        return np.asarray(self.body_id, np.int32)
+
+    def _validate_bodies(self) -> None:
+        table = list(self.materials.values())
+        rigid = np.array([m.rigid for m in table])[np.asarray(self.material_id)]
+        body = self.resolved_body_id
+        if body.shape != rigid.shape or (body[~rigid] != -1).any() or (body[rigid] < 0).any():
+            raise ParameterError("body_id", body.shape, "a body (>= 0) for every particle of a rigid material and -1 "
+                                 "for every other")
+        if rigid.any():
+            ids = np.unique(body[rigid])
+            if ids[0] != 0 or ids[-1] != ids.size - 1:
+                raise ParameterError("body_id", (int(ids[0]), int(ids[-1])), "bodies numbered 0, 1, ... without gaps")
+            kinds = np.unique(np.stack([body[rigid], np.asarray(self.material_id)[rigid]]), axis=1)
+            if kinds.shape[1] != ids.size:
+                raise ParameterError("body_id", int(kinds.shape[1]), f"one material per body ({ids.size} bodies)")
+            if self.numerics.smooth_stress:
+                raise ParameterError("smooth_stress", True, "off with rigid bodies (the average would give their "
+                                     "particles a stress)")
+
     def validate(self) -> None:
         """Consistency of the arrays (a scenario's own parameters are validated before it builds)."""
         n = self.particle_count
@@ -100,6 +130,7 @@ class Problem:
                                  "at least one deformable material among those present (a body of rigid "
                                  "particles only has no strain to compute)")
         self.numerics.validate()
+        self._validate_bodies()
         for name, members in self.groups.items():
             members = np.asarray(members)
             if members.size and (members.min() < 0 or members.max() >= n):

@@ -104,6 +104,10 @@ def frame_data(model, state, fields) -> tuple[np.ndarray, dict[str, np.ndarray]]
         "material_id": model.material_id.numpy(),
         "reference_position": model.reference_positions.numpy(),
     }
+    if model.bodies.count:
+        data["body_id"] = model.bodies.host_body_id
+    if model.track_dissipation:
+        data["damage_dissipation"] = state.dissipation.numpy()
     return state.positions.numpy(), data
 
 

@@ -12,16 +12,29 @@ from warpsph.output import write_csv
 from warpsph.recorders import GroupReduction, Recorder, energies
 
 RESPONSE_HEADER = ["t", "applied_strain", "axial_stress", "damaged_volume_fraction", "mean_damage", "kinetic",
-                   "elastic"]
+                   "elastic", "damage_dissipation", "max_body_translation", "max_body_rotation"]
 RESPONSE_SAMPLES = 200
 """Rows of response.csv per run (each copies the state to the host)."""
+
+
+def quasi_static_ratio(table: np.ndarray, peak: int) -> float | None:
+    """The largest kinetic over elastic energy up to the peak stress [-], over the rows whose elastic
+    energy is at least 1% of the peak's (the ramp's first rows have next to none): under 0.01, the
+    loading counts as quasi-static."""
+    rows = table[: peak + 1]
+    loaded = rows[:, 6] >= 0.01 * rows[-1, 6]
+    if rows[-1, 6] <= 0 or not loaded.any():
+        return None
+    return float(np.max(rows[loaded, 5] / rows[loaded, 6]))
 
 
 class UniaxialResponse(Recorder):
     """response.csv: applied nominal strain (the two held groups' mean axial displacements over the
     gauge length), mean axial stress (their reaction force along the axis over the cross-section
     ``area``), damaged volume fraction (D > 0) and volume-mean damage, kinetic and elastic energy
-    [J], about RESPONSE_SAMPLES times a run; run.json's "response" (peak, end, damage onset)."""
+    [J], the damage dissipation so far (the integral of Y dD, when the model tracks it) [J] and the
+    rigid bodies' largest translation [m] and rotation [rad], about RESPONSE_SAMPLES times a run;
+    run.json's "response" (peak, end, damage onset)."""
 
     def __init__(self, model, sim, low: np.ndarray, high: np.ndarray, axis: int, gauge: float, area: float,
                  compression: bool = False):
@@ -44,9 +57,12 @@ class UniaxialResponse(Recorder):
         low, high = (float(u[m].mean()) for m in self.members)
         damage = sim.state.damage.numpy().astype(np.float64)
         kinetic, elastic = energies(self.masses, sim.state, sim.fields, self.volumes)
+        bodies = self.model.bodies.summary(sim.state)
         self.rows.append((sim.time, (high - low) / self.gauge, 0.5 * (force[1] - force[0]) / self.area,
                           float(self.volumes[damage > 0].sum() / self.volumes.sum()),
-                          float((self.volumes * damage).sum() / self.volumes.sum()), kinetic, elastic))
+                          float((self.volumes * damage).sum() / self.volumes.sum()), kinetic, elastic,
+                          float(np.sum(sim.state.dissipation.numpy())), bodies["max_translation"],
+                          bodies["max_rotation"]))
 
     def start(self, sim) -> None:
         self.sample(sim, moving=False)
@@ -76,6 +92,8 @@ class UniaxialResponse(Recorder):
             "peak_stress": float(stress[peak]), "strain_at_peak": float(table[peak, 1]),
             "final_strain": float(table[-1, 1]), "final_stress": float(table[-1, 2]),
             "final_damaged_volume_fraction": float(table[-1, 3]),
+            "final_damage_dissipation": float(table[-1, 7]),
+            "kinetic_over_elastic_to_peak": quasi_static_ratio(table, peak),
             "damage_onset": None if not damaged.size else {"time": float(table[damaged[0], 0]),
                                                            "applied_strain": float(table[damaged[0], 1]),
                                                            "axial_stress": float(table[damaged[0], 2])},
@@ -116,6 +134,8 @@ class DamageOnset(Recorder):
                           "distance_over_radius": (np.linalg.norm(x, axis=1) / self.radius).tolist()
                           if self.radius > 0 else None,
                           "off_plane_over_support": (np.abs(x[:, self.axis]) / self.support).tolist(),
+                          "off_axis_over_support": (np.linalg.norm(np.delete(x, self.axis, axis=1), axis=1)
+                                                    / self.support).tolist(),
                           "nonlocal_strain": sim.fields.nonlocal_strain.numpy()[hit].astype(float).tolist()}
 
     def snapshot(self) -> dict:

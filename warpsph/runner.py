@@ -19,7 +19,8 @@ from warpsph.solver import InstabilityError, Solver, load_kernels
 CHECK_EVERY_STEPS = 25
 """Steps between two instability checks (each costs one device-to-host copy of one int)."""
 
-STATE_ARRAYS = ("positions", "displacements", "velocities", "densities", "damage")
+STATE_ARRAYS = ("positions", "displacements", "velocities", "densities", "damage", "dissipation",
+                "body_translation", "body_velocity", "body_rotation", "body_angular_velocity")
 
 
 def time_step(model: Model) -> tuple[float, float]:

@@ -9,8 +9,9 @@ with the first Piola-Kirchhoff stress).
 Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are already evaluated):
 
 1. momentum: accelerations from the stress of state_in (kernels.momentum)
-2. integration: v, x, u of state_out, the prescribed axes of the boundary conditions at the new
-   time (kernels.integration)
+2. integration: the rigid bodies' force, torque and motion (kernels.bodies), then v, x, u of
+   state_out, the prescribed axes of the boundary conditions at the new time and the rigid
+   particles on their bodies (kernels.integration)
 3. neighbours: hash grid rebuilt on the new positions, the neighbour table refilled if some
    particle has moved more than half its skin (kernels.neighbours)
 4. one neighbour loop: Shepard sum, correction matrix (kernels.correction), deformation
@@ -18,7 +19,8 @@ Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are a
 5. non-local damage and stress (kernels.damage); with ``Numerics.smooth_stress``, a second pass
    replaces the stress by its kernel average (eq. 8b)
 
-so every state handed back carries fields consistent with its positions.
+so every state handed back carries fields consistent with its positions; then, if the model
+tracks it, each particle's damage dissipation (kernels.damage).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from contextlib import nullcontext
 import numpy as np
 import warp as wp
 
+import warpsph.kernels.bodies as bodies
 import warpsph.kernels.damage as damage
 import warpsph.kernels.diagnostics as diagnostics
 import warpsph.kernels.fpenv as fpenv
@@ -38,7 +41,7 @@ import warpsph.kernels.neighbours as neighbours_kernels
 from warpsph.model import Fields, Model, State, nonlocal_code
 from warpsph.neighbours import TABLE_SKIN, NeighbourSearch
 
-KERNEL_MODULES = (neighbours_kernels, kinematics, damage, momentum, integration, diagnostics, fpenv)
+KERNEL_MODULES = (neighbours_kernels, kinematics, damage, momentum, bodies, integration, diagnostics, fpenv)
 
 
 class InstabilityError(RuntimeError):
@@ -174,13 +177,21 @@ class Solver:
                               model.kernel, model.materials, model.momentum_constants],
                       outputs=[fields.acceleration])
         with self.phase("integration"):
+            model.bodies.advance(model, state_in, state_out, fields.acceleration, dt)
             wp.launch(integration.integrate_particles, dim=n, device=dev,
                       inputs=[state_in.positions, state_in.displacements, state_in.velocities, fields.acceleration,
                               fields.xsph_velocity, model.reference_positions, model.constraint, model.prescribed,
-                              model.ramp_time, state_in.time + dt, dt, model.damping],
+                              model.ramp_time, state_in.time + dt, dt, model.damping,
+                              *model.bodies.integration_inputs(state_out)],
                       outputs=[state_out.positions, state_out.displacements, state_out.velocities])
         state_out.time = state_in.time + dt
         self.evaluate(state_out, state_in.densities, state_in.damage)
+        if model.track_dissipation:
+            with self.phase("damage"):
+                wp.launch(damage.accumulate_dissipation, dim=n, device=dev,
+                          inputs=[fields.nonlocal_strain, state_in.damage, state_out.damage, model.material_id,
+                                  model.materials, model.rest_volume_array, state_in.dissipation],
+                          outputs=[state_out.dissipation])
 
     # ---- guard --------------------------------------------------------------------------
     def check(self, state: State, step: int, limit: float) -> None:

@@ -87,3 +87,29 @@ def onset_prediction(solution, reference: np.ndarray, volumes: np.ndarray, parti
     averaged = float(np.sum(weight * eq) / np.sum(weight))
     return {"point_concentration": float(eq[np.argmin(r[near])]), "averaged_concentration": averaged,
             "predicted_remote_stress": youngs_modulus * initial_failure_strain / averaged}
+
+
+def pole_peak(solution, reference: np.ndarray, volumes: np.ndarray, stress: np.ndarray, matrix: np.ndarray,
+              radius: float, spacing: float, support: float, axis: int) -> dict:
+    """The axial stress per unit S at the interface pole, where a rigid sphere concentrates it
+    (SOLIDS.md 1.3): at the matrix particles of the loading axis nearest the sphere (both poles,
+    within one spacing of the axis), the SPH sigma_aa, the exact one at their centres and the exact
+    one averaged over their support by the Shepard-normalised spline over the matrix particles
+    (what a kernel-resolved field can carry there), means over the particles found."""
+    off_axis = np.linalg.norm(np.delete(reference, axis, axis=1), axis=1)
+    r = np.linalg.norm(reference, axis=1)
+    candidates = matrix & (off_axis < spacing)
+    nearest = r[candidates].min()
+    chosen = np.flatnonzero(candidates & (r < nearest + 0.5 * spacing))
+    s = solution.remote_stress
+    smoothed = []
+    for p in chosen:
+        d = np.linalg.norm(reference - reference[p], axis=1)
+        near = matrix & (d < support)
+        weight = volumes[near] * spline_weight(d[near], support)
+        smoothed.append(np.sum(weight * solution.stress(reference[near])[:, axis, axis]) / np.sum(weight) / s)
+    return {"particles": int(chosen.size), "distance_over_radius": float(nearest / radius),
+            "sph": float(stress[chosen, axis, axis].mean() / s),
+            "exact_at_particles": float(solution.stress(reference[chosen])[:, axis, axis].mean() / s),
+            "exact_smoothed": float(np.mean(smoothed)),
+            "exact_at_interface": float(solution.stress(np.eye(3)[axis][None, :] * radius * (1 + 1e-9))[0, axis, axis] / s)}

@@ -1,0 +1,132 @@
+"""Rigid bodies: the force and torque the deformable particles exert on each body, and its motion
+with six degrees of freedom (SOLIDS.md 3.1, 3.5).
+
+A rigid particle p of body b follows the body exactly:
+``x_p = X_p + u_p``, ``u_p = d_b + (R_b r0_p - r0_p)``, ``v_p = V_b + w_b x R_b r0_p``, with
+``r0_p = X_p - X_b`` its reference offset from the body's centre of mass X_b, d_b the body's
+translation, R_b its rotation (a unit quaternion q_b), V_b and w_b its velocity and angular
+velocity. Its material has no stress (a rigid row of the table has zero moduli), so in the
+variational momentum form, the transpose of the strain operator, it takes the stresses of its
+deformable neighbours and gives none: the pair accelerations the momentum pass leaves on the
+rigid particles are the reaction of the matrix on the body, ``f_p = m_p a_p``. Pairs of two
+particles of one body carry no stress term; their viscous and hourglass terms are central and
+antisymmetric, so they cancel in the body's force and torque (to round-off) and are not skipped
+in the hot loop.
+
+The reduction is gather-style and in a fixed order, so reruns are identical: each chunk of at
+most BODY_CHUNK consecutive entries of the body-sorted particle list is summed by one thread
+(:func:`sum_body_chunks`), then one thread per body sums its chunks in order
+(:func:`advance_bodies`), in float64.
+
+The motion (:func:`advance_bodies`), symplectic Euler like the particles: ``V += F dt / M``,
+``L = R I0 R^T w + T dt`` (angular momentum), ``w = R I0^-1 R^T L`` with R of the step's start,
+``q <- exp(w dt / 2) q``, ``d += V dt``. Mass-proportional damping (dynamic relaxation) damps V
+and L with the particles' trapezoidal rule. I0 is the inertia tensor about X_b of the particles
+as point masses plus each particle's own as a cube of side dx, ``m dx^2 / 6``, which keeps a
+body of one particle or a line of particles invertible.
+"""
+
+import warp as wp
+
+# explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def rotated_offset(rotation: wp.quat, offset: wp.vec3):
+    """R r0 - r0 [m] without the cancellation of two lengths of about r0: for q = (s, w),
+    ``R r0 - r0 = 2 w (s x r0) + 2 s x (s x r0)``, s the vector part, w the scalar part."""
+    s = wp.vec3(rotation[0], rotation[1], rotation[2])
+    t = wp.cross(s, offset)
+    return 2.0 * rotation[3] * t + 2.0 * wp.cross(s, t)
+
+
+@wp.kernel
+def sum_body_chunks(
+    chunk_start: wp.array(dtype=wp.int32),
+    chunk_body: wp.array(dtype=wp.int32),
+    body_particles: wp.array(dtype=wp.int32),
+    reference_positions: wp.array(dtype=wp.vec3),
+    displacements: wp.array(dtype=wp.vec3),
+    masses: wp.array(dtype=wp.float32),
+    acceleration: wp.array(dtype=wp.vec3),
+    body_reference_centre: wp.array(dtype=wp.vec3),
+    body_translation: wp.array(dtype=wp.vec3),
+    # outputs
+    chunk_force: wp.array(dtype=wp.vec3d),
+    chunk_torque: wp.array(dtype=wp.vec3d),
+):
+    """Force sum m_p a_p [N] and torque sum (x_p - x_b) x m_p a_p [N m] of one chunk of a body's
+    particles (entries chunk_start[k] to chunk_start[k + 1] of ``body_particles``), in order.
+    The lever arm is r0_p + (u_p - d_b), free of the float32 rounding of x_p - x_b."""
+    k = wp.tid()
+    b = chunk_body[k]
+    centre = body_reference_centre[b]
+    translation = body_translation[b]
+    force = wp.vec3d(0.0, 0.0, 0.0)
+    torque = wp.vec3d(0.0, 0.0, 0.0)
+    for entry in range(chunk_start[k], chunk_start[k + 1]):
+        p = body_particles[entry]
+        f = masses[p] * acceleration[p]
+        arm = (reference_positions[p] - centre) + (displacements[p] - translation)
+        force += wp.vec3d(f)
+        torque += wp.vec3d(wp.cross(arm, f))
+    chunk_force[k] = force
+    chunk_torque[k] = torque
+
+
+@wp.kernel
+def advance_bodies(
+    body_chunk_start: wp.array(dtype=wp.int32),
+    chunk_force: wp.array(dtype=wp.vec3d),
+    chunk_torque: wp.array(dtype=wp.vec3d),
+    body_mass: wp.array(dtype=wp.float64),
+    body_inertia: wp.array(dtype=wp.mat33d),
+    translation: wp.array(dtype=wp.vec3),
+    velocity: wp.array(dtype=wp.vec3),
+    rotation: wp.array(dtype=wp.quat),
+    angular_velocity: wp.array(dtype=wp.vec3),
+    dt: wp.float32,
+    damping: wp.float32,
+    # outputs
+    body_force: wp.array(dtype=wp.vec3d),
+    body_torque: wp.array(dtype=wp.vec3d),
+    new_translation: wp.array(dtype=wp.vec3),
+    new_velocity: wp.array(dtype=wp.vec3),
+    new_rotation: wp.array(dtype=wp.quat),
+    new_angular_velocity: wp.array(dtype=wp.vec3),
+):
+    """One body's force [N] and torque [N m] (its chunks summed in order) and its motion over dt
+    [s] (module docstring); ``damping`` [1/s] as for the particles (0: none)."""
+    b = wp.tid()
+    force = wp.vec3d(0.0, 0.0, 0.0)
+    torque = wp.vec3d(0.0, 0.0, 0.0)
+    for k in range(body_chunk_start[b], body_chunk_start[b + 1]):
+        force += chunk_force[k]
+        torque += chunk_torque[k]
+    body_force[b] = force
+    body_torque[b] = torque
+
+    step = wp.float64(dt)
+    keep = wp.float64(1.0)
+    scale = wp.float64(1.0)
+    if damping > 0.0:
+        keep = wp.float64(1.0 - 0.5 * damping * dt)
+        scale = wp.float64(1.0) / wp.float64(1.0 + 0.5 * damping * dt)
+    q = rotation[b]
+    r = wp.mat33d(wp.quat_to_matrix(q))
+    inertia = r * body_inertia[b] * wp.transpose(r)  # about the centre, in the current frame
+    momentum = inertia * wp.vec3d(angular_velocity[b])
+    momentum = scale * (keep * momentum + torque * step)
+    omega = wp.inverse(inertia) * momentum
+    v = scale * (keep * wp.vec3d(velocity[b]) + force * (step / body_mass[b]))
+
+    w = wp.vec3(omega)
+    angle = wp.length(w) * dt
+    turned = q
+    if angle > 0.0:
+        turned = wp.normalize(wp.quat_from_axis_angle(wp.normalize(w), angle) * q)
+    new_velocity[b] = wp.vec3(v)
+    new_angular_velocity[b] = w
+    new_rotation[b] = turned
+    new_translation[b] = translation[b] + wp.vec3(v) * dt
