@@ -28,6 +28,9 @@ body of one particle or a line of particles invertible.
 
 import warp as wp
 
+from warpsph.kernels.neighbours import Neighbours
+from warpsph.kernels.spline import KernelParams, cubic_spline
+
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
 
@@ -130,3 +133,64 @@ def advance_bodies(
     new_angular_velocity[b] = w
     new_rotation[b] = turned
     new_translation[b] = translation[b] + wp.vec3(v) * dt
+
+
+@wp.kernel
+def extrapolate_rigid_stress(
+    neighbours: Neighbours,
+    positions: wp.array(dtype=wp.vec3),
+    masses: wp.array(dtype=wp.float32),
+    densities: wp.array(dtype=wp.float32),
+    body_id: wp.array(dtype=wp.int32),
+    rigid_particles: wp.array(dtype=wp.int32),
+    correction: wp.array(dtype=wp.mat33),
+    kernel: KernelParams,
+    total_lagrangian: wp.int32,
+    # outputs (the rigid particles' slots only; the deformable ones are read)
+    stress_pk1: wp.array(dtype=wp.mat33),
+    stress_cauchy: wp.array(dtype=wp.mat33),
+    stress_correction: wp.array(dtype=wp.mat33),
+):
+    """A rigid particle's stress: the kernel average of its deformable neighbours' stresses,
+    ``sigma_p = sum_j V_j sigma_j W_pj / sum_j V_j W_pj`` over j not in a body [Pa] (zero with
+    none), and its variational factor sigma_p L_p (P_p L_p total-Lagrangian). The stress a rigid
+    body carries is a reaction, not a law of its own; the matrix beside it needs a partner whose
+    stress is its own, else the interface acts as a free surface to the corrected gradient's
+    stencil: the first matrix layer hardly feels the body (measured on a rigid sphere: half the
+    pole's displacement gradient missing). This is the stress extrapolation of SPH wall particles."""
+    k = wp.tid()
+    i = rigid_particles[k]
+    x_i = positions[i]
+    total_pk1 = wp.mat33(0.0)
+    total_cauchy = wp.mat33(0.0)
+    weight = wp.float32(0.0)
+    listed = neighbours.count[i]
+    from_table = listed > 0 and listed <= neighbours.table.shape[0]
+    query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
+    n = int(0)
+    j = int(0)
+    while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
+        if from_table:
+            if n == listed:
+                break
+            j = neighbours.table[n, i]
+            n += 1
+        elif not wp.hash_grid_query_next(query, j):
+            break
+        r = wp.length(x_i - positions[j])
+        if r < kernel.support_radius and body_id[j] < 0:
+            w = (masses[j] / densities[j]) * cubic_spline(r, kernel)
+            total_pk1 += w * stress_pk1[j]
+            total_cauchy += w * stress_cauchy[j]
+            weight += w
+    p = wp.mat33(0.0)
+    sigma = wp.mat33(0.0)
+    if weight > 0.0:
+        p = total_pk1 / weight
+        sigma = total_cauchy / weight
+    stress_pk1[i] = p
+    stress_cauchy[i] = sigma
+    if total_lagrangian != 0:
+        stress_correction[i] = p * correction[i]
+    else:
+        stress_correction[i] = sigma * correction[i]

@@ -182,6 +182,7 @@ def compute_acceleration(
     stress_correction: wp.array(dtype=wp.mat33),
     remaining_stiffness: wp.array(dtype=wp.float32),
     material_id: wp.array(dtype=wp.int32),
+    body_id: wp.array(dtype=wp.int32),
     kernel: KernelParams,
     materials: wp.array(dtype=MaterialParams),
     momentum: MomentumParams,
@@ -204,6 +205,7 @@ def compute_acceleration(
     rho_i = densities[i]
     stress_correction_i = stress_correction[i]
     material_id_i = material_id[i]
+    body_i = body_id[i]
     stiffness_i = remaining_stiffness[i]
     h = kernel.support_radius
     self_weight = cubic_spline(0.0, kernel)
@@ -225,7 +227,8 @@ def compute_acceleration(
             break
         x_ij = x_i - positions[j]
         r = wp.length(x_ij)
-        if r < h and j != i:
+        # a pair inside one rigid body moves nothing: its stress terms would torque the body
+        if r < h and j != i and (body_i < 0 or body_id[j] != body_i):
             m_j = masses[j]
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)
@@ -257,6 +260,7 @@ def compute_acceleration_collocated(
     stress_correction: wp.array(dtype=wp.mat33),
     remaining_stiffness: wp.array(dtype=wp.float32),
     material_id: wp.array(dtype=wp.int32),
+    body_id: wp.array(dtype=wp.int32),
     kernel: KernelParams,
     materials: wp.array(dtype=MaterialParams),
     momentum: MomentumParams,
@@ -275,6 +279,7 @@ def compute_acceleration_collocated(
     sigma_i = stress_cauchy[i]
     l_i = correction[i]
     material_id_i = material_id[i]
+    body_i = body_id[i]
     stiffness_i = remaining_stiffness[i]
     h = kernel.support_radius
     self_weight = cubic_spline(0.0, kernel)
@@ -296,7 +301,8 @@ def compute_acceleration_collocated(
             break
         x_ij = x_i - positions[j]
         r = wp.length(x_ij)
-        if r < h and j != i:
+        # a pair inside one rigid body moves nothing: its stress terms would torque the body
+        if r < h and j != i and (body_i < 0 or body_id[j] != body_i):
             m_j = masses[j]
             rho_j = densities[j]
             grad_w = cubic_spline_grad(x_ij, kernel)

@@ -19,7 +19,7 @@ pyrite, SOLIDS.md's table) is the user's choice.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -31,10 +31,11 @@ from warpsph.recorders import Recorder
 from warpsph.response import DamageOnset, UniaxialResponse
 from warpsph.relaxation import RelaxationMonitor, RelaxationRule
 from warpsph.scenario import ScenarioBase
+from warpsph.voxel_specimen import MicrostructureParameters, voxel_geometry
 
 CLAY_MATRIX = Material(youngs_modulus=5.0e9, density=2350.0, poisson_ratio=0.3, damage_model="1",
                        initial_failure_strain=3.0e-4, critical_failure_strain=3.0e-3)
-GENERATORS = ("box", "cavity", "inclusion")
+GENERATORS = ("box", "cavity", "inclusion", "grains")
 LOADINGS = ("tension", "compression")
 AXES = ("x", "y", "z")
 BOUNDARIES = ("grips", "exact")
@@ -44,8 +45,10 @@ BOUNDARIES = ("grips", "exact")
 class SpecimenParameters:
     """A voxel box in uniaxial tension or compression, with an optional centred sphere."""
 
-    generate: str = param("box", "the specimen: box (no feature), cavity (a centred spherical pore of radius R) or "
-                          "inclusion (a centred sphere of the inclusion material)", choices=GENERATORS)
+    generate: str = param("box", "the specimen: box (no feature), cavity (a centred spherical pore of radius R), "
+                          "inclusion (a centred sphere of the inclusion material) or grains (random quartz and "
+                          "calcite grains and pores in the clay, warpsph.microstructure); --image reads one instead",
+                          choices=GENERATORS)
     spacing: float = param(1.0e-6, "particle spacing dx, one particle per voxel [m]", metavar="METRES")
     edge: float | None = param(None, "box edge L [m], a whole number of voxels (default: 24 voxels)",
                                metavar="METRES")
@@ -85,12 +88,17 @@ class SpecimenParameters:
                                         "modulus, Poisson's ratio and density; damage model default none; TOML "
                                         "table [materials.inclusion])", prefix="inclusion-",
                                         table="materials.inclusion", optional=True,
-                                        required=("youngs_modulus", "poisson_ratio", "density"),
+                                        required=lambda given: ("density",) if given.get("kind") == "rigid"
+                                        else ("youngs_modulus", "poisson_ratio", "density"),
                                         fallback={"damage_model": "none"})
-    numerics: Numerics = nested(lambda: Numerics(smoothing_length=1.9e-6, hourglass_separation="displacements"),
+    microstructure: MicrostructureParameters = nested(MicrostructureParameters, "voxel image or generated grains "
+                                                      "(materials from --phases)")
+    numerics: Numerics = nested(lambda: SpecimenParameters.numerics_default(),
                                 "numerics (default support: 1.9 dx at the default dx, the paper's 151-particle bar's "
                                 "ratio; the hourglass mismatch from displacements: a specimen's strains are small)")
 
+    GRAINS_EDGE_VOXELS = 64
+    """Default edge of --generate grains [voxels]: room for the default 5-25 um grains at 1 um."""
     MIN_EDGE_VOXELS = 6
     MAX_EDGE_VOXELS = 400
     MIN_RADIUS_VOXELS = 2.0
@@ -99,13 +107,15 @@ class SpecimenParameters:
     """As for the bar: below it the corrected gradient has too few neighbours."""
 
     def validate(self) -> None:
+        if self.voxel_mode:
+            self._validate_voxel_mode()
         for name, material in (("matrix", self.matrix), ("inclusion", self.inclusion)):
             if material is not None:
                 try:
                     material.validate()
                 except ParameterError as error:
                     raise ParameterError(f"{name}.{error.name}", error.value, error.allowed) from None
-        self.numerics.validate()
+        self.resolved_numerics.validate()
         finite_positive("spacing", self.spacing)
         self._validate_sizes()
         if self.generate == "inclusion" and self.inclusion is None:
@@ -135,8 +145,50 @@ class SpecimenParameters:
         if not isinstance(self.frames, int) or not 1 <= self.frames <= 10000:
             raise ParameterError("frames", self.frames, "an integer in [1, 10000]")
 
+    def _validate_voxel_mode(self) -> None:
+        micro = self.microstructure
+        micro.validate(generated=self.generate == "grains")
+        if self.generate not in ("box", "grains"):
+            raise ParameterError("generate", self.generate, "'box' (the default) or left out with --image")
+        if self.boundary != "grips":
+            raise ParameterError("boundary", self.boundary, "'grips' for an image or generated grains (no closed form)")
+        if self.matrix != CLAY_MATRIX or self.inclusion is not None:
+            raise ParameterError("matrix", "given", "left out with --image or --generate grains: --phases gives the "
+                                 "materials")
+        if self.numerics.smoothing_length != SpecimenParameters.numerics_default().smoothing_length:
+            raise ParameterError("smoothing_length", self.numerics.smoothing_length,
+                                 "left at its default with --image or --generate grains (--support-voxels sets it)")
+
+    @staticmethod
+    def numerics_default() -> Numerics:
+        return Numerics(smoothing_length=1.9e-6, hourglass_separation="displacements")
+
+    @property
+    def voxel_mode(self) -> bool:
+        """The specimen's labels come from an image or the grain generator."""
+        return self.microstructure.image is not None or self.generate == "grains"
+
+    @property
+    def dx(self) -> float:
+        """Particle spacing [m]: the voxel size of an image or grains if given, else --spacing."""
+        voxel = self.microstructure.voxel_size
+        return voxel if voxel is not None and self.voxel_mode else self.spacing
+
+    @property
+    def resolved_numerics(self) -> Numerics:
+        """The numerics, h from --support-voxels for an image or grains."""
+        if not self.voxel_mode:
+            return self.numerics
+        return replace(self.numerics, smoothing_length=self.microstructure.support_voxels * self.dx,
+                       kernel_support="h")
+
     def _validate_sizes(self) -> None:
-        dx = self.spacing
+        dx = self.dx
+        if self.microstructure.image is not None:
+            for name in ("edge", "edge_voxels", "radius", "radius_voxels"):
+                if getattr(self, name) is not None:
+                    raise ParameterError(name, getattr(self, name), "left out with --image (the image sets the size)")
+            return
         if self.edge is not None and self.edge_voxels is not None:
             raise ParameterError("edge_voxels", self.edge_voxels, "left out when --edge is given (one size, not two)")
         if self.edge is not None:
@@ -149,7 +201,7 @@ class SpecimenParameters:
             name, value = ("edge", self.edge) if self.edge is not None else ("edge_voxels", self.edge_voxels)
             raise ParameterError(name, value, f"{self.MIN_EDGE_VOXELS} to {self.MAX_EDGE_VOXELS} voxels of dx = "
                                  f"{dx:.4g} m")
-        support = self.numerics.support_radius
+        support = self.resolved_numerics.support_radius
         if not self.MIN_SUPPORT_OVER_DX * dx <= support <= 0.25 * voxels * dx:
             raise ParameterError("smoothing_length", self.numerics.smoothing_length,
                                  f"such that the support radius ({self.numerics.kernel_support}) is in "
@@ -159,9 +211,9 @@ class SpecimenParameters:
             raise ParameterError("radius_voxels", self.radius_voxels, "left out when --radius is given")
         given = self.radius if self.radius is not None else self.radius_voxels
         name = "radius" if self.radius is not None else "radius_voxels"
-        if self.generate == "box":
+        if self.generate in ("box", "grains"):
             if given is not None:
-                raise ParameterError(name, given, "left out with --generate box (no sphere)")
+                raise ParameterError(name, given, f"left out with --generate {self.generate} (no centred sphere)")
             return
         scale = 1.0 if name == "radius" else dx
         low, high = self.MIN_RADIUS_VOXELS * dx, 0.5 * voxels * dx - (self.grip_layers + 1) * dx
@@ -180,59 +232,64 @@ class SpecimenParameters:
     def voxels(self) -> int:
         """Box edge in voxels [-]."""
         if self.edge is not None:
-            return int(round(self.edge / self.spacing))
-        return self.edge_voxels if self.edge_voxels is not None else 24
+            return int(round(self.edge / self.dx))
+        if self.edge_voxels is not None:
+            return self.edge_voxels
+        return self.GRAINS_EDGE_VOXELS if self.generate == "grains" else 24
 
     @property
     def edge_length(self) -> float:
         """L = N dx [m]."""
-        return self.voxels * self.spacing
+        return self.voxels * self.dx
 
     @property
     def sphere_radius(self) -> float:
-        """R [m] (0 for a plain box)."""
-        if self.generate == "box":
+        """R [m] (0 for a plain box or grains)."""
+        if self.generate in ("box", "grains"):
             return 0.0
         if self.radius is not None:
             return self.radius
         if self.radius_voxels is not None:
-            return self.radius_voxels * self.spacing
+            return self.radius_voxels * self.dx
         return 0.25 * self.edge_length
 
     @property
     def grip_layers(self) -> int:
         """Layers gripped at each loaded face: as many as the kernel support spans."""
-        return max(1, math.ceil(self.numerics.support_radius / self.spacing - 1e-9))
+        return max(1, math.ceil(self.resolved_numerics.support_radius / self.dx - 1e-9))
+
+    def plan(self, length: float | None = None, matrix: Material | None = None) -> "LoadPlan":
+        """The loading's timing for a box of ``length`` along the axis [m] (default: the cube's edge)
+        with ``matrix`` as its matrix (default: --matrix-*)."""
+        return LoadPlan(self, self.edge_length if length is None else length, matrix or self.matrix)
 
     @property
     def gauge_length(self) -> float:
-        """Distance between the innermost grip layers, L - 2 (grip layers - 1/2) dx [m]: the grips are
-        rigid along the axis, so the strain is what stretches this length."""
-        return self.edge_length - 2.0 * (self.grip_layers - 0.5) * self.spacing
+        return self.plan().gauge_length
 
     @property
     def transit_time(self) -> float:
-        """L / c_p of the matrix [s]."""
-        return self.edge_length / self.matrix.p_wave_speed
+        return self.plan().transit_time
 
     @property
     def resolved_strain_rate(self) -> float:
-        """Nominal strain rate [1/s]."""
-        if self.strain_rate is not None:
-            return self.strain_rate
-        return self.end_strain / (self.LOADING_TRANSITS * self.transit_time)
+        return self.plan().resolved_strain_rate
 
     @property
     def ramp_time(self) -> float:
-        return self.ramp_transits * self.transit_time
+        return self.plan().ramp_time
 
     @property
     def end_time(self) -> float:
-        """Grips: the end strain is reached then (the ramp costs half its duration); exact: the ramp
-        and the hold [s]."""
-        if self.boundary == "exact":
-            return self.ramp_time + self.hold_transits * self.transit_time
-        return self.end_strain / self.resolved_strain_rate + 0.5 * self.ramp_time
+        return self.plan().end_time
+
+    @property
+    def damping(self) -> float:
+        return self.plan().damping
+
+    @property
+    def grip_speed(self) -> float:
+        return self.plan().grip_speed
 
     @property
     def resolved_remote_stress(self) -> float:
@@ -241,15 +298,56 @@ class SpecimenParameters:
             return self.remote_stress
         return 0.25 * self.matrix.youngs_modulus * self.matrix.initial_failure_strain
 
+
+@dataclass(frozen=True)
+class LoadPlan:
+    """The grips' timing and speed for a box of ``length`` along the loading axis, grips included,
+    whose matrix is ``matrix_material`` (the cube of the built-in shapes, or an image's box)."""
+
+    params: SpecimenParameters
+    length: float
+    """Box length along the loading axis [m]."""
+    matrix_material: Material
+
+    @property
+    def gauge_length(self) -> float:
+        """Distance between the innermost grip layers, L - 2 (grip layers - 1/2) dx [m]: the grips are
+        rigid along the axis, so the strain is what stretches this length."""
+        return self.length - 2.0 * (self.params.grip_layers - 0.5) * self.params.dx
+
+    @property
+    def transit_time(self) -> float:
+        """L / c_p of the matrix [s]."""
+        return self.length / self.matrix_material.p_wave_speed
+
+    @property
+    def resolved_strain_rate(self) -> float:
+        """Nominal strain rate [1/s]."""
+        if self.params.strain_rate is not None:
+            return self.params.strain_rate
+        return self.params.end_strain / (self.params.LOADING_TRANSITS * self.transit_time)
+
+    @property
+    def ramp_time(self) -> float:
+        return self.params.ramp_transits * self.transit_time
+
+    @property
+    def end_time(self) -> float:
+        """Grips: the end strain is reached then (the ramp costs half its duration); exact: the ramp
+        and the hold [s]."""
+        if self.params.boundary == "exact":
+            return self.ramp_time + self.params.hold_transits * self.transit_time
+        return self.params.end_strain / self.resolved_strain_rate + 0.5 * self.ramp_time
+
     @property
     def damping(self) -> float:
         """Mass-proportional damping [1/s]: 0 unless --relax."""
-        if not self.relax:
+        if not self.params.relax:
             return 0.0
         from warpsph.relaxation import critical_damping
 
-        return self.damping_factor * critical_damping(self.edge_length, math.sqrt(self.matrix.shear_modulus /
-                                                                                   self.matrix.density))
+        return self.params.damping_factor * critical_damping(self.length, math.sqrt(self.matrix_material.shear_modulus /
+                                                                                   self.matrix_material.density))
 
     @property
     def grip_speed(self) -> float:
@@ -266,11 +364,14 @@ class SpecimenGeometry:
     """Voxels removed for the pore."""
     equivalent_radius: float
     """Radius of the sphere of the pore's (or the inclusion's) voxel volume [m] (0 for a box)."""
+    plan: LoadPlan = None
+    area: float = 0.0
+    """Cross-section normal to the loading axis [m^2]."""
 
 
 def build_geometry(params: SpecimenParameters) -> SpecimenGeometry:
     """Voxel centres in hash-grid cell order, the sphere cut out or made of the inclusion."""
-    n, dx, half = params.voxels, params.spacing, 0.5 * params.edge_length
+    n, dx, half = params.voxels, params.dx, 0.5 * params.edge_length
     centres = -half + (np.arange(n) + 0.5) * dx
     lattice = np.stack(np.meshgrid(centres, centres, centres, indexing="ij"), axis=-1).reshape(-1, 3)
     inside = np.einsum("ia,ia->i", lattice, lattice) < params.sphere_radius**2
@@ -278,7 +379,7 @@ def build_geometry(params: SpecimenParameters) -> SpecimenGeometry:
         lattice, inside, removed = lattice[~inside], np.zeros((~inside).sum(), bool), int(inside.sum())
     else:
         removed = 0
-    order = cell_order(lattice, params.numerics.support_radius)
+    order = cell_order(lattice, params.resolved_numerics.support_radius)
     positions, inside = lattice[order], inside[order]
     a = AXES.index(params.axis)
     depth = half - np.abs(positions[:, a])  # distance from the nearer loaded face
@@ -286,7 +387,7 @@ def build_geometry(params: SpecimenParameters) -> SpecimenGeometry:
     thickness = params.grip_layers * dx
     gripped = depth < thickness
     inner_grip = (params.grip_layers - 0.5) * dx
-    free_of_damage = held_depth - inner_grip <= (params.numerics.support_radius + dx) * (1.0 + 1e-6)
+    free_of_damage = held_depth - inner_grip <= (params.resolved_numerics.support_radius + dx) * (1.0 + 1e-6)
     groups = {"grip_low": np.flatnonzero(gripped & (positions[:, a] < 0)),
               "grip_high": np.flatnonzero(gripped & (positions[:, a] > 0)),
               "shell": np.flatnonzero(held_depth < thickness),
@@ -306,12 +407,14 @@ def far_field_solution(params: SpecimenParameters, radius: float):
 
     m = params.matrix
     inclusion = params.inclusion if params.generate == "inclusion" else m if params.generate == "box" else None
-    radius = params.spacing if params.generate == "box" else radius
+    radius = params.dx if params.generate == "box" else radius
+    rigid = inclusion is not None and inclusion.rigid
+    elastic = inclusion is not None and not rigid
     return SphereInMatrix(radius=radius, youngs_modulus=m.youngs_modulus,
                           poisson_ratio=m.poisson_ratio, remote_stress=params.resolved_remote_stress,
                           axis=AXES.index(params.axis),
-                          inclusion_youngs_modulus=inclusion.youngs_modulus if inclusion else None,
-                          inclusion_poisson_ratio=inclusion.poisson_ratio if inclusion else None)
+                          inclusion_youngs_modulus=inclusion.youngs_modulus if elastic else None,
+                          inclusion_poisson_ratio=inclusion.poisson_ratio if elastic else None, rigid=rigid)
 
 
 def geometry_radius(problem: Problem) -> float:
@@ -327,29 +430,38 @@ class FarFieldCheck(Recorder):
         self.params, self.problem = params, problem
 
     def finish(self, sim, outcome, record, out_dir) -> None:
-        from warpsph.verification import comparison_masks, interior_strain_errors, onset_prediction, stress_errors
+        from warpsph.verification import (comparison_masks, interior_strain_errors, onset_prediction, pole_peak,
+                                          stress_errors)
 
         if outcome.status != "completed":
             return
         params, geometry = self.params, self.problem.context
         solution = far_field_solution(params, geometry.equivalent_radius)
         reference = geometry.positions
-        masks = comparison_masks(reference, geometry.equivalent_radius, params.numerics.support_radius,
-                                 0.5 * params.edge_length, params.grip_layers * params.spacing)
+        masks = comparison_masks(reference, geometry.equivalent_radius, params.resolved_numerics.support_radius,
+                                 0.5 * params.edge_length, params.grip_layers * params.dx)
         stress = sim.fields.stress_pk1.numpy().astype(np.float64)
         axis = AXES.index(params.axis)
-        equator = masks["outside"] & (np.abs(reference[:, axis]) < params.spacing)
+        equator = masks["outside"] & (np.abs(reference[:, axis]) < params.dx)
         out = {"equivalent_radius": geometry.equivalent_radius, "remote_stress": params.resolved_remote_stress,
-               "outside": stress_errors(solution, reference, stress, masks["outside"], axis),
+               "outside": stress_errors(solution, reference, stress, masks["outside"], axis)
+               if masks["outside"].any() else None,
                "equator": stress_errors(solution, reference, stress, equator, axis) if equator.any() else None}
-        if params.generate == "inclusion" and masks["inside"].any():
+        rigid = params.generate == "inclusion" and params.inclusion.rigid
+        if params.generate == "inclusion" and not rigid and masks["inside"].any():
             strain = sim.fields.strain.numpy().astype(np.float64)
             out["inclusion"] = interior_strain_errors(solution, strain, masks["inside"])
+        if rigid:
+            axis_band = masks["outside"] & (np.linalg.norm(np.delete(reference, axis, axis=1), axis=1) < params.dx)
+            out["pole"] = stress_errors(solution, reference, stress, axis_band, axis) if axis_band.any() else None
+            out["pole_peak"] = pole_peak(solution, reference, self.problem.volumes, stress,
+                                         self.problem.material_id == 0, geometry.equivalent_radius, params.dx,
+                                         params.resolved_numerics.support_radius, axis)
         onset = record.get("first_damage")
         if onset and params.matrix.damageable:
             # the elastic field's equivalent strain there, averaged as the damage kernel averages it
             out["onset"] = onset_prediction(solution, reference, self.problem.volumes, onset["particles"][0],
-                                            params.numerics.support_radius, params.matrix.youngs_modulus,
+                                            params.resolved_numerics.support_radius, params.matrix.youngs_modulus,
                                             params.matrix.initial_failure_strain)
             out["onset"]["measured_remote_stress"] = onset["remote_stress"]
         record["verification"] = out
@@ -362,13 +474,10 @@ class Specimen(ScenarioBase):
     outputs = ("response.csv",)
 
     def build(self, params: SpecimenParameters) -> Problem:
+        if params.voxel_mode:
+            return self._build_voxels(params)
         geometry = build_geometry(params)
-        n = geometry.positions.shape[0]
-        sign = 1.0 if params.loading == "tension" else -1.0
-        v = [None, None, None]
-        low, high = list(v), list(v)
-        a = AXES.index(params.axis)
-        low[a], high[a] = -sign * params.grip_speed, sign * params.grip_speed
+        geometry.plan, geometry.area = params.plan(), params.edge_length**2
         materials = {"matrix": params.matrix}
         if params.generate == "inclusion":
             materials["inclusion"] = params.inclusion
@@ -376,17 +485,58 @@ class Specimen(ScenarioBase):
             solution = far_field_solution(params, geometry.equivalent_radius)
             conditions = [PrescribedDisplacement("shell", solution.displacement, "xyz", params.ramp_time)]
         else:
-            conditions = [PrescribedVelocity("grip_low", tuple(low), params.ramp_time),
-                          PrescribedVelocity("grip_high", tuple(high), params.ramp_time)]
+            conditions = self._grips(params, geometry.plan)
         relaxation = None
         if params.relax:
             relaxation = RelaxationRule(params.relax_tolerance, start_time=params.ramp_time,
                                         check_every=max(1, round(0.05 * params.transit_time / self._dt(params))))
-        return Problem(positions=geometry.positions, volumes=np.full(n, params.spacing**3),
-                       material_id=geometry.material_id, materials=materials, spacing=params.spacing,
-                       numerics=params.numerics, end_time=params.end_time, frames=params.frames,
-                       groups=geometry.groups, conditions=conditions + [NoDamage("grip_zone")],
-                       damping=params.damping, relaxation=relaxation, context=geometry)
+        body_id = None
+        if params.generate == "inclusion" and params.inclusion.rigid:
+            body_id = np.where(geometry.material_id == 1, 0, -1).astype(np.int32)  # the sphere: one body
+        return self._problem(params, geometry, materials, body_id, conditions, relaxation)
+
+    def preflight(self, params: SpecimenParameters, device) -> None:
+        """An image or grains box whose voxels (an upper bound on its particles) cannot fit the
+        device: refused before the image is read."""
+        if params.voxel_mode:
+            from warpsph.model import check_fits
+
+            voxels = params.microstructure.voxel_count(params.voxels)
+            check_fits(voxels, params.microstructure.support_voxels, device, name="image")
+
+    def _build_voxels(self, params: SpecimenParameters) -> Problem:
+        """An image's or generated grains' specimen (warpsph.voxel_specimen), pulled by grips of matrix
+        added at the loaded faces."""
+        micro = params.microstructure
+        phases = micro.phase_table()
+        labels = micro.labels(params.dx, params.voxels)
+        axis = AXES.index(params.axis)
+        geometry = voxel_geometry(labels, phases, micro.void_label, params.dx, axis, params.grip_layers,
+                                  params.resolved_numerics.support_radius)
+        extent = geometry.extent
+        geometry.plan = params.plan(extent[axis], phases.materials[geometry.matrix])
+        geometry.area = float(np.prod(np.delete(np.asarray(extent), axis)))
+        return self._problem(params, geometry, geometry.materials, geometry.body_id,
+                             self._grips(params, geometry.plan), None)
+
+    @staticmethod
+    def _grips(params: SpecimenParameters, plan: LoadPlan) -> list:
+        """The two grips moving apart (tension) or together along the axis after the ramp, free across."""
+        sign = 1.0 if params.loading == "tension" else -1.0
+        low, high = [None] * 3, [None] * 3
+        a = AXES.index(params.axis)
+        low[a], high[a] = -sign * plan.grip_speed, sign * plan.grip_speed
+        return [PrescribedVelocity("grip_low", tuple(low), plan.ramp_time),
+                PrescribedVelocity("grip_high", tuple(high), plan.ramp_time)]
+
+    @staticmethod
+    def _problem(params, geometry, materials, body_id, conditions, relaxation) -> Problem:
+        n = geometry.positions.shape[0]
+        return Problem(positions=geometry.positions, volumes=np.full(n, params.dx**3), body_id=body_id,
+                       track_dissipation=True, material_id=geometry.material_id, materials=materials,
+                       spacing=params.dx, numerics=params.resolved_numerics, end_time=geometry.plan.end_time,
+                       frames=params.frames, groups=geometry.groups, conditions=conditions + [NoDamage("grip_zone")],
+                       damping=geometry.plan.damping, relaxation=relaxation, context=geometry)
 
     @staticmethod
     def _load_scale(params: SpecimenParameters):
@@ -402,19 +552,20 @@ class Specimen(ScenarioBase):
 
     @staticmethod
     def _dt(params: SpecimenParameters) -> float:
-        fastest = max(m.p_wave_speed for m in (params.matrix, params.inclusion) if m is not None)
-        return params.numerics.courant * params.spacing / fastest
+        fastest = max(m.p_wave_speed for m in (params.matrix, params.inclusion) if m is not None and not m.rigid)
+        return params.resolved_numerics.courant * params.dx / fastest
 
     def recorders(self, params, problem, model, sim) -> list:
         axis = AXES.index(params.axis)
         low, high = problem.groups["grip_low"], problem.groups["grip_high"]
         # rigid grips stretch the length between their innermost layers; held faces follow the
         # field, so their centroids' distance is the gauge
-        gauge = params.gauge_length if params.boundary == "grips" else \
+        plan = problem.context.plan
+        gauge = plan.gauge_length if params.boundary == "grips" else \
             float(problem.positions[high, axis].mean() - problem.positions[low, axis].mean())
-        recorders = [UniaxialResponse(model, sim, low, high, axis, gauge, params.edge_length**2,
+        recorders = [UniaxialResponse(model, sim, low, high, axis, gauge, problem.context.area,
                                       compression=params.loading == "compression"),
-                     DamageOnset(model, problem.positions, geometry_radius(problem), params.numerics.support_radius,
+                     DamageOnset(model, problem.positions, geometry_radius(problem), params.resolved_numerics.support_radius,
                                  axis, load_scale=self._load_scale(params))]
         if problem.relaxation is not None:
             recorders.append(RelaxationMonitor(problem.relaxation, model))
@@ -424,10 +575,12 @@ class Specimen(ScenarioBase):
 
     def describe(self, params: SpecimenParameters, problem: Problem) -> dict:
         geometry = problem.context
-        pore_volume = geometry.removed * params.spacing**3
+        if params.voxel_mode:
+            return self._describe_voxels(params, geometry)
+        pore_volume = geometry.removed * params.dx**3
         return {
             "edge_voxels": params.voxels, "edge": params.edge_length, "sphere_radius": params.sphere_radius,
-            "sphere_radius_voxels": params.sphere_radius / params.spacing,
+            "sphere_radius_voxels": params.sphere_radius / params.dx,
             "pore_voxels": geometry.removed,
             "pore_equivalent_radius": (3.0 * pore_volume / (4.0 * math.pi)) ** (1.0 / 3.0),
             "inclusion_particles": int(geometry.groups["inclusion"].size),
@@ -441,8 +594,27 @@ class Specimen(ScenarioBase):
                                   + (0 if params.boundary == "exact" else geometry.groups["grip_high"].size)),
         }
 
+    @staticmethod
+    def _describe_voxels(params: SpecimenParameters, geometry) -> dict:
+        plan = geometry.plan
+        ids, counts = np.unique(geometry.material_id, return_counts=True)
+        names = list(geometry.materials)
+        solid = geometry.groups["solid"]
+        fractions = np.bincount(geometry.material_id[solid], minlength=len(names)) / np.prod(geometry.image_shape)
+        return {
+            "image_shape": list(geometry.image_shape), "extent": list(geometry.extent), "spacing": params.dx,
+            "matrix": geometry.matrix, "bodies": geometry.bodies, "pore_voxels": geometry.pores,
+            "porosity": geometry.pores / float(np.prod(geometry.image_shape)),
+            "particles_by_material": {names[k]: int(c) for k, c in zip(ids, counts)},
+            "volume_fractions": {name: float(f) for name, f in zip(names, fractions)},
+            "grip_layers": params.grip_layers, "gauge_length": plan.gauge_length, "grip_speed": plan.grip_speed,
+            "strain_rate": plan.resolved_strain_rate, "ramp_time": plan.ramp_time, "transit_time": plan.transit_time,
+            "cross_section": geometry.area, "damage_free_particles": int(geometry.groups["grip_zone"].size),
+            "held_particles": int(geometry.groups["grip_low"].size + geometry.groups["grip_high"].size),
+        }
+
     def notes(self, params: SpecimenParameters) -> list[str]:
-        r = params.sphere_radius
+        r = 0.0 if params.voxel_mode else params.sphere_radius
         if params.boundary == "grips" and r > 0 and 0.5 * params.edge_length < 5.0 * r:
             return [f"the box half-width is {0.5 * params.edge_length / r:.2g} R: the sphere's stress field still "
                     f"reaches the faces (SOLIDS.md 1.9: about 2.5% along the axis at 5 R)"]
@@ -456,4 +628,5 @@ class Specimen(ScenarioBase):
                 f"damaged volume fraction {response['final_damaged_volume_fraction']:.3g}")
 
 
-SCENARIO = Specimen()
+SPECIMEN = Specimen()
+SCENARIO = SPECIMEN

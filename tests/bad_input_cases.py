@@ -100,6 +100,22 @@ SPECIMEN_CASES = [
     ("relaxation tolerance of 1", ["--relax", "--relax-tolerance", "1"], None,
      "--relax-tolerance must be in (0, 1) (got 1.0)"),
     ("unknown boundary", ["--boundary", "clamped"], None, "--boundary: invalid choice: 'clamped'"),
+    ("2D image", ["--image", "{tmp}/image2d.npy"], None, "--image must be a 3D image (z, y, x)"),
+    ("float image", ["--image", "{tmp}/float.npy"], None, "integer labels"),
+    ("image label with no material", ["--image", "{tmp}/label7.npy"], None, "the image has label 7"),
+    ("material with no label", ["--image", "{tmp}/labels.npy", "--phases", "{config}"],
+     '[phases]\n1 = "clay"\n[materials.clay]\nyoungs-modulus = 5e9\npoisson-ratio = 0.3\ndensity = 2350\n'
+     '[materials.quartz]\nkind = "rigid"\ndensity = 2650\n', "a material with no label is likely a typo"),
+    ("raw file whose size does not match its shape", ["--image", "{tmp}/labels.raw", "--image-shape", "4", "5", "5",
+                                                     "--image-dtype", "uint8"], None,
+     "filling the 343 bytes of labels.raw with uint8 (this shape makes 100 bytes)"),
+    ("voxel size of zero", ["--image", "{tmp}/labels.npy", "--voxel-size", "0"], None,
+     "--voxel-size must be a finite number > 0 (got 0.0)"),
+    ("image with no solid voxel", ["--image", "{tmp}/void.npy"], None, "voxels other than the void label 0"),
+    ("image too large for the device", ["--image", "{tmp}/huge.raw", "--image-shape", "2000", "2000", "2000",
+                                        "--image-dtype", "uint8"], None, "--image must be a specimen that fits the device"),
+    ("image with a cavity", ["--image", "{tmp}/labels.npy", "--generate", "cavity"], None,
+     "--generate must be 'box' (the default) or left out with --image"),
 ]
 
 SCENARIO_CASES = {"bar": CASES, "specimen": SPECIMEN_CASES}
@@ -118,6 +134,8 @@ def prepare(tmp, args, config_text):
     config = tmp / "case.toml"
     if config_text is not None:
         config.write_text(config_text)
+    if any("{tmp}/" in a for a in args):
+        write_images(tmp)
     fill = {"file": str(tmp / "file"), "run": str(tmp / "existing-run"), "tmp": str(tmp), "config": str(config)}
     argv = [a.format(**fill) for a in args]
     if "--out" not in argv:
@@ -125,3 +143,23 @@ def prepare(tmp, args, config_text):
     if "--device" not in argv:
         argv += ["--device", "cpu"]
     return argv
+
+
+def write_images(tmp) -> None:
+    """The label images the specimen's cases read: a valid 7^3 clay block with a quartz grain (as
+    .npy and .raw), a 2D one, a float one, one with an unmapped label, an all-void one and a
+    2000^3 .raw that exists only as a sparse file (nothing of it is read)."""
+    import numpy as np
+
+    labels = np.ones((7, 7, 7), np.uint8)
+    labels[2:5, 2:5, 2:5] = 2
+    np.save(tmp / "labels.npy", labels)
+    labels.tofile(tmp / "labels.raw")
+    np.save(tmp / "image2d.npy", labels[0])
+    np.save(tmp / "float.npy", labels.astype(np.float32))
+    unmapped = labels.copy()
+    unmapped[0, 0, 0] = 7
+    np.save(tmp / "label7.npy", unmapped)
+    np.save(tmp / "void.npy", np.zeros_like(labels))
+    with open(tmp / "huge.raw", "wb") as f:
+        f.truncate(2000**3)

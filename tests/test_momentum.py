@@ -66,7 +66,8 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
                       mat(np.einsum("iab,ibc->iac", np.asarray(stress, np.float64), correction.numpy())),
                       wp.array(stiffness_input(np.zeros(n) if damage is None else damage), dtype=wp.float32,
                                device=device),
-                      material_id, kernel_params(SUPPORT), materials, params],
+                      material_id, wp.full(n, -1, dtype=wp.int32, device=device), kernel_params(SUPPORT), materials,
+                      params],
               outputs=[out])
     return out.numpy().astype(np.float64), masses.numpy().astype(np.float64)
 
@@ -213,7 +214,7 @@ def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, 
                       mat(identity if deformation is None else deformation), mat(zero), mat(zero),
                       scalar(stiffness_input(np.zeros(n) if damage is None else damage, damage_model, table,
                                              material_id)),
-                      ids, kernel_params(SUPPORT), materials, params],
+                      ids, wp.full(n, -1, dtype=wp.int32, device=device), kernel_params(SUPPORT), materials, params],
               outputs=[out])
     return out.numpy().astype(np.float64)
 

@@ -77,3 +77,38 @@ def test_damage_starts_on_the_pore_equator_at_the_kernel_averaged_concentration(
     # (a 38% gap) would fail this
     assert onset["measured_remote_stress"] == pytest.approx(onset["predicted_remote_stress"], rel=0.1)
     assert onset["averaged_concentration"] < onset["point_concentration"] < 2.005  # averaging lowers the peak
+
+
+RIGID = ["--generate", "inclusion", "--inclusion-kind", "rigid", "--inclusion-density", "2650"]
+
+
+def test_stress_concentration_at_the_pole_of_a_rigid_sphere(tmp_path):
+    """A bonded rigid sphere (one rigid body) in the clay, nu = 0.3: sigma_xx at the matrix
+    particles next to the poles against the exact field (SOLIDS.md 1.3; 1.938 S at the interface,
+    1.988 S at those particles, 1.913 S kernel-averaged over their support). Measured at a = 4:
+    1.73 S, 9.5% under the averaged value; 1.89 S against 2.00 S (5.6%) at a = 8 (docs/validation.md)."""
+    v = run(tmp_path, "rigid", *RIGID)["verification"]
+    peak = v["pole_peak"]
+    assert peak["exact_at_interface"] == pytest.approx(126.0 / 65.0, rel=1e-6)  # 9(1 - nu)/((1 + nu)(4 - 5 nu))
+    # a 4-spacing sphere: the first matrix layer's stencil reaches into the body
+    assert peak["sph"] == pytest.approx(peak["exact_smoothed"], rel=0.15)
+    assert peak["sph"] > 1.5  # the concentration is carried, not lost to a free-surface-like interface
+    assert v["outside"]["tensor_rms"] < 0.1
+
+
+def test_damage_starts_at_the_pole_of_a_rigid_sphere(tmp_path):
+    """The clay round a rigid sphere of 4 spacings, the exact far field raised slowly to 1.4 MPa:
+    the first damaged particles sit on the loading axis next to the interface (the rigid sphere's
+    tensile spot, SOLIDS.md 1.8), at the remote stress where the kernel-averaged elastic
+    equivalent strain reaches eps_t0. Measured 0.947 MPa against 0.998 MPa (-5.1%); the exact
+    interface concentration k_w = 1.671 would say 0.898 MPa."""
+    out = tmp_path / "onset"
+    assert main(["scenario", "specimen", *BOX[:6], "--frames", "1", "--device", "cpu", "--quiet", *RIGID,
+                 "--remote-stress", "1.4e6", "--ramp-transits", "10", "--hold-transits", "5", "--out", str(out)]) == 0
+    record = json.loads((out / "run.json").read_text())
+    first, support, a = record["first_damage"], record["derived"]["support_radius"], record["derived"]["equivalent_radius"]
+    assert all(d < 1.0 for d in first["off_axis_over_support"])  # on the axis, within one support
+    assert all(r < 1.0 + support / a for r in first["distance_over_radius"])  # next to the interface
+    onset = record["verification"]["onset"]
+    # the SPH field near the interface and the ramp's lag, as for the pore
+    assert onset["measured_remote_stress"] == pytest.approx(onset["predicted_remote_stress"], rel=0.1)

@@ -243,19 +243,39 @@ def prepare_output_dir(out: Path, overwrite: bool, scenario) -> None:
 def scenario_parameters(parser: argparse.ArgumentParser, args, argv: list[str], from_config: dict):
     """The scenario's validated parameters; a bad value is named by its flag, or by its config key
     when the file set it and the command line did not."""
-    opts = {o.dest: o for o in parser.parameter_options}
     try:
         params = build(parser.scenario.Parameters, vars(args))
         params.validate()
     except ParameterError as error:
-        option = opts.get(error.name)
-        if option is None:
-            raise UsageError(f"{error.name} must be {error.allowed} (got {error.value!r})")
-        given = any(a == option.flag or a.startswith(option.flag + "=") for a in argv)
-        where = option.flag if given or error.name not in from_config else \
-            f"config key {(option.table + '.' if option.table else '') + option.key!r}"
-        raise UsageError(f"{where} must be {error.allowed} (got {error.value!r})")
+        raise _named(error, parser, argv, from_config)
     return params
+
+
+def scenario_problem(parser: argparse.ArgumentParser, params, device: str, argv: list[str], from_config: dict):
+    """The scenario's problem, built on the host before anything is written (an image that cannot
+    be read, a phase table that does not fit it, a body too large for the device: one line)."""
+    from warpsph.model import check_fits
+
+    try:
+        parser.scenario.preflight(params, device)
+        problem = parser.scenario.build(params)
+        problem.validate()
+        check_fits(problem.particle_count, problem.numerics.support_radius / problem.spacing, device)
+    except ParameterError as error:
+        raise _named(error, parser, argv, from_config)
+    return problem
+
+
+def _named(error: ParameterError, parser, argv: list[str], from_config: dict) -> UsageError:
+    """The error named by its flag, or by its config key when the file set it and the command line
+    did not (a name that is no flag, a phase file's key say, as it is)."""
+    option = {o.dest: o for o in parser.parameter_options}.get(error.name)
+    if option is None:
+        return UsageError(f"{error.name} must be {error.allowed} (got {error.value!r})")
+    given = any(a == option.flag or a.startswith(option.flag + "=") for a in argv)
+    where = option.flag if given or error.name not in from_config else \
+        f"config key {(option.table + '.' if option.table else '') + option.key!r}"
+    return UsageError(f"{where} must be {error.allowed} (got {error.value!r})")
 
 
 class _StopOnSignal:
@@ -285,7 +305,8 @@ class _StopOnSignal:
             signal.signal(sig, previous)
 
 
-def _execute(scenario, params, out: Path, device: str, quiet: bool, checkpoint_every: int, restart=None) -> int:
+def _execute(scenario, params, out: Path, device: str, quiet: bool, checkpoint_every: int, restart=None,
+             problem=None) -> int:
     from warpsph.driver import run_scenario
     from warpsph.solver import InstabilityError
 
@@ -293,7 +314,8 @@ def _execute(scenario, params, out: Path, device: str, quiet: bool, checkpoint_e
     try:
         with _StopOnSignal() as stop:
             record = run_scenario(scenario, params, out, device, progress=not quiet, log=log,
-                                  checkpoint_every=checkpoint_every, restart=restart, stop_requested=stop)
+                                  checkpoint_every=checkpoint_every, restart=restart, stop_requested=stop,
+                                  problem=problem)
     except InstabilityError as error:
         print(f"warpsph: error: {error}; frames written so far are in {out / (scenario.name + '.pvd')}",
               file=sys.stderr)
@@ -349,10 +371,11 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
         args = parser.parse_args(argv)  # flags on the command line override the file
     params = scenario_parameters(parser, args, argv, from_config)
     device = resolve_device(args.device)
+    problem = scenario_problem(parser, params, device, argv, from_config)
     prepare_output_dir(args.out, args.overwrite, parser.scenario)
     for note in parser.scenario.notes(params):
         print(f"warpsph: note: {note}", file=sys.stderr)
-    return _execute(parser.scenario, params, args.out, device, args.quiet, args.checkpoint_every)
+    return _execute(parser.scenario, params, args.out, device, args.quiet, args.checkpoint_every, problem=problem)
 
 
 def main(argv: list[str] | None = None) -> int:

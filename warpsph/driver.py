@@ -138,11 +138,12 @@ def finish_record(record: dict, problem, sim: Simulation, outcome: Outcome) -> N
 
 
 def run_scenario(scenario, params, out_dir: Path, device, progress: bool = False, log=print,
-                 checkpoint_every: int = 0, restart: dict | None = None, stop_requested=None) -> dict:
-    """Run a scenario into out_dir (an existing, writable directory); returns the run record."""
+                 checkpoint_every: int = 0, restart: dict | None = None, stop_requested=None, problem=None) -> dict:
+    """Run a scenario into out_dir (an existing, writable directory); returns the run record.
+    problem: the scenario's problem if already built (None: built here)."""
     started = wallclock.perf_counter()
     out_dir = Path(out_dir)
-    problem = scenario.build(params)
+    problem = scenario.build(params) if problem is None else problem
     model = Model.from_problem(problem, device)
     sim = Simulation(model, problem.end_time, problem.frames, problem.resolved_speed_limit, restart)
     log(headline(scenario, params, problem, model))

@@ -67,13 +67,14 @@ def available_memory(device) -> float | None:
         return None
 
 
-def check_fits(particles: int, support_over_dx: float, device) -> None:
-    """ParameterError if ``particles`` would not fit the device's free memory, said before anything
-    is allocated."""
+def check_fits(particles: int, support_over_dx: float, device, name: str = "particles") -> None:
+    """ParameterError (named ``name``) if ``particles`` would not fit the device's free memory, said
+    before anything is allocated."""
     needed = particles * bytes_per_particle(support_over_dx)
     available = available_memory(device)
     if available is not None and needed > available:
-        raise ParameterError("particles", particles, f"a number that fits the device: about {needed / 2**30:.3g} GiB "
+        raise ParameterError(name, f"{particles} particles", f"a specimen that fits the device: about "
+                             f"{needed / 2**30:.3g} GiB "
                              f"needed, {available / 2**30:.3g} GiB free on {wp.get_device(device).alias} (crop an "
                              f"image, --coarsen it, or use a larger device)")
 
@@ -87,8 +88,9 @@ def kernel_params(support_radius: float) -> KernelParams:
 
 
 def material_params(material: Material) -> MaterialParams:
-    """One row of the device material table; a rigid material's has its density and zero moduli,
-    wave speed and damage law (kernels.bodies: it carries no stress)."""
+    """One row of the device material table. A rigid material's row has its density and zero
+    moduli, wave speed (what marks it rigid to the pair rules) and damage law: its particles'
+    stress is not a law's but their deformable neighbours' (kernels.bodies)."""
     params = MaterialParams()
     if material.rigid:
         params.youngs_modulus = params.lame_lambda = params.shear_modulus = params.wave_speed = 0.0

@@ -44,8 +44,9 @@ class RelaxationRule:
 class RelaxationMonitor(Recorder):
     """relaxation.csv (t, kinetic, elastic, their ratio, the force residual) every check, and
     run.json's "relaxation": whether and when the ratio fell below the tolerance. The force
-    residual is |sum of m a over the free particles| over |the same over the held ones|: the
-    out-of-balance force against the load the boundary carries."""
+    residual is |m a over the free particles| over |the same over the held ones|: the
+    out-of-balance force against the load the boundary carries; a rigid body counts as one
+    free particle with its net force (its particles' own m a are shares of it)."""
 
     name = "relaxation"
 
@@ -54,13 +55,15 @@ class RelaxationMonitor(Recorder):
         self.masses = model.masses.numpy().astype(np.float64)
         self.volumes = self.masses / model.reference_densities.numpy().astype(np.float64)
         self.held = model.constraints.constraint != 0
+        self.free = ~self.held & (model.bodies.host_body_id < 0)
         self.rows: list[tuple] = []
 
     def measure(self, sim) -> tuple:
         kinetic, elastic = energies(self.masses, sim.state, sim.fields, self.volumes)
         force = self.masses[:, None] * sim.fields.acceleration.numpy().astype(np.float64)
         held = np.linalg.norm(force[self.held]) if self.held.any() else 0.0
-        residual = float(np.linalg.norm(force[~self.held]) / held) if held > 0 else math.nan
+        free = np.concatenate([force[self.free], self.model.bodies.force.numpy().reshape(-1, 3)])
+        residual = float(np.linalg.norm(free) / held) if held > 0 else math.nan
         ratio = kinetic / elastic if elastic > 0 else math.inf
         return sim.time, kinetic, elastic, ratio, residual
 

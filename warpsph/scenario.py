@@ -40,6 +40,10 @@ class ScenarioBase:
     def build(self, params):
         raise NotImplementedError
 
+    def preflight(self, params, device) -> None:
+        """Checks before the build that need the device (a voxel image too large for it, say);
+        raises warpsph.params.ParameterError. Default: none."""
+
     def recorders(self, params, problem, model, sim) -> list:
         return []
 

@@ -150,6 +150,11 @@ class Solver:
                                fields.local_stress_pk1 if smooth else fields.stress_pk1,
                                fields.local_stress_cauchy if smooth else fields.stress_cauchy,
                                fields.stress_correction])
+            if model.bodies.count:
+                wp.launch(bodies.extrapolate_rigid_stress, dim=model.bodies.members.shape[0], device=dev,
+                          inputs=[self.search.neighbours, where, model.masses, densities, model.bodies.body_id,
+                                  model.bodies.members, fields.correction, model.kernel, int(tl)],
+                          outputs=[fields.stress_pk1, fields.stress_cauchy, fields.stress_correction])
             if smooth:
                 wp.launch(damage.smooth_stress, dim=n, device=dev, block_dim=self.block_dim,
                           inputs=[self.search.neighbours, where, model.masses, densities, fields.shepard_sum,
@@ -173,7 +178,7 @@ class Solver:
                               fields.correction, fields.shepard_sum,
                               fields.deformation_gradient,
                               fields.stress_cauchy, fields.stress_correction, fields.remaining_stiffness,
-                              model.material_id,
+                              model.material_id, model.bodies.body_id,
                               model.kernel, model.materials, model.momentum_constants],
                       outputs=[fields.acceleration])
         with self.phase("integration"):
