@@ -18,12 +18,12 @@ RESPONSE_SAMPLES = 200
 
 
 def quasi_static_ratio(table: np.ndarray, peak: int) -> float | None:
-    """The largest kinetic over elastic energy up to the peak stress [-], over the rows whose elastic
-    energy is at least 1% of the peak's (the ramp's first rows have next to none): under 0.01, the
-    loading counts as quasi-static."""
+    """The largest kinetic over elastic energy [-] from half the strain at the peak stress to the
+    peak: the loading that decides the peak (the ramp's first rows carry its start-up waves and
+    next to no elastic energy). Under 0.01, the loading counts as quasi-static."""
     rows = table[: peak + 1]
-    loaded = rows[:, 6] >= 0.01 * rows[-1, 6]
-    if rows[-1, 6] <= 0 or not loaded.any():
+    loaded = (rows[:, 1] >= 0.5 * rows[-1, 1]) & (rows[:, 6] > 0)
+    if not loaded.any():
         return None
     return float(np.max(rows[loaded, 5] / rows[loaded, 6]))
 
