@@ -94,9 +94,15 @@ def read_last_frame(run_dir: Path, record: dict) -> Lattice:
 def describe(record: dict) -> str:
     """One line naming the specimen: feature, voxels, load."""
     p, d = record["parameters"], record.get("derived", {})
+    dx = d.get("spacing", p["spacing"]) * UM
+    shape = d.get("image_shape")
     n = d.get("edge_voxels") or p.get("edge_voxels")
-    size = f"{n}³ voxels of {d.get('spacing', p['spacing']) * UM:g} µm" if n else f"dx {p['spacing'] * UM:g} µm"
-    return f"{p['generate']}, {size}, {p['loading']} along {p['axis']} ({p['boundary']})"
+    if shape:
+        size = f"{'x'.join(map(str, shape[::-1]))} voxels of {dx:.3g} µm"
+    else:
+        size = f"{n}³ voxels of {dx:.3g} µm" if n else f"dx {dx:.3g} µm"
+    feature = "image" if (p.get("microstructure") or {}).get("image") else p["generate"]
+    return f"{feature}, {size}, {p['loading']} along {p['axis']} ({p['boundary']})"
 
 
 def applied_strain_at(response: dict[str, np.ndarray], time: float) -> float | None:
