@@ -1,5 +1,5 @@
-"""`warpsph bench` on a tiny bar: the rows it reports are consistent with the bar it timed.
-(Speed itself is measured by the benchmark, never asserted here.)"""
+"""`warpsph bench` on a tiny bar and a tiny grain specimen: the rows it reports are consistent
+with what it timed. (Speed itself is measured by the benchmark, never asserted here.)"""
 
 import json
 
@@ -7,6 +7,8 @@ import pytest
 
 from warpsph.bench import PHASES, bar_for, bench_case
 from warpsph.cli import main
+from warpsph.flags import parse
+from warpsph.scenarios.specimen import SPECIMEN, SpecimenParameters
 
 
 def test_bar_for_scales_the_paper_bar():
@@ -43,3 +45,38 @@ def test_benchmark_report_lists_every_row_with_its_floors(tmp_path):
     assert main(["report", "benchmarks", "--results", str(tmp_path), "--output", str(output)]) == 0
     rows = [line for line in output.read_text().splitlines() if line.startswith("| 2,")]
     assert len(rows) == 2 and all(("memory" in row or "compute" in row) for row in rows)
+
+
+def test_bench_cli_times_a_grain_specimen(tmp_path):
+    """A 16^3 claystone specimen (grains below 64 voxels scaled by N / 64, none smaller than the
+    2.5-voxel support): its entry describes the specimen the scenario builds from the same flags."""
+    path = tmp_path / "bench_cpu_specimen.json"
+    assert main(["bench", "--device", "cpu", "--specimen-voxels", "16", "--steps", "2", "--repeats", "1",
+                 "--json", str(path)]) == 0
+    document = json.loads(path.read_text())
+    assert document["rows"] == []  # no bars unless they are asked for
+    (entry,) = document["specimens"]
+    params = parse(SpecimenParameters, ["--generate", "grains", "--edge-voxels", "16", "--voxel-size", "1e-6",
+                                        "--grain-radius-min", repr(2.5 * 1e-6), "--grain-radius-max", "6.25e-6"])
+    problem = SPECIMEN.build(params)
+    bodies = int(problem.body_id.max()) + 1
+    assert entry["particles"] == problem.particle_count and entry["edge_voxels"] == 16
+    assert entry["bodies"] == bodies > 0 and entry["rigid_particles"] == int((problem.body_id >= 0).sum())
+    assert entry["time_per_step_s"] > 0 and set(entry["phase_time_per_step_s"]) == set(PHASES)
+    assert entry["particle_steps_per_s"] == pytest.approx(entry["particles"] / entry["time_per_step_s"])
+    assert entry["neighbours_per_particle"] > 10
+    output = tmp_path / "benchmarks.md"
+    assert main(["report", "benchmarks", "--results", str(tmp_path), "--output", str(output)]) == 0
+    rows = [line for line in output.read_text().splitlines() if line.startswith("| 16^3 voxels |")]
+    assert len(rows) == 1 and f"| {problem.particle_count:,} | {bodies} |" in rows[0]
+
+
+@pytest.mark.parametrize("edge, reason", [("3", "6 to 400 voxels"), ("8", "support radius")])
+def test_bench_refuses_a_specimen_edge_in_one_line(tmp_path, capsys, edge, reason):
+    path = tmp_path / "bench.json"
+    assert main(["bench", "--device", "cpu", "--specimen-voxels", "16", edge, "--json", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and not path.exists()  # refused before anything is timed
+    (line,) = captured.err.splitlines()
+    assert line.startswith("warpsph: error: --specimen-voxels must be") and reason in line
+    assert line.endswith(f"(got {edge})")

@@ -5,7 +5,9 @@ requested particle count (24 321 s^3 particles), with the support radius held at
 warm-up (which also compiles or loads every kernel), ``steps`` steps are timed with the device
 synchronised at both ends, ``repeats`` times; the median is reported. Per-phase times come from a
 separate instrumented pass (CUDA events, or the CPU's wall clock, whose launches are
-synchronous). Output, guards and energy sampling are not part of the timed step.
+synchronous). Output, guards and energy sampling are not part of the timed step. A generated
+grain specimen is timed the same way (``--specimen-voxels``, warpsph.bench_specimen): its entries
+go to the document's ``specimens``, the bars' stay in ``rows``.
 """
 
 from __future__ import annotations
@@ -215,16 +217,28 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     settings = settings.on(dev)
     setup = bar_for(particles_total, support_over_dx, settings.formulation)
     setup.validate()
+    row = bench_problem(build_problem(setup, settings.particle_order), setup.time_step_cfl, dev, steps, repeats,
+                        warmup, settings)
+    return {"particles": row["particles"],
+            "bar": f"{setup.particles} x {setup.resolved_layers} x {setup.resolved_layers}",
+            "support_over_dx": support_over_dx, **row}
+
+
+def bench_problem(problem, dt: float, device, steps: int, repeats: int, warmup: int, settings: BenchSettings) -> dict:
+    """Time the full step (Solver.step, as the run loop takes it) of one problem on a device:
+    ``warmup`` steps, ``repeats`` timed runs of ``steps`` steps (the median is reported), then one
+    instrumented run for the phases; returns what every row of the results has."""
+    dev = wp.get_device(device)
+    settings = settings.on(dev)
     load_kernels(dev)
     wp.synchronize_device(dev)
     in_use_before = _device_bytes_in_use(dev)
-    model = Model.from_problem(build_problem(setup, settings.particle_order), dev)
+    model = Model.from_problem(problem, dev)
     solver = Solver(model, settings.max_registers, flush_subnormals=not settings.keep_subnormals,
                     block_dim=settings.block_dim, neighbour_table=settings.neighbour_search == "table",
                     table_skin=settings.table_skin)
     state, spare = model.state(), model.state()
     solver.initialise(state)
-    dt = setup.time_step_cfl
     for _ in range(warmup):
         solver.step(state, spare, dt)
         state, spare = spare, state
@@ -262,8 +276,6 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     memory = (in_use_after - in_use_before) if in_use_before is not None else bytes_ours
     return {
         "particles": n,
-        "bar": f"{setup.particles} x {setup.resolved_layers} x {setup.resolved_layers}",
-        "support_over_dx": support_over_dx,
         **settings.record(dev),
         "neighbour_table_capacity": solver.search.capacity,
         "neighbour_table_fills": solver.search.fills,  # the first included
@@ -283,26 +295,44 @@ def bench_case(particles_total: int, support_over_dx: float, device: str, steps:
     }
 
 
+def _log_cells(row: dict) -> str:
+    """The columns of a log line every row has: neighbours, time, rates, memory, phases."""
+    share = row["phase_time_per_step_s"]
+    return (f"{row['neighbours_per_particle']:>6.1f} {row['time_per_step_s'] * 1e3:>9.3f} "
+            f"{row['particle_steps_per_s']:>10.3g} {row['neighbour_pairs_per_s']:>10.3g} "
+            f"{row['device_memory_per_particle_bytes']:>10.0f}  " + " ".join(f"{share[p] * 1e3:>7.3f}" for p in PHASES))
+
+
+LOG_HEADER = (f"{'nbrs':>6} {'ms/step':>9} {'p-steps/s':>10} {'pairs/s':>10} {'B/particle':>10}  "
+              + " ".join(f"{p[:6]:>7}" for p in PHASES))
+
+
 def run_bench(device: str, particles_totals: list[int], ratios: list[float], steps: int, repeats: int,
-              log=print, settings: BenchSettings = BenchSettings()) -> dict:
-    """Every (size, ratio) pair on one device; returns the JSON document."""
+              log=print, settings: BenchSettings = BenchSettings(), specimen_voxels: list[int] = ()) -> dict:
+    """Every (size, ratio) pair of bars, then every specimen edge (warpsph.bench_specimen), on
+    one device; returns the JSON document."""
     dev = wp.get_device(device)
     load_kernels(dev)
     limits = device_limits(device)
     log(f"{dev.name}: copy bandwidth {limits['copy_bandwidth_bytes_per_s'] / 1e9:.1f} GB/s, "
         f"float32 {limits['fp32_flops_per_s'] / 1e9:.1f} GFLOP/s (measured)")
     rows = []
-    log(f"{'particles':>11} {'bar':>17} {'R':>5} {'nbrs':>6} {'ms/step':>9} {'p-steps/s':>10} "
-        f"{'pairs/s':>10} {'B/particle':>10}  " + " ".join(f"{p[:6]:>7}" for p in PHASES))
+    if particles_totals:
+        log(f"{'particles':>11} {'bar':>17} {'R':>5} " + LOG_HEADER)
     for total in particles_totals:
         for ratio in ratios:
             row = bench_case(total, ratio, device, steps, repeats, settings=settings)
             rows.append(row)
-            share = row["phase_time_per_step_s"]
-            log(f"{row['particles']:>11} {row['bar']:>17} {ratio:>5.3g} {row['neighbours_per_particle']:>6.1f} "
-                f"{row['time_per_step_s'] * 1e3:>9.3f} {row['particle_steps_per_s']:>10.3g} "
-                f"{row['neighbour_pairs_per_s']:>10.3g} {row['device_memory_per_particle_bytes']:>10.0f}  "
-                + " ".join(f"{share[p] * 1e3:>7.3f}" for p in PHASES))
+            log(f"{row['particles']:>11} {row['bar']:>17} {ratio:>5.3g} " + _log_cells(row))
+    specimens = []
+    if specimen_voxels:
+        from warpsph.bench_specimen import bench_specimen
+
+        log(f"{'specimen':>11} {'particles':>11} {'bodies':>6} " + LOG_HEADER)
+    for edge in specimen_voxels:
+        row = bench_specimen(edge, device, steps, repeats, settings=settings)
+        specimens.append(row)
+        log(f"{row['specimen']:>11} {row['particles']:>11} {row['bodies']:>6} " + _log_cells(row))
     return {
         "device": str(dev),
         "device_name": dev.name,
@@ -314,6 +344,7 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
         "limits": limits,
         "phases": list(PHASES),
         "rows": rows,
+        "specimens": specimens,
     }
 
 
@@ -360,6 +391,39 @@ def _floors(row: dict, limits: dict) -> tuple[float, float]:
     return work_bytes / limits["copy_bandwidth_bytes_per_s"], work_flops / limits["fp32_flops_per_s"]
 
 
+STEP_COLUMNS = ("neighbours", "ms/step", "particle-steps/s", "pairs/s", "B/particle")
+
+
+def _step_cells(doc: dict, row: dict) -> list[str]:
+    """The cells every row has, after its own: STEP_COLUMNS, then each phase's time."""
+    return [f"{row['neighbours_per_particle']:.1f}", f"{row['time_per_step_s'] * 1e3:.3f}",
+            f"{row['particle_steps_per_s']:.3g}", f"{row['neighbour_pairs_per_s']:.3g}", _memory_cell(doc, row),
+            *(f"{row['phase_time_per_step_s'][p] * 1e3:.3f}" for p in doc["phases"])]
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(cells) + " |" for cells in [header, ["---"] * len(header), *rows]]
+
+
+def _bar_table(doc: dict, limits: dict | None) -> list[str]:
+    """The bars of one file, with the floors where the file measured the device's limits."""
+    header = ["particles", "bar", "R", *STEP_COLUMNS, *(f"{p} [ms]" for p in doc["phases"])]
+    if limits:
+        header += ["memory floor [ms]", "compute floor [ms]", "binding floor", "x above it"]
+    rows = []
+    for row in doc["rows"]:
+        cells = [f"{row['particles']:,}", row["bar"], f"{row['support_over_dx']:g}", *_step_cells(doc, row)]
+        if limits and "step_bytes" in row:
+            memory, compute = _floors(row, limits)
+            binding = max(memory, compute)
+            cells += [f"{memory * 1e3:.3f}", f"{compute * 1e3:.3f}", "memory" if memory > compute else "compute",
+                      f"{row['time_per_step_s'] / binding:.1f}"]
+        elif limits:
+            cells += ["", "", "", ""]
+        rows.append(cells)
+    return _table(header, rows)
+
+
 def benchmark_markdown(results: Path) -> str:
     """docs/benchmarks.md from every bench_*.json under results (one per device and run)."""
     results = Path(results)
@@ -376,7 +440,10 @@ def benchmark_markdown(results: Path) -> str:
              "neighbour, its entries read by the three passes) over the measured copy bandwidth, and the step's "
              f"float32 work ({FLOPS_PER_NEIGHBOUR} flops per neighbour, {FLOPS_PER_CANDIDATE} per rejected grid "
              "candidate (a third of that with a table, whose fill alone walks the grid), "
-             f"{FLOPS_PER_PARTICLE} per particle, counted from the kernels) over the measured float32 rate. The "
+             f"{FLOPS_PER_PARTICLE} per particle, counted from the kernels) over the measured float32 rate. "
+             "Specimens (`--specimen-voxels`, warpsph.bench_specimen) are the generated COx-like claystone of N^3 "
+             "voxels: their step also moves the rigid grains (counted in integration) and gives their particles the "
+             "matrix's stress (in damage); the floors count the bars' kernels only and are not given for them. The "
              "analysis comes first; the tables of every result file follow it.", ""]
     notes = results.parent / "benchmarks_notes.md"  # the analysis first, then every file's table
     if notes.is_file():
@@ -396,31 +463,18 @@ def benchmark_markdown(results: Path) -> str:
             setting.append(f"register cap {doc['max_registers']}")
         lines += [f"## `{path.name}`: {doc['device_name']} ({doc['device']}), host {doc['host_cpu']}, "
                   f"Warp {doc['warp_version']}, {', '.join(setting)}", ""]
-        resources = doc["rows"][0].get("kernel_resources") if doc["rows"] else None
+        entries = doc["rows"] + doc.get("specimens", [])
+        resources = entries[0].get("kernel_resources") if entries else None
         if resources:
             lines += ["Registers (local memory) per thread: " + ", ".join(
                 f"{name} {r['register_count']} ({r['local_memory_size']} B)" for name, r in resources.items()) + ".", ""]
         if limits:
             lines += [f"Measured: copy bandwidth {limits['copy_bandwidth_bytes_per_s'] / 1e9:.1f} GB/s, float32 "
                       f"{limits['fp32_flops_per_s'] / 1e9:.1f} GFLOP/s.", ""]
-        header = ["particles", "bar", "R", "neighbours", "ms/step", "particle-steps/s", "pairs/s", "B/particle"]
-        header += [f"{p} [ms]" for p in doc["phases"]]
-        if limits:
-            header += ["memory floor [ms]", "compute floor [ms]", "binding floor", "x above it"]
-        lines += ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
-        for row in doc["rows"]:
-            cells = [f"{row['particles']:,}", row["bar"], f"{row['support_over_dx']:g}",
-                     f"{row['neighbours_per_particle']:.1f}", f"{row['time_per_step_s'] * 1e3:.3f}",
-                     f"{row['particle_steps_per_s']:.3g}", f"{row['neighbour_pairs_per_s']:.3g}",
-                     _memory_cell(doc, row)]
-            cells += [f"{row['phase_time_per_step_s'][p] * 1e3:.3f}" for p in doc["phases"]]
-            if limits and "step_bytes" in row:
-                memory, compute = _floors(row, limits)
-                binding = max(memory, compute)
-                cells += [f"{memory * 1e3:.3f}", f"{compute * 1e3:.3f}", "memory" if memory > compute else "compute",
-                          f"{row['time_per_step_s'] / binding:.1f}"]
-            elif limits:
-                cells += ["", "", "", ""]
-            lines.append("| " + " | ".join(cells) + " |")
-        lines.append("")
+        if doc["rows"]:
+            lines += _bar_table(doc, limits) + [""]
+        if doc.get("specimens"):
+            header = ["specimen", "particles", "bodies", *STEP_COLUMNS, *(f"{p} [ms]" for p in doc["phases"])]
+            lines += _table(header, [[row["specimen"], f"{row['particles']:,}", f"{row['bodies']}", *_step_cells(doc, row)]
+                                     for row in doc["specimens"]]) + [""]
     return "\n".join(lines) + "\n"

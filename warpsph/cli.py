@@ -120,12 +120,17 @@ def build_parser() -> argparse.ArgumentParser:
                        "voxels on the CPU, also 16 on a GPU); short: 3 x 3 layers, N = 67-134, and spheres of a = 4 "
                        "(the test suite's form); cpu, gpu: the sphere studies' a = 4, 8 and a = 4, 8, 16 on any "
                        "device (the bars of paper)")
-    bench = commands.add_parser("bench", help="time the full step of the bar pipeline, per phase",
+    bench = commands.add_parser("bench", help="time the full step of bars or grain specimens, per phase",
                                 formatter_class=fmt)
     bench.add_argument("--device", metavar="DEVICE", default=None,
                        help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
     bench.add_argument("--particles-total", metavar="N", nargs="+", type=number("int", 0, integer=True),
-                       default=None, help="bar sizes (default: 24k and 195k on a CPU, 24k to 100M on a GPU)")
+                       default=None, help="bar sizes (default: none with --specimen-voxels, else 24k and 195k on a "
+                       "CPU, 24k to 100M on a GPU)")
+    bench.add_argument("--specimen-voxels", metavar="N", nargs="+", type=number("int", 0, integer=True),
+                       default=None, help="edges of generated grain specimens of N^3 voxels of 1 um to time (the "
+                       "COx-like claystone of 'scenario specimen --generate grains', rigid grains, pores and grips; "
+                       "grains scaled down below 64 voxels; warpsph.bench_specimen)")
     bench.add_argument("--h-over-dx", metavar="R", nargs="+", type=number("float", 1.2, low_open=False),
                        default=[2.5], help="support radius over particle spacing")
     bench.add_argument("--steps", metavar="S", type=number("int", 0, integer=True), default=10,
@@ -134,7 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", metavar="FILE", type=Path, default=None, help="write the results as JSON")
     bench.add_argument("--formulation", choices=FORMULATIONS, default="ulsph", help="which formulation to time")
     bench.add_argument("--particle-order", choices=("cell", "lattice"), default="cell",
-                       help="particle numbering: hash-grid cell order (the solver's) or lattice order")
+                       help="particle numbering of the bars: hash-grid cell order (the solver's) or lattice order "
+                       "(a specimen keeps the scenario's cell order)")
     bench.add_argument("--neighbour-search", choices=("table", "grid"), default="table",
                        help="table: neighbours listed in a table (the solver's); grid: every pass walks the hash grid")
     bench.add_argument("--table-skin", metavar="F", type=number("float", 0.0, low_open=False, high=0.5),
@@ -446,16 +452,26 @@ def main(argv: list[str] | None = None) -> int:
             from warpsph.neighbours import TABLE_SKIN
 
             device = resolve_device(args.device)
-            sizes = args.particles_total or default_sizes(wp.get_device(device))
-            document = run_bench(device, sizes, args.h_over_dx, args.steps, args.repeats,
-                                 log=lambda msg: print(msg, flush=True),
-                                 settings=BenchSettings(formulation=args.formulation, particle_order=args.particle_order,
-                                                        neighbour_search=args.neighbour_search,
-                                                        table_skin=TABLE_SKIN if args.table_skin is None
-                                                        else args.table_skin,
-                                                        cuda_graph=args.cuda_graph, max_registers=args.max_registers,
-                                                        block_dim=args.block_dim,
-                                                        keep_subnormals=args.keep_subnormals))
+            edges = args.specimen_voxels or []
+            sizes = args.particles_total or ([] if edges else default_sizes(wp.get_device(device)))
+            settings = BenchSettings(formulation=args.formulation, particle_order=args.particle_order,
+                                     neighbour_search=args.neighbour_search,
+                                     table_skin=TABLE_SKIN if args.table_skin is None else args.table_skin,
+                                     cuda_graph=args.cuda_graph, max_registers=args.max_registers,
+                                     block_dim=args.block_dim, keep_subnormals=args.keep_subnormals)
+            try:
+                if edges:
+                    from warpsph.bench_specimen import specimen_parameters
+
+                    for edge in edges:  # every edge checked before any size is timed
+                        specimen_parameters(edge, args.formulation)
+                document = run_bench(device, sizes, args.h_over_dx, args.steps, args.repeats,
+                                     log=lambda msg: print(msg, flush=True), settings=settings, specimen_voxels=edges)
+            except ParameterError as error:
+                if error.name != "specimen_voxels":
+                    raise
+                # an edge the scenario refuses or cannot pack, or a specimen too large for the device
+                raise UsageError(f"--specimen-voxels must be {error.allowed} (got {error.value!r})")
             if args.json:
                 print(write_bench(document, args.json))
             return EXIT_OK
