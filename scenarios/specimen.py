@@ -451,7 +451,7 @@ class FarFieldCheck(Recorder):
         if params.generate == "inclusion" and not rigid and masks["inside"].any():
             strain = sim.fields.strain.numpy().astype(np.float64)
             out["inclusion"] = interior_strain_errors(solution, strain, masks["inside"])
-        if rigid:
+        if params.generate == "inclusion":  # the pole's matrix side: a stiff sphere's hot spot
             axis_band = masks["outside"] & (np.linalg.norm(np.delete(reference, axis, axis=1), axis=1) < params.dx)
             out["pole"] = stress_errors(solution, reference, stress, axis_band, axis) if axis_band.any() else None
             out["pole_peak"] = pole_peak(solution, reference, self.problem.volumes, stress,

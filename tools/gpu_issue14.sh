@@ -3,7 +3,7 @@
 # claim in 3D: one grain microstructure at 24^3, 36^3, 48^3 voxels at fixed h and at fixed h/dx),
 # PART=spheres (a rigid and an elastic-quartz sphere at a = 8 and 16 voxels under the exact far
 # field, relaxed; damage onset at a rigid sphere of 8), PART=cox128 (a 128^3 synthetic COx
-# specimen pulled to failure, resumable), PART=cox256 (the step of a 256^3 specimen timed).
+# specimen pulled to failure, resumable), PART=bench (warpsph bench on 128^3 and 256^3 specimens).
 # Results in $OUT/results.tar (run.json, response.csv, the last frame's damage as .npz); console
 # in $OUT/job.log.
 set -uo pipefail
@@ -64,8 +64,8 @@ cox128)
     echo "cox128 exit $?"
   fi
   keep cox128 "$dir" ;;
-cox256)
-  spec cox256 300 --generate grains --edge-voxels 256 --voxel-size 1e-6 --seed 7 --end-strain 3.5e-5 \
-    --strain-rate 1000 --ramp-transits 0.1 --frames 1 ;;
+bench)
+  timeout 400 python3 -m warpsph bench --device cuda:0 --specimen-voxels 128 256 --json "$res/bench_specimens.json"
+  echo "bench exit $?" ;;
 esac
 pack "done"
