@@ -28,6 +28,7 @@ body of one particle or a line of particles invertible.
 
 import warp as wp
 
+from warpsph.kernels.damage import variational_factor
 from warpsph.kernels.neighbours import Neighbours
 from warpsph.kernels.spline import KernelParams, cubic_spline
 
@@ -190,7 +191,4 @@ def extrapolate_rigid_stress(
         sigma = total_cauchy / weight
     stress_pk1[i] = p
     stress_cauchy[i] = sigma
-    if total_lagrangian != 0:
-        stress_correction[i] = p * correction[i]
-    else:
-        stress_correction[i] = sigma * correction[i]
+    stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)

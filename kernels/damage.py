@@ -107,6 +107,16 @@ def damaged_stress(strain: wp.mat33, d: wp.float32, material: MaterialParams):
     return stiffness_ratio(d, material) * elastic
 
 
+@wp.func
+def variational_factor(p: wp.mat33, sigma: wp.mat33, correction: wp.mat33, total_lagrangian: wp.int32):
+    """The per-particle factor of the variational momentum form [Pa]: sigma L (updated-Lagrangian,
+    current configuration) or P L (total-Lagrangian, reference configuration)."""
+    factor = sigma * correction
+    if total_lagrangian != 0:
+        factor = p * correction
+    return factor
+
+
 @wp.kernel
 def evaluate_damage_law(
     strains: wp.array(dtype=wp.float32),
@@ -228,10 +238,7 @@ def update_damage_and_stress(
     sigma = p * wp.transpose(f) / wp.determinant(f)
     stress_pk1[i] = p
     stress_cauchy[i] = sigma
-    if total_lagrangian != 0:
-        stress_correction[i] = p * correction[i]
-    else:
-        stress_correction[i] = sigma * correction[i]
+    stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)
 
 
 @wp.kernel
@@ -282,10 +289,7 @@ def smooth_stress(
     sigma = average_cauchy / shepard_sum[i]
     stress_pk1[i] = p
     stress_cauchy[i] = sigma
-    if total_lagrangian != 0:
-        stress_correction[i] = p * correction[i]
-    else:
-        stress_correction[i] = sigma * correction[i]
+    stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)
 
 
 @wp.kernel
