@@ -380,6 +380,9 @@ def write_report(studies: Path, output: Path) -> Path:
     notes = output.parent / "validation_notes.md"  # the hand-written comparison with the paper
     if notes.is_file():
         lines += [notes.read_text().strip(), ""]
+    pore_scale = output.parent / "validation_microstructure.md"  # hand-written from its committed results
+    if pore_scale.is_file():
+        lines += [pore_scale.read_text().strip(), ""]
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return output
