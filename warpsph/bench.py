@@ -308,9 +308,11 @@ LOG_HEADER = (f"{'nbrs':>6} {'ms/step':>9} {'p-steps/s':>10} {'pairs/s':>10} {'B
 
 
 def run_bench(device: str, particles_totals: list[int], ratios: list[float], steps: int, repeats: int,
-              log=print, settings: BenchSettings = BenchSettings(), specimen_voxels: list[int] = ()) -> dict:
-    """Every (size, ratio) pair of bars, then every specimen edge (warpsph.bench_specimen), on
-    one device; returns the JSON document."""
+              log=print, settings: BenchSettings = BenchSettings(), specimen_voxels: list[int] = (),
+              time_specimen=None) -> dict:
+    """Every (size, ratio) pair of bars, then every specimen edge, on one device; returns the JSON
+    document. time_specimen(edge, device, steps, repeats, settings=...) times one specimen
+    (warpsph.bench_specimen.bench_specimen, passed in by the caller: that module builds on this one)."""
     dev = wp.get_device(device)
     load_kernels(dev)
     limits = device_limits(device)
@@ -326,11 +328,9 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
             log(f"{row['particles']:>11} {row['bar']:>17} {ratio:>5.3g} " + _log_cells(row))
     specimens = []
     if specimen_voxels:
-        from warpsph.bench_specimen import bench_specimen
-
         log(f"{'specimen':>11} {'particles':>11} {'bodies':>6} " + LOG_HEADER)
     for edge in specimen_voxels:
-        row = bench_specimen(edge, device, steps, repeats, settings=settings)
+        row = time_specimen(edge, device, steps, repeats, settings=settings)
         specimens.append(row)
         log(f"{row['specimen']:>11} {row['particles']:>11} {row['bodies']:>6} " + _log_cells(row))
     return {

@@ -460,13 +460,16 @@ def main(argv: list[str] | None = None) -> int:
                                      cuda_graph=args.cuda_graph, max_registers=args.max_registers,
                                      block_dim=args.block_dim, keep_subnormals=args.keep_subnormals)
             try:
+                time_specimen = None
                 if edges:
+                    from warpsph.bench_specimen import bench_specimen as time_specimen
                     from warpsph.bench_specimen import specimen_parameters
 
                     for edge in edges:  # every edge checked before any size is timed
                         specimen_parameters(edge, args.formulation)
                 document = run_bench(device, sizes, args.h_over_dx, args.steps, args.repeats,
-                                     log=lambda msg: print(msg, flush=True), settings=settings, specimen_voxels=edges)
+                                     log=lambda msg: print(msg, flush=True), settings=settings, specimen_voxels=edges,
+                                     time_specimen=time_specimen)
             except ParameterError as error:
                 if error.name != "specimen_voxels":
                     raise
