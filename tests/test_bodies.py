@@ -1,5 +1,5 @@
 """Rigid bodies in a deformable matrix (kernels/bodies.py, warpsph/bodies.py), on a small voxel
-specimen: a 14^3 clay box with one rigid quartz grain (radius 3.5 voxels) and one pore.
+specimen: a 16^3 clay box with one rigid quartz grain (radius 3.5 voxels) and one pore.
 
 - kinematics: the whole specimen translated or rotated as one keeps the grain's particles exactly
   rigid and the matrix unstrained;
@@ -8,8 +8,8 @@ specimen: a 14^3 clay box with one rigid quartz grain (radius 3.5 voxels) and on
   their matrix neighbours' averaged stress), with the body's list cut into several chunks;
 - a rigid particle's stress is the kernel average of its deformable neighbours' stresses;
 - reruns are bit-identical; linear momentum of a free specimen with the body is conserved to
-  round-off; its angular momentum (the body's with its inertia tensor) drifts by the scheme's
-  own error (the corrected gradient's pair forces are not central), not by the body's exchange.
+  round-off; its angular momentum (the body's with its inertia tensor) drifts no more than the
+  scheme's does without the body (the corrected gradient's pair forces are not central).
 
 A rigid rotation of the whole specimen is not quite force-free: the small-strain law (the paper's)
 is not objective, sym(R) - I = -theta^2/2 on two axes, and the stress of that strain torques the
@@ -28,7 +28,7 @@ from warpsph.problem import Problem
 from warpsph.solver import Solver
 
 DX = 1.0e-6
-EDGE = 14
+EDGE = 16
 CLAY = Material(youngs_modulus=5.0e9, poisson_ratio=0.3, density=2350.0, damage_model="none")
 QUARTZ = Material(kind="rigid", density=2650.0)
 GRAIN_CENTRE = np.array([1.0, -0.5, 0.5]) * DX
@@ -148,7 +148,7 @@ def reaction_numpy(model: Model, solver: Solver, state) -> tuple[np.ndarray, np.
 
 @pytest.mark.parametrize("device", DEVICES)
 def test_body_force_and_torque_equal_a_numpy_reduction_of_the_pair_forces(device, monkeypatch):
-    monkeypatch.setattr(bodies_module, "BODY_CHUNK", 16)  # the grain's 179 particles in 12 chunks
+    monkeypatch.setattr(bodies_module, "BODY_CHUNK", 16)  # the grain's 182 particles in 12 chunks
     problem = specimen_problem(Numerics(smoothing_length=2.5 * DX, viscosity_alpha=0.0, hourglass=0.0, xsph=0.0))
     model = Model.from_problem(problem, device)
     assert model.bodies.chunks > 5
@@ -228,7 +228,7 @@ def angular_momentum(model: Model, state) -> tuple[np.ndarray, float]:
 
 
 @pytest.mark.parametrize("device", DEVICES)
-def test_angular_momentum_with_a_body_drifts_by_the_schemes_error_not_the_bodys_exchange(device):
+def test_angular_momentum_with_a_body_drifts_no_more_than_the_scheme_without_one(device):
     drifts = {}
     for rigid in (True, False):
         problem_model, state, v0 = loaded_run(device, steps=60, rigid=rigid)
@@ -238,10 +238,9 @@ def test_angular_momentum_with_a_body_drifts_by_the_schemes_error_not_the_bodys_
         end, scale = angular_momentum(problem_model, state)
         drifts[rigid] = np.linalg.norm(end - start) / scale
     assert drifts[False] > 0
-    # the corrected gradient's pair forces are not central, and the body's particles carry their
-    # neighbours' averaged stress, no energy's derivative: measured 1.5e-5 without the body and
-    # 2.9e-4 with it; a torque of the wrong sign gives 0.72
-    assert drifts[True] < 1e-3
+    # the corrected gradient's pair forces are not central, with or without the body: measured
+    # 8.8e-5 without it and 8.7e-5 with it; a torque of the wrong sign gives 0.51
+    assert drifts[True] < 2.0 * drifts[False]
 
 
 @pytest.mark.parametrize("device", DEVICES)
