@@ -67,5 +67,12 @@ cox128)
 bench)
   timeout 400 python3 -m warpsph bench --device cuda:0 --specimen-voxels 128 256 --json "$res/bench_specimens.json"
   echo "bench exit $?" ;;
+final)  # what one short lease allows: the 256^3 step timed, then a 128^3 specimen pulled to failure faster
+  pack "bench 256^3"
+  timeout 150 python3 -m warpsph bench --device cuda:0 --specimen-voxels 256 --json "$res/bench_specimens.json"
+  echo "bench exit $?"
+  pack "cox128, 5e-4 over 8 transits"
+  spec cox128 300 --generate grains --edge-voxels 128 --voxel-size 1e-6 --seed 7 --end-strain 5e-4 \
+    --strain-rate 800 --ramp-transits 1 --frames 4 ;;
 esac
 pack "done"
