@@ -462,7 +462,7 @@ class FarFieldCheck(Recorder):
             # the elastic field's equivalent strain there, averaged as the damage kernel averages it
             out["onset"] = onset_prediction(solution, reference, self.problem.volumes, onset["particles"][0],
                                             params.resolved_numerics.support_radius, params.matrix.youngs_modulus,
-                                            params.matrix.initial_failure_strain)
+                                            params.matrix.initial_failure_strain, self.problem.material_id == 0)
             out["onset"]["measured_remote_stress"] = onset["remote_stress"]
         record["verification"] = out
 

@@ -99,9 +99,11 @@ def test_stress_concentration_at_the_pole_of_a_rigid_sphere(tmp_path):
 def test_damage_starts_at_the_pole_of_a_rigid_sphere(tmp_path):
     """The clay round a rigid sphere of 4 spacings, the exact far field raised slowly to 1.4 MPa:
     the first damaged particles sit on the loading axis next to the interface (the rigid sphere's
-    tensile spot, SOLIDS.md 1.8), at the remote stress where the kernel-averaged elastic
-    equivalent strain reaches eps_t0. Measured 0.947 MPa against 0.998 MPa (-5.1%); the exact
-    interface concentration k_w = 1.671 would say 0.898 MPa."""
+    tensile spot, SOLIDS.md 1.8), at the remote stress where the elastic equivalent strain,
+    averaged by the damage kernel over the matrix particles of the support, reaches eps_t0.
+    Measured 0.947 MPa against 0.868 MPa (+9.2%: the SPH field at the pole is 9.5% under the
+    smoothed exact one at this resolution, the test above); the exact interface concentration
+    k_w = 1.671 would say 0.898 MPa."""
     out = tmp_path / "onset"
     assert main(["scenario", "specimen", *BOX[:6], "--frames", "1", "--device", "cpu", "--quiet", *RIGID,
                  "--remote-stress", "1.4e6", "--ramp-transits", "10", "--hold-transits", "5", "--out", str(out)]) == 0
@@ -110,5 +112,5 @@ def test_damage_starts_at_the_pole_of_a_rigid_sphere(tmp_path):
     assert all(d < 1.0 for d in first["off_axis_over_support"])  # on the axis, within one support
     assert all(r < 1.0 + support / a for r in first["distance_over_radius"])  # next to the interface
     onset = record["verification"]["onset"]
-    # the SPH field near the interface and the ramp's lag, as for the pore
-    assert onset["measured_remote_stress"] == pytest.approx(onset["predicted_remote_stress"], rel=0.1)
+    # the SPH field's deficit at a 4-voxel pole and the ramp's lag
+    assert onset["measured_remote_stress"] == pytest.approx(onset["predicted_remote_stress"], rel=0.12)

@@ -74,14 +74,17 @@ def equivalent_strain(strain: np.ndarray) -> np.ndarray:
 
 
 def onset_prediction(solution, reference: np.ndarray, volumes: np.ndarray, particle: int, support: float,
-                     youngs_modulus: float, initial_failure_strain: float) -> dict:
+                     youngs_modulus: float, initial_failure_strain: float, damageable: np.ndarray | None = None) -> dict:
     """Where the elastic field says damage starts at ``particle``: its equivalent strain per unit
     of S/E at the particle itself and averaged by the damage kernel's Shepard-normalised spline
-    over its support (the strain the non-local rule compares with eps_t0), and the remote stress
-    E eps_t0 / k_averaged [Pa] at which that average reaches eps_t0."""
+    over its support (the strain the non-local rule compares with eps_t0), over the damageable
+    particles only as the kernel averages (``damageable``, a mask; None: all), and the remote
+    stress E eps_t0 / k_averaged [Pa] at which that average reaches eps_t0."""
     unit = replace(solution, remote_stress=1.0)
     r = np.linalg.norm(reference - reference[particle], axis=1)
     near = r < support
+    if damageable is not None:
+        near &= damageable
     eq = equivalent_strain(unit.strain(reference[near])) * youngs_modulus
     weight = volumes[near] * spline_weight(r[near], support)
     averaged = float(np.sum(weight * eq) / np.sum(weight))
