@@ -167,7 +167,7 @@ def extrapolate_rigid_stress(
     weight = wp.float32(0.0)
     listed = neighbours.count[i]
     from_table = listed > 0 and listed <= neighbours.table.shape[0]
-    query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
+    query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
     n = int(0)
     j = int(0)
     while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid

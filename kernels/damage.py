@@ -186,7 +186,7 @@ def update_damage_and_stress(
         excluded = int(0)
         listed = neighbours.count[i]
         from_table = listed > 0 and listed <= neighbours.table.shape[0]
-        query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
+        query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
         k = int(0)
         j = int(0)
         while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
@@ -269,7 +269,7 @@ def smooth_stress(
     average_cauchy = wp.mat33(0.0)
     listed = neighbours.count[i]
     from_table = listed > 0 and listed <= neighbours.table.shape[0]
-    query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
+    query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
     k = int(0)
     j = int(0)
     while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid

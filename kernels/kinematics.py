@@ -11,7 +11,7 @@ import warp as wp
 
 from warpsph.kernels.correction import invert_moment
 from warpsph.kernels.neighbours import Neighbours
-from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
+from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_pair
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
@@ -66,6 +66,26 @@ def tensile_equivalent_strain(strain: wp.mat33):
 
 
 @wp.kernel
+def compute_volumes(
+    masses: wp.array(dtype=wp.float32),
+    densities: wp.array(dtype=wp.float32),
+    shepard_sum: wp.array(dtype=wp.float32),
+    kernel: KernelParams,
+    # outputs
+    volumes: wp.array(dtype=wp.float32),
+    neighbour_share: wp.array(dtype=wp.float32),
+):
+    """V_i = m_i / rho_i [m^3] and the neighbours' share of the Shepard sum N_i = S_i - V_i W(0)
+    [-]: the per-particle factors of the kinematics and momentum pair loops, computed once per
+    particle rather than once per pair (in the updated-Lagrangian step both passes take the
+    volumes of the step's starting densities)."""
+    i = wp.tid()
+    volume = masses[i] / densities[i]
+    volumes[i] = volume
+    neighbour_share[i] = shepard_sum[i] - volume * cubic_spline(0.0, kernel)
+
+
+@wp.kernel
 def compute_deformation(
     neighbours: Neighbours,
     positions: wp.array(dtype=wp.vec3),
@@ -73,6 +93,7 @@ def compute_deformation(
     velocities: wp.array(dtype=wp.vec3),
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
+    volumes: wp.array(dtype=wp.float32),
     reference_densities: wp.array(dtype=wp.float32),
     kernel: KernelParams,
     xsph_coefficient: wp.float32,
@@ -92,6 +113,7 @@ def compute_deformation(
     count (:mod:`~warpsph.kernels.correction`, self excluded from the count), then F_i,
     strain_i, equivalent strain_i, density rho0_i/det F_i [kg/m^3] (rho0_i of i's material) and the XSPH term
     ``eps_X sum_j (m_j / rho_ij) (v_j - v_i) W_ij`` [m/s] with rho_ij the pair mean density.
+    ``volumes`` are m / rho of ``densities`` (:func:`compute_volumes`).
 
     Updated-Lagrangian (``total_lagrangian`` = 0): positions and densities are the current
     ones, the gradient is du/dx and F = (I - H)^-1. Total-Lagrangian (1): positions are the
@@ -116,7 +138,7 @@ def compute_deformation(
 
     listed = neighbours.count[i]
     from_table = listed > 0 and listed <= neighbours.table.shape[0]
-    query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
+    query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
     k = int(0)
     j = int(0)
     while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
@@ -128,12 +150,14 @@ def compute_deformation(
         elif not wp.hash_grid_query_next(query, j):
             break
         x_ij = x_i - positions[j]
-        r = wp.length(x_ij)
+        r = wp.sqrt(wp.dot(x_ij, x_ij))
         if r < kernel.support_radius:
             rho_j = densities[j]
-            volume_j = masses[j] / rho_j
-            w = cubic_spline(r, kernel)
-            grad_w = cubic_spline_grad(x_ij, kernel)
+            volume_j = volumes[j]
+            # the self pair (r = 0) has a zero gradient: the spline is flat there
+            spline = cubic_spline_pair(r, wp.where(r > 0.0, 1.0 / r, 0.0), kernel)
+            w = spline[0]
+            grad_w = x_ij * spline[1]
             if not reuse:
                 total += volume_j * w
                 moment += volume_j * wp.outer(grad_w, -x_ij)  # grad W_ij (x) (x_j - x_i)

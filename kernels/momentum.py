@@ -62,7 +62,7 @@ import warp as wp
 
 from warpsph.kernels.damage import MaterialParams
 from warpsph.kernels.neighbours import Neighbours
-from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_grad
+from warpsph.kernels.spline import KernelParams, cubic_spline_pair
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
@@ -90,6 +90,9 @@ class MomentumParams:
     hourglass_from_displacements: wp.int32
     """1: the hourglass mismatch from displacements, ((F_i + F_j)/2 - I) X_ji - (u_j - u_i), and the
     kernels' ``current_positions`` argument holds u; 0: from positions (module docstring)."""
+    hourglass_bond_from_pair: wp.int32
+    """1: ``current_positions`` are the ``positions`` the pairs are found in (updated-Lagrangian,
+    mismatch from positions), so x_ji = -x_ij and |x_ji| = r: no second gather, no second length."""
 
 
 @wp.func
@@ -124,12 +127,14 @@ def pair_constants(
 def pair_stabilisation(
     x_ij: wp.vec3,
     r: wp.float32,
+    inverse_r: wp.float32,
+    w: wp.float32,
     grad_w: wp.vec3,
-    v_i: wp.vec3,
-    v_j: wp.vec3,
+    v_ij: wp.vec3,
     m_j: wp.float32,
-    rho_i: wp.float32,
-    rho_j: wp.float32,
+    density_sum: wp.float32,
+    volume_j: wp.float32,
+    inverse_rho_i: wp.float32,
     intact: wp.float32,
     constants: wp.vec2,
     ref_ji: wp.vec3,
@@ -140,29 +145,37 @@ def pair_stabilisation(
     momentum: MomentumParams,
 ):
     """Viscous plus hourglass acceleration of particle i from neighbour j [m/s^2]; both scaled
-    by the pair's remaining stiffness ``intact``. ``constants`` are the pair's (c_ij, E_ij),
-    ``x_ji`` is x_j - x_i, or u_j - u_i with ``momentum.hourglass_from_displacements``,
-    ``deformation_sum`` is F_i + F_j and ``share_sum`` N_i + N_j (module docstring)."""
+    by the pair's remaining stiffness ``intact``. ``r`` = |x_ij| and ``inverse_r`` its reciprocal
+    [1/m], ``w`` = W_ij, ``v_ij`` = v_i - v_j, ``density_sum`` = rho_i + rho_j, ``volume_j`` =
+    m_j / rho_j; ``constants`` are the pair's (c_ij, E_ij), ``x_ji`` is x_j - x_i, or u_j - u_i
+    with ``momentum.hourglass_from_displacements`` (unused when the separation is the pair's own,
+    ``momentum.hourglass_bond_from_pair``), ``deformation_sum`` is F_i + F_j and ``share_sum``
+    N_i + N_j (module docstring). Each term takes one division: its factors are gathered over a
+    common denominator."""
     force = wp.vec3(0.0)
     if momentum.viscosity_alpha > 0.0:
+        # -m_j Pi_ij grad W with mu_ij and the mean density over one denominator
         length = 0.5 * kernel.support_radius
-        mu_ij = length * wp.dot(v_i - v_j, x_ij) / (r * r + 0.01 * length * length)
-        pi_ij = -momentum.viscosity_alpha * constants[0] * mu_ij / (0.5 * (rho_i + rho_j))
-        force -= (intact * m_j * pi_ij) * grad_w
+        force += (intact * m_j * momentum.viscosity_alpha * constants[0] * length * wp.dot(v_ij, x_ij)
+                  / ((r * r + 0.01 * length * length) * (0.5 * density_sum))) * grad_w
     if momentum.hourglass_coefficient > 0.0:
         bond = wp.vec3(0.0)
         delta = wp.float32(0.0)
-        if momentum.hourglass_from_displacements != 0:
+        if momentum.hourglass_bond_from_pair != 0:
+            # the separation is the pair's own, x_ji = -x_ij, whose length is r
+            bond = x_ij * (-inverse_r)
+            delta = wp.dot(0.5 * (deformation_sum * ref_ji) + x_ij, bond)
+        elif momentum.hourglass_from_displacements != 0:
             # x_ji holds u_j - u_i: the mismatch without the cancellation of two separations
             separation = ref_ji + x_ji
-            bond = separation / wp.length(separation)
+            bond = separation * (1.0 / wp.length(separation))
             delta = wp.dot(0.5 * ((deformation_sum - 2.0 * wp.identity(n=3, dtype=wp.float32)) * ref_ji) - x_ji, bond)
         else:
-            bond = x_ji / wp.length(x_ji)
+            bond = x_ji * (1.0 / wp.length(x_ji))
             delta = wp.dot(0.5 * (deformation_sum * ref_ji) - x_ji, bond)
-        weight = 2.0 * cubic_spline(r, kernel) / share_sum
-        stiffness = momentum.hourglass_coefficient * constants[1] / wp.dot(ref_ji, ref_ji)
-        force -= (intact * stiffness * (m_j / (rho_j * rho_i)) * weight * delta) * bond
+        # gamma E_ij V_i V_j w_ij delta / |X_ji|^2 over m_i, w_ij = 2 W_ij / (N_i + N_j)
+        force -= (intact * momentum.hourglass_coefficient * constants[1] * volume_j * inverse_rho_i * 2.0 * w * delta
+                  / (share_sum * wp.dot(ref_ji, ref_ji))) * bond
     return force
 
 
@@ -175,8 +188,9 @@ def compute_acceleration(
     velocities: wp.array(dtype=wp.vec3),
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
+    volumes: wp.array(dtype=wp.float32),
+    neighbour_share: wp.array(dtype=wp.float32),
     correction: wp.array(dtype=wp.mat33),
-    shepard_sum: wp.array(dtype=wp.float32),
     deformation_gradient: wp.array(dtype=wp.mat33),
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
@@ -191,11 +205,16 @@ def compute_acceleration(
 ):
     """dv_i/dt [m/s^2] of the variational form, artificial viscosity and hourglass control.
 
+    ``volumes`` (V = m / rho of ``densities``) and ``neighbour_share`` (N = S - V W(0)) come from
+    :func:`~warpsph.kernels.kinematics.compute_volumes`: what depends on one particle only is
+    computed once per particle, not once per pair, and the pair loop takes one square root and
+    one reciprocal for r (its IEEE divisions and square roots were most of its instructions).
+
     The form is its own kernel, not a branch of one kernel for all three: a GPU thread holds the
-    registers of every branch: one kernel for all three forms compiles to 152 registers per thread
-    for sm_90, this one to 118 (``kernel_resources`` in ``warpsph bench --json``), which doubles
-    the threads an SM can hold. ``correction`` and ``stress_cauchy`` are unused
-    here; the signature is shared with :func:`compute_acceleration_collocated`."""
+    registers of every branch (152 registers per thread for sm_90 for all three forms in one
+    kernel, 118 for this one when it was split), which doubles the threads an SM can hold.
+    ``correction`` and ``stress_cauchy`` are unused here; the signature is shared with
+    :func:`compute_acceleration_collocated`."""
     i = wp.tid()
     x_i = positions[i]
     ref_i = reference_positions[i]
@@ -203,18 +222,19 @@ def compute_acceleration(
     f_i = deformation_gradient[i]
     v_i = velocities[i]
     rho_i = densities[i]
+    inverse_rho_i = 1.0 / rho_i
     stress_correction_i = stress_correction[i]
     material_id_i = material_id[i]
     body_i = body_id[i]
     stiffness_i = remaining_stiffness[i]
+    share_i = neighbour_share[i]
     h = kernel.support_radius
-    self_weight = cubic_spline(0.0, kernel)
-    neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
+    stress_sum = wp.vec3(0.0)
     total = wp.vec3(0.0)
 
     listed = neighbours.count[i]
     from_table = listed > 0 and listed <= neighbours.table.shape[0]
-    query = wp.hash_grid_query(neighbours.grid, x_i, h)
+    query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
     k = int(0)
     j = int(0)
     while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
@@ -226,22 +246,27 @@ def compute_acceleration(
         elif not wp.hash_grid_query_next(query, j):
             break
         x_ij = x_i - positions[j]
-        r = wp.length(x_ij)
+        r = wp.sqrt(wp.dot(x_ij, x_ij))
         # a pair inside one rigid body moves nothing: its stress terms would torque the body
         if r < h and j != i and (body_i < 0 or body_id[j] != body_i):
-            m_j = masses[j]
-            rho_j = densities[j]
-            grad_w = cubic_spline_grad(x_ij, kernel)
+            inverse_r = 1.0 / r
+            spline = cubic_spline_pair(r, inverse_r, kernel)
+            grad_w = x_ij * spline[1]
+            volume_j = volumes[j]
             intact = wp.min(stiffness_i, remaining_stiffness[j])
             constants = pair_constants(material_id_i, j, material_id, materials, momentum)
-            # (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle
-            total += (m_j / (rho_j * rho_i)) * ((stress_correction_i + stress_correction[j]) * grad_w)
-            share_sum = neighbour_share_i + shepard_sum[j] - m_j / rho_j * self_weight
-            total += pair_stabilisation(x_ij, r, grad_w, v_i, velocities[j], m_j, rho_i, rho_j, intact,
-                                        constants, reference_positions[j] - ref_i, current_positions[j] - cur_i,
-                                        f_i + deformation_gradient[j], share_sum, kernel, momentum)
+            # V_j (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle; 1/rho_i after the loop
+            stress_sum += volume_j * ((stress_correction_i + stress_correction[j]) * grad_w)
+            ref_ji = reference_positions[j] - ref_i
+            x_ji = wp.vec3(0.0)
+            if momentum.hourglass_bond_from_pair == 0:
+                x_ji = current_positions[j] - cur_i
+            total += pair_stabilisation(x_ij, r, inverse_r, spline[0], grad_w, v_i - velocities[j], masses[j],
+                                        rho_i + densities[j], volume_j, inverse_rho_i, intact, constants, ref_ji,
+                                        x_ji, f_i + deformation_gradient[j], share_i + neighbour_share[j],
+                                        kernel, momentum)
 
-    acceleration[i] = total
+    acceleration[i] = stress_sum * inverse_rho_i + total
 
 
 @wp.kernel
@@ -253,8 +278,9 @@ def compute_acceleration_collocated(
     velocities: wp.array(dtype=wp.vec3),
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
+    volumes: wp.array(dtype=wp.float32),
+    neighbour_share: wp.array(dtype=wp.float32),
     correction: wp.array(dtype=wp.mat33),
-    shepard_sum: wp.array(dtype=wp.float32),
     deformation_gradient: wp.array(dtype=wp.mat33),
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
@@ -276,19 +302,19 @@ def compute_acceleration_collocated(
     f_i = deformation_gradient[i]
     v_i = velocities[i]
     rho_i = densities[i]
+    inverse_rho_i = 1.0 / rho_i
     sigma_i = stress_cauchy[i]
     l_i = correction[i]
     material_id_i = material_id[i]
     body_i = body_id[i]
     stiffness_i = remaining_stiffness[i]
+    share_i = neighbour_share[i]
     h = kernel.support_radius
-    self_weight = cubic_spline(0.0, kernel)
-    neighbour_share_i = shepard_sum[i] - masses[i] / rho_i * self_weight
     total = wp.vec3(0.0)
 
     listed = neighbours.count[i]
     from_table = listed > 0 and listed <= neighbours.table.shape[0]
-    query = wp.hash_grid_query(neighbours.grid, x_i, h)
+    query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
     k = int(0)
     j = int(0)
     while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
@@ -300,22 +326,29 @@ def compute_acceleration_collocated(
         elif not wp.hash_grid_query_next(query, j):
             break
         x_ij = x_i - positions[j]
-        r = wp.length(x_ij)
+        r = wp.sqrt(wp.dot(x_ij, x_ij))
         # a pair inside one rigid body moves nothing: its stress terms would torque the body
         if r < h and j != i and (body_i < 0 or body_id[j] != body_i):
-            m_j = masses[j]
-            rho_j = densities[j]
-            grad_w = cubic_spline_grad(x_ij, kernel)
+            inverse_r = 1.0 / r
+            spline = cubic_spline_pair(r, inverse_r, kernel)
+            grad_w = x_ij * spline[1]
             corrected = l_i * grad_w
+            volume_j = volumes[j]
+            rho_j = densities[j]
             intact = wp.min(stiffness_i, remaining_stiffness[j])
             constants = pair_constants(material_id_i, j, material_id, materials, momentum)
             if momentum.form == MOMENTUM_DIFFERENCE:
-                total += (m_j / (rho_j * rho_i)) * ((stress_cauchy[j] - sigma_i) * corrected)
+                total += (volume_j * inverse_rho_i) * ((stress_cauchy[j] - sigma_i) * corrected)
             else:
-                total += m_j * ((sigma_i / (rho_i * rho_i) + stress_cauchy[j] / (rho_j * rho_j)) * corrected)
-            share_sum = neighbour_share_i + shepard_sum[j] - m_j / rho_j * self_weight
-            total += pair_stabilisation(x_ij, r, grad_w, v_i, velocities[j], m_j, rho_i, rho_j, intact,
-                                        constants, reference_positions[j] - ref_i, current_positions[j] - cur_i,
-                                        f_i + deformation_gradient[j], share_sum, kernel, momentum)
+                total += masses[j] * ((sigma_i * (inverse_rho_i * inverse_rho_i) + stress_cauchy[j] / (rho_j * rho_j))
+                                      * corrected)
+            ref_ji = reference_positions[j] - ref_i
+            x_ji = wp.vec3(0.0)
+            if momentum.hourglass_bond_from_pair == 0:
+                x_ji = current_positions[j] - cur_i
+            total += pair_stabilisation(x_ij, r, inverse_r, spline[0], grad_w, v_i - velocities[j], masses[j],
+                                        rho_i + rho_j, volume_j, inverse_rho_i, intact, constants, ref_ji,
+                                        x_ji, f_i + deformation_gradient[j], share_i + neighbour_share[j],
+                                        kernel, momentum)
 
     acceleration[i] = total

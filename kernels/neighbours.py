@@ -24,7 +24,7 @@ The passes share one loop head; Warp has no user-defined iterators, so each kern
 
     listed = neighbours.count[i]
     from_table = listed > 0 and listed <= neighbours.table.shape[0]
-    query = wp.hash_grid_query(neighbours.grid, x_i, kernel.support_radius)
+    query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
     k = int(0)
     j = int(0)
     while True:
@@ -56,6 +56,9 @@ class Neighbours:
     reads of it coalesce. Capacity 0: no table."""
     count: wp.array(dtype=wp.int32)
     """Particles within the search radius of i, itself included; 0: not listed (walk the grid)."""
+    query_radius: wp.float32
+    """Radius [m] of a pass's grid walk (a row that overflows, or no table): the support radius
+    plus the distance the grid's points may lie from the particles' present positions."""
 
 
 @wp.kernel

@@ -15,6 +15,11 @@ class KernelParams:
     """Radius h of the spline support, eq. (4) [m]; neighbours lie strictly inside it."""
     normalisation: wp.float32
     """16 / (pi h^3) [1/m^3]."""
+    inverse_support_radius: wp.float32
+    """1 / h [1/m]: the pair loops multiply by it rather than divide (an IEEE division is some
+    ten GPU instructions and a slow-path branch)."""
+    derivative_normalisation: wp.float32
+    """16 / (pi h^4) [1/m^4], the factor of dW/dr."""
 
 
 @wp.func
@@ -55,6 +60,24 @@ def cubic_spline_grad(x_ij: wp.vec3, kernel: KernelParams):
     return x_ij * (cubic_spline_derivative(r, kernel) / r)
 
 
+@wp.func
+def cubic_spline_pair(r: wp.float32, inverse_r: wp.float32, kernel: KernelParams):
+    """(W(r) [1/m^3], dW/dr / r [1/m^5]) of eq. (4) for a distance r [m] and its reciprocal
+    [1/m], from one q and no division: what a pair loop needs for the value and the gradient
+    ``x_ij dW/dr / r``. Give inverse_r = 0 at r = 0, where the spline is flat."""
+    q = r * kernel.inverse_support_radius
+    w = wp.float32(0.0)
+    dw = wp.float32(0.0)
+    if q < 0.5:
+        w = 0.5 - 3.0 * q * q + 3.0 * q * q * q
+        dw = -6.0 * q + 9.0 * q * q
+    elif q < 1.0:
+        s = 1.0 - q
+        w = s * s * s
+        dw = -3.0 * s * s
+    return wp.vec2(kernel.normalisation * w, kernel.derivative_normalisation * dw * inverse_r)
+
+
 @wp.kernel
 def evaluate_spline(
     distances: wp.array(dtype=wp.float32),
@@ -62,8 +85,12 @@ def evaluate_spline(
     # outputs
     values: wp.array(dtype=wp.float32),
     derivatives: wp.array(dtype=wp.float32),
+    pair_values: wp.array(dtype=wp.vec2),
 ):
-    """W(r) and dW/dr at each distance: lets the host test the device functions directly."""
+    """W(r) and dW/dr at each distance, and :func:`cubic_spline_pair`'s (W, dW/dr / r): lets
+    the host test the device functions directly."""
     tid = wp.tid()
-    values[tid] = cubic_spline(distances[tid], kernel)
-    derivatives[tid] = cubic_spline_derivative(distances[tid], kernel)
+    r = distances[tid]
+    values[tid] = cubic_spline(r, kernel)
+    derivatives[tid] = cubic_spline_derivative(r, kernel)
+    pair_values[tid] = cubic_spline_pair(r, wp.where(r > 0.0, 1.0 / r, 0.0), kernel)

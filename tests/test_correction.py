@@ -5,13 +5,24 @@ import warp as wp
 
 from conftest import jittered_lattice
 from reference import shepard_and_correction
-from warpsph.kernels.kinematics import compute_deformation
+from warpsph.kernels.kinematics import compute_deformation, compute_volumes
 from warpsph.model import kernel_params
 from warpsph.neighbours import NeighbourSearch
 
 SPACING = 1.0e-3
 SUPPORT = 2.1 * SPACING
 DENSITY = 1550.0
+
+
+def launch_volumes(device, masses, densities, shepard=None):
+    """(V = m / rho, N = S - V W(0)) by the solver's compute_volumes, the per-particle inputs of
+    the kinematics and momentum passes (S = 0 if not given: the volumes alone)."""
+    volumes = wp.zeros_like(masses)
+    share = wp.zeros_like(masses)
+    wp.launch(compute_volumes, dim=masses.shape[0], device=masses.device,
+              inputs=[masses, densities, wp.zeros_like(masses) if shepard is None else shepard, kernel_params(SUPPORT)],
+              outputs=[volumes, share])
+    return volumes, share
 
 
 def launch_kinematics(device, x, displacements, total_lagrangian=False, *, masses=None, densities=None,
@@ -36,7 +47,8 @@ def launch_kinematics(device, x, displacements, total_lagrangian=False, *, masse
     wp.launch(compute_deformation, dim=n, device=device,
               inputs=[search.neighbours, positions, array(displacements, wp.vec3),
                       array(np.zeros((n, 3)) if velocities is None else velocities, wp.vec3), masses, densities,
-                      array(np.full(n, DENSITY), wp.float32), kernel_params(SUPPORT), xsph, int(total_lagrangian), 0],
+                      launch_volumes(device, masses, densities)[0], array(np.full(n, DENSITY), wp.float32),
+                      kernel_params(SUPPORT), xsph, int(total_lagrangian), 0],
               outputs=outputs)
     return (search, positions, masses, densities), dict(zip(names, outputs))
 

@@ -7,7 +7,7 @@ import warp as wp
 
 from conftest import jittered_lattice
 from reference import cubic_spline, pair_geometry
-from test_correction import DENSITY, SPACING, SUPPORT, launch_correction
+from test_correction import DENSITY, SPACING, SUPPORT, launch_correction, launch_volumes
 from warpsph.kernels.momentum import compute_acceleration, compute_acceleration_collocated
 from dataclasses import replace
 
@@ -60,8 +60,8 @@ def accelerations(device, x, stress, *, form, velocities=None, damage=None, defo
     kernel = compute_acceleration if form == "variational" else compute_acceleration_collocated
     wp.launch(kernel, dim=n, device=device,
               inputs=[search.neighbours, positions, positions, vec(x if reference is None else reference),
-                      vec(np.zeros((n, 3)) if velocities is None else velocities), masses, densities, correction,
-                      shepard,
+                      vec(np.zeros((n, 3)) if velocities is None else velocities), masses, densities,
+                      *launch_volumes(device, masses, densities, shepard), correction,
                       mat(np.broadcast_to(np.eye(3), (n, 3, 3)) if deformation is None else deformation), mat(stress),
                       mat(np.einsum("iab,ibc->iac", np.asarray(stress, np.float64), correction.numpy())),
                       wp.array(stiffness_input(np.zeros(n) if damage is None else damage), dtype=wp.float32,
@@ -180,7 +180,8 @@ def test_variational_form_is_exact_for_a_linear_stress_field_in_a_symmetric_inte
 
 
 def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, damage=None, deformation=None,
-                reference=None, viscosity=0.0, hourglass=0.0, damage_model="1", table=None, material_id=None):
+                reference=None, viscosity=0.0, hourglass=0.0, damage_model="1", table=None, material_id=None,
+                bond_from_pair=False):
     """The variational kernel's acceleration with zero stress: its viscous and hourglass pair
     terms alone, with every per-particle input given (masses, densities and Shepard sums need
     not be the lattice's); one material, or the list ``table`` indexed by ``material_id``."""
@@ -199,6 +200,8 @@ def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, 
     params.form = FORMS["variational"]
     params.viscosity_alpha = viscosity
     params.hourglass_coefficient = hourglass
+    # the positions are passed as both configurations: the bond may be taken from the pair's own x_ij
+    params.hourglass_bond_from_pair = int(bond_from_pair)
     first = table[0] if table is not None else Material()
     params.wave_speed, params.youngs_modulus = first.p_wave_speed, first.youngs_modulus  # the table's first row
     ids, materials = material_table(device, n, damage_model, table, material_id)
@@ -210,8 +213,9 @@ def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, 
     wp.launch(compute_acceleration, dim=n, device=device,
               inputs=[search.neighbours, positions, positions, vec(x if reference is None else reference),
                       vec(np.zeros((n, 3)) if velocities is None else velocities), scalar(masses), scalar(densities),
-                      mat(identity), scalar(np.ones(n) if shepard is None else shepard),
-                      mat(identity if deformation is None else deformation), mat(zero), mat(zero),
+                      *launch_volumes(device, scalar(masses), scalar(densities),
+                                      scalar(np.ones(n) if shepard is None else shepard)),
+                      mat(identity), mat(identity if deformation is None else deformation), mat(zero), mat(zero),
                       scalar(stiffness_input(np.zeros(n) if damage is None else damage, damage_model, table,
                                              material_id)),
                       ids, wp.full(n, -1, dtype=wp.int32, device=device), kernel_params(SUPPORT), materials, params],
@@ -271,7 +275,8 @@ def test_artificial_viscosity_matches_a_float64_reference(device, rng, damage_mo
     assert np.abs(unscaled - expected).max() > 0.1 * scale
 
 
-def test_hourglass_force_matches_a_float64_reference_for_non_affine_motion(device, rng):
+@pytest.mark.parametrize("bond_from_pair", [False, True])
+def test_hourglass_force_matches_a_float64_reference_for_non_affine_motion(device, rng, bond_from_pair):
     """Ganzenmueller's pair force, kernels/momentum.py, for random displacements of 1% dx and
     random F_i: a_i = -sum_j k_ij gamma E0 V_j / rho_i w_ij delta_ij / |X_ji|^2 x_ji/|x_ji| with
     delta_ij = ((F_i + F_j) X_ji / 2 - x_ji) . x_ji/|x_ji|, w_ij = 2 W_ij / (N_i + N_j),
@@ -285,7 +290,7 @@ def test_hourglass_force_matches_a_float64_reference_for_non_affine_motion(devic
     shepard = (w * volumes[None, :]).sum(axis=1).astype(np.float32).astype(np.float64)
     gamma, e0 = 1.0, 70.8e9
     a = pair_forces(device, x, masses=masses, densities=densities, shepard=shepard, damage=damage,
-                    deformation=deformation, reference=reference, hourglass=gamma)
+                    deformation=deformation, reference=reference, hourglass=gamma, bond_from_pair=bond_from_pair)
 
     share = shepard - volumes * cubic_spline(0.0, SUPPORT)
     big_x = reference[None, :, :] - reference[:, None, :]  # X_ji = X_j - X_i

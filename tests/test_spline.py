@@ -13,12 +13,17 @@ from warpsph.model import kernel_params
 H = 2.5e-3
 
 
-def evaluate(device, r):
+def evaluate(device, r, pair=False):
+    """(W, dW/dr) by cubic_spline and cubic_spline_derivative, or with pair=True
+    (W, dW/dr / r) by cubic_spline_pair, the pair loops' form."""
     r_dev = wp.array(np.asarray(r, np.float32), dtype=wp.float32, device=device)
     values = wp.zeros_like(r_dev)
     derivatives = wp.zeros_like(r_dev)
-    wp.launch(evaluate_spline, dim=len(r), inputs=[r_dev, kernel_params(H)], outputs=[values, derivatives],
-              device=device)
+    pair_values = wp.zeros(len(r), dtype=wp.vec2, device=device)
+    wp.launch(evaluate_spline, dim=len(r), inputs=[r_dev, kernel_params(H)],
+              outputs=[values, derivatives, pair_values], device=device)
+    if pair:
+        return pair_values.numpy()[:, 0].astype(np.float64), pair_values.numpy()[:, 1].astype(np.float64)
     return values.numpy().astype(np.float64), derivatives.numpy().astype(np.float64)
 
 
@@ -30,9 +35,24 @@ def test_device_spline_matches_float64_reference(device):
     np.testing.assert_allclose(dw, cubic_spline_derivative(r, H), rtol=0, atol=2e-6 * scale / H)  # same, for dW/dr
 
 
+def test_pair_form_matches_float64_reference(device):
+    """cubic_spline_pair, which multiplies by 1/h and 1/r instead of dividing, gives W and
+    dW/dr / r, and 0 for the slope at r = 0 (the self pair)."""
+    r = np.linspace(0.0, 1.2 * H, 241)
+    w, slope = evaluate(device, r, pair=True)
+    scale = 16.0 / (math.pi * H**3)
+    np.testing.assert_allclose(w, cubic_spline(r, H), rtol=0, atol=2e-6 * scale)  # float32 round-off of O(1) terms
+    inside = r > 0
+    expected = cubic_spline_derivative(r[inside], H) / r[inside]
+    # float32 round-off of dW/dr relative to its scale, divided by r (largest near r = 0, where dW/dr -> 0)
+    np.testing.assert_allclose(slope[inside] * r[inside], expected * r[inside], rtol=0, atol=2e-6 * scale / H)
+    assert slope[0] == 0.0
+
+
 def test_spline_is_zero_on_and_beyond_the_support(device):
-    w, dw = evaluate(device, [H, 1.0001 * H, 2 * H, 10 * H])
-    assert np.all(w == 0.0) and np.all(dw == 0.0)
+    for pair in (False, True):
+        w, dw = evaluate(device, [H, 1.0001 * H, 2 * H, 10 * H], pair)
+        assert np.all(w == 0.0) and np.all(dw == 0.0)
 
 
 def test_device_spline_integrates_to_one_with_the_known_second_moment(device):

@@ -84,6 +84,8 @@ def kernel_params(support_radius: float) -> KernelParams:
     kernel = KernelParams()
     kernel.support_radius = support_radius
     kernel.normalisation = 16.0 / (math.pi * support_radius**3)
+    kernel.inverse_support_radius = 1.0 / support_radius
+    kernel.derivative_normalisation = 16.0 / (math.pi * support_radius**4)
     return kernel
 
 
@@ -118,6 +120,8 @@ def momentum_params(numerics: Numerics, first_material: Material) -> MomentumPar
     params.wave_speed = first_material.p_wave_speed
     params.youngs_modulus = first_material.youngs_modulus
     params.hourglass_from_displacements = int(numerics.hourglass_separation == "displacements")
+    # the solver then hands the momentum pass one position array as both configurations
+    params.hourglass_bond_from_pair = int(numerics.formulation == "ulsph" and numerics.hourglass_separation == "positions")
     return params
 
 
@@ -280,6 +284,10 @@ class Fields:
 
         self.shepard_sum = zeros(wp.float32)
         """S_i = sum_j V_j W_ij [-]."""
+        self.volumes = zeros(wp.float32)
+        """V_i = m_i / rho_i of the densities the neighbour passes take [m^3] (kinematics.compute_volumes)."""
+        self.neighbour_share = zeros(wp.float32)
+        """N_i = S_i - V_i W(0), the neighbours' share of the Shepard sum [-], for the hourglass weight."""
         self.correction = zeros(wp.mat33)
         """L_i, the gradient correction matrix [-]."""
         self.neighbour_count = zeros(wp.int32)

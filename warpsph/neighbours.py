@@ -63,6 +63,7 @@ class NeighbourSearch:
         self.grid = wp.HashGrid(*dims, device=self.device)
         self.neighbours = neighbours_kernels.Neighbours()
         self.neighbours.grid = self.grid.id
+        self.neighbours.query_radius = self.support_radius
         self.neighbours.count = wp.zeros(self.particle_count, dtype=wp.int32, device=self.device)
         self.neighbours.table = self._allocate_table(0)
         self._filled_positions = wp.zeros_like(positions)

@@ -114,11 +114,21 @@ class Solver:
         self._guard_offender = wp.zeros(1, dtype=wp.int32, device=model.device)
 
     # ---- the passes ---------------------------------------------------------------------
-    def evaluate(self, state: State, previous_densities: wp.array, previous_damage: wp.array) -> None:
+    def _compute_volumes(self, densities: wp.array) -> None:
+        """fields.volumes = m / densities and fields.neighbour_share from the last Shepard sums."""
+        model = self.model
+        wp.launch(kinematics.compute_volumes, dim=model.particle_count, device=self.device,
+                  inputs=[model.masses, densities, self.fields.shepard_sum, model.kernel],
+                  outputs=[self.fields.volumes, self.fields.neighbour_share])
+
+    def evaluate(self, state: State, previous_densities: wp.array, previous_damage: wp.array,
+                 volumes_current: bool = False) -> None:
         """Neighbours and every derived field of ``state``; writes state.densities and state.damage.
 
         Volumes V_j = m_j / rho_j come from the previous densities (one step behind, as the
-        new ones are what this pass computes); damage grows from ``previous_damage``.
+        new ones are what this pass computes); with ``volumes_current`` fields.volumes already
+        holds them (the step computed them for its momentum pass); damage grows from
+        ``previous_damage``.
         """
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
         tl = self.total_lagrangian
@@ -128,9 +138,12 @@ class Solver:
             with self.phase("neighbours"):
                 self.search.build(state.positions)
         with self.phase("kinematics"):
+            if not volumes_current:
+                self._compute_volumes(volumes_from)
             wp.launch(self.kernels["kinematics"], dim=n, device=dev, block_dim=self.block_dim,
                       inputs=[self.search.neighbours, where, state.displacements, state.velocities, model.masses,
-                              volumes_from, model.reference_densities, model.kernel, model.numerics.xsph, int(tl),
+                              volumes_from, fields.volumes, model.reference_densities, model.kernel,
+                              model.numerics.xsph, int(tl),
                               int(tl and self._reference_normalised)],
                       outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
                                fields.deformation_gradient, fields.strain, fields.equivalent_strain,
@@ -169,13 +182,15 @@ class Solver:
     def step(self, state_in: State, state_out: State, dt: float) -> None:
         """Advance state_in by dt [s] into state_out, and evaluate state_out's fields."""
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
+        densities = self.reference_densities if self.total_lagrangian else state_in.densities
         with self.phase("momentum"):
+            # the volumes of state_in's densities: the momentum pass's, and the kinematics' of state_out
+            self._compute_volumes(densities)
             wp.launch(self.kernels["momentum"], dim=n, device=dev, block_dim=self.block_dim,
                       inputs=[self.search.neighbours, model.reference_positions if self.total_lagrangian else state_in.positions,
                               state_in.displacements if self.hourglass_from_displacements else state_in.positions,
-                              model.reference_positions, state_in.velocities, model.masses,
-                              self.reference_densities if self.total_lagrangian else state_in.densities,
-                              fields.correction, fields.shepard_sum,
+                              model.reference_positions, state_in.velocities, model.masses, densities,
+                              fields.volumes, fields.neighbour_share, fields.correction,
                               fields.deformation_gradient,
                               fields.stress_cauchy, fields.stress_correction, fields.remaining_stiffness,
                               model.material_id, model.bodies.body_id,
@@ -190,7 +205,7 @@ class Solver:
                               *model.bodies.integration_inputs(state_out)],
                       outputs=[state_out.positions, state_out.displacements, state_out.velocities])
         state_out.time = state_in.time + dt
-        self.evaluate(state_out, state_in.densities, state_in.damage)
+        self.evaluate(state_out, state_in.densities, state_in.damage, volumes_current=True)
         if model.track_dissipation:
             with self.phase("damage"):
                 wp.launch(damage.accumulate_dissipation, dim=n, device=dev,
