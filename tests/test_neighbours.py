@@ -65,7 +65,7 @@ def damaged_bar_run(device, formulation: str, search: str, skin: float = 0.0, st
     if search == "overflow":
         counts = solver.search.neighbours.count.numpy()
         solver.search = NeighbourSearch(model.reference_positions, setup.numerics.support_radius,
-                                        capacity=int(np.median(counts)))
+                                        capacity=int(np.median(counts)), skin=skin * setup.numerics.support_radius)
     v0 = np.zeros((n, 3))
     stretch = 6.0 * setup.material.initial_failure_strain * setup.material.wave_speed
     v0[:, 0] = stretch * x[:, 0] / setup.half_length
@@ -133,13 +133,58 @@ def test_a_run_with_a_skinned_table_equals_the_grid_walk_to_round_off(device):
     """This bar's particles move about 1% of the support per step: a table with a skin of 5% or
     10% of the support is refilled about every second or fourth step, and the passes, which skip
     the entries beyond the support, give the grid walk's run to round-off (the terms come in
-    another order)."""
+    another order), also when rows overflow the table and walk the grid of its last fill."""
     grid = damaged_bar_run(device, "ulsph", "grid")
-    for skin, fills in ((0.05, (12, 30)), (0.1, (6, 16))):
-        run = damaged_bar_run(device, "ulsph", "table", skin=skin)
+    # "overflow": half the rows too long for the table walk the grid, which between fills is the
+    # grid of the last fill (the particles have moved since: the query radius covers it)
+    for search, skin, fills in (("table", 0.05, (12, 30)), ("table", 0.1, (6, 16)), ("overflow", 0.05, (12, 30))):
+        run = damaged_bar_run(device, "ulsph", search, skin=skin)
         assert fills[0] <= run["fills"] < fills[1], (skin, run["fills"])
         for name in ("positions", "velocities", "damage", "stress"):
             scale = np.abs(grid[name]).max()
             # float32 sums in another order, grown by the softening over 40 steps: measured up to
             # 5e-5 of the stress scale, as particle renumbering gives (test_bar_verification)
             np.testing.assert_allclose(run[name], grid[name], rtol=0, atol=1e-4 * scale, err_msg=f"skin {skin}: {name}")
+
+
+def pass_neighbour_counts(search: NeighbourSearch, positions: wp.array) -> np.ndarray:
+    """Neighbours inside the support, self excluded, as the kinematics pass counts them with
+    this search (the grid walk where a row overflows)."""
+    from test_correction import DENSITY, launch_volumes
+    from warpsph.kernels.kinematics import compute_deformation
+    from warpsph.model import kernel_params
+
+    n, device = positions.shape[0], positions.device
+    masses = wp.full(n, DENSITY * SPACING**3, dtype=wp.float32, device=device)
+    densities = wp.full(n, DENSITY, dtype=wp.float32, device=device)
+    zeros3 = wp.zeros(n, dtype=wp.vec3, device=device)
+    outputs = [wp.zeros(n, dtype=t, device=device)
+               for t in (wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3)]
+    wp.launch(compute_deformation, dim=n, device=device,
+              inputs=[search.neighbours, positions, zeros3, zeros3, masses, densities,
+                      launch_volumes(device, masses, densities)[0], densities, kernel_params(SUPPORT), 0.0, 0, 0],
+              outputs=outputs)
+    return outputs[2].numpy()
+
+
+def test_overflowing_rows_find_every_neighbour_in_the_grid_of_the_last_fill(device, rng):
+    """A skinned table keeps the grid of its last fill until it is refilled. A block moved by
+    0.9 skin/2 (no refill) whose rows all overflow the table: the passes walk that grid, whose
+    points lie where the particles were, and must still count exactly the pairs now inside the
+    support; moved on to 4 skin/2, beyond what the old grid can serve, the table and its grid are
+    rebuilt, and again."""
+    x = jittered_lattice(rng, spacing=SPACING)
+    skin = 0.2 * SUPPORT
+    search = NeighbourSearch(wp.array(x.astype(np.float32), dtype=wp.vec3, device=device), SUPPORT, capacity=3,
+                             skin=skin)
+    direction = np.array([1.0, 0.7, -0.4]) / np.linalg.norm([1.0, 0.7, -0.4])
+    for fraction, fills in ((0.9, 1), (4.0, 2)):
+        moved = (x + fraction * 0.5 * skin * direction).astype(np.float32)
+        positions = wp.array(moved, dtype=wp.vec3, device=device)
+        search.build(positions)
+        assert search.fills == fills
+        counts = pass_neighbour_counts(search, positions)
+        inside, ambiguous = brute_force_neighbours(moved.astype(np.float64), SUPPORT)
+        assert (counts > 3).all()  # every row overflows: the grid serves them all
+        for i in range(x.shape[0]):
+            assert abs(counts[i] - (len(inside[i]) - 1)) <= len(ambiguous[i]), (fraction, i)

@@ -63,11 +63,13 @@ class NeighbourSearch:
         self.grid = wp.HashGrid(*dims, device=self.device)
         self.neighbours = neighbours_kernels.Neighbours()
         self.neighbours.grid = self.grid.id
-        self.neighbours.query_radius = self.support_radius
+        # the grid's points may lie up to skin/2 from the present positions (build)
+        self.neighbours.query_radius = self.search_radius
         self.neighbours.count = wp.zeros(self.particle_count, dtype=wp.int32, device=self.device)
         self.neighbours.table = self._allocate_table(0)
         self._filled_positions = wp.zeros_like(positions)
         self._stale = wp.ones(1, dtype=wp.int32, device=self.device)
+        self._stale_on_host = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=self.device.is_cuda)
         self._fills = wp.zeros(1, dtype=wp.int32, device=self.device)
         if table and capacity is None:
             self.grid.build(positions, self.support_radius)
@@ -114,15 +116,32 @@ class NeighbourSearch:
         self._filled_positions.assign(arrays["neighbour_table_filled_at"])
         self._fills.assign(arrays["neighbour_table_fills"])
         self._stale.zero_()
+        # the grid the table was filled from, for the rows that overflow it
+        self.grid.build(self._filled_positions, self.support_radius)
 
     def build(self, positions: wp.array) -> None:
-        """Rebuild the grid on positions [m] and, if there is a table and some particle has moved
-        more than skin/2 since it was filled, refill it."""
-        self.grid.build(positions, self.support_radius)
+        """Bring the search up to positions [m]: with a skinned table, refill it (and rebuild the
+        grid it is filled from) only if some particle has moved more than skin/2 since the last
+        fill; otherwise the grid is rebuilt every call, and a table refilled whenever the device
+        finds a particle moved.
+
+        With a skin the table's grid stands between fills: the passes walk it only for a row that
+        overflows, with the query radius support + skin, which covers every particle now inside
+        the support (none has moved more than skin/2 from where the grid holds it). Deciding
+        that on the host costs one 4-byte copy from the device per step, and spares the grid's
+        rebuild (a radix sort of every particle) on the steps between fills. A CUDA graph
+        capture cannot copy to the host: there the grid is rebuilt and the device decides."""
         if self.capacity == 0:
+            self.grid.build(positions, self.support_radius)
             return
         wp.launch(neighbours_kernels.mark_stale_table, dim=self.particle_count, device=self.device,
                   inputs=[positions, self._filled_positions, 0.5 * self.skin], outputs=[self._stale])
+        if self.skin > 0.0 and not (self.device.is_cuda and self.device.is_capturing):
+            wp.copy(self._stale_on_host, self._stale)
+            wp.synchronize_device(self.device)
+            if self._stale_on_host.numpy()[0] == 0:
+                return
+        self.grid.build(positions, self.support_radius)
         self._fill(positions)
 
     def _fill(self, positions: wp.array) -> None:
