@@ -64,8 +64,11 @@ from warpsph.kernels.damage import MaterialParams
 from warpsph.kernels.neighbours import Neighbours
 from warpsph.kernels.spline import KernelParams, cubic_spline_pair
 
-# explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
-wp.set_module_options({"enable_backward": False})
+# explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster).
+# fast_math: the CUDA build's divisions and square roots approximate (2 ulp, flushed subnormals),
+# which this instruction-bound loop spends most of its time on; the CPU build ignores it, and
+# the CPU/CUDA comparison of docs/benchmarks.md measures what it changes.
+wp.set_module_options({"enable_backward": False, "fast_math": True})
 
 
 MOMENTUM_DIFFERENCE = wp.constant(0)

@@ -26,7 +26,7 @@ from warpsph.model import Model
 from warpsph.params import Numerics
 from warpsph.provenance import host_cpu
 from warpsph.scenarios.bar import BarParameters, build_problem
-from warpsph.solver import Solver, load_kernels
+from warpsph.solver import Solver, fast_math_modules, load_kernels, set_fast_math
 
 PAPER_PARTICLES = 201 * 11 * 11
 
@@ -194,12 +194,15 @@ class BenchSettings:
     keep_subnormals: bool = False
     """Leave the CPU's subnormal arithmetic on (kernels/fpenv.py; it is only switched on, never
     off, so use a fresh process)."""
+    fast_math: tuple[str, ...] | None = None
+    """The neighbour-pass modules built with CUDA fast math, the others with IEEE maths, for the
+    rest of the process (warpsph.solver.set_fast_math); None: the kernels' own settings."""
 
     def on(self, device) -> "BenchSettings":
         """These settings as they apply on device: the CUDA ones dropped on a CPU."""
         if device.is_cuda:
             return self
-        return replace(self, cuda_graph=False, max_registers=None, block_dim=None)
+        return replace(self, cuda_graph=False, max_registers=None, block_dim=None, fast_math=None)
 
     def record(self, device) -> dict:
         """The settings as the JSON records them."""
@@ -207,6 +210,8 @@ class BenchSettings:
         record = asdict(applied)
         del record["keep_subnormals"]
         record["subnormals_flushed"] = device.is_cpu and not applied.keep_subnormals
+        # what the CUDA build took, the kernels' own settings included (a CPU build has no fast math)
+        record["fast_math"] = fast_math_modules() if device.is_cuda else []
         return record
 
 
@@ -314,6 +319,8 @@ def run_bench(device: str, particles_totals: list[int], ratios: list[float], ste
     document. time_specimen(edge, device, steps, repeats, settings=...) times one specimen
     (warpsph.bench_specimen.bench_specimen, passed in by the caller: that module builds on this one)."""
     dev = wp.get_device(device)
+    if settings.on(dev).fast_math is not None:
+        set_fast_math(settings.fast_math)
     load_kernels(dev)
     limits = device_limits(device)
     log(f"{dev.name}: copy bandwidth {limits['copy_bandwidth_bytes_per_s'] / 1e9:.1f} GB/s, "

@@ -152,6 +152,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="CUDA register cap per thread of the neighbour passes (ignored on a CPU)")
     bench.add_argument("--block-dim", metavar="T", type=number("int", 0, integer=True, high=1024), default=None,
                        help="CUDA threads per block of the neighbour passes (default: Warp's 256; ignored on a CPU)")
+    bench.add_argument("--fast-math", metavar="PASS", nargs="+", choices=("none", "kinematics", "damage", "momentum"),
+                       default=None, help="build these neighbour passes with CUDA fast math and the others with IEEE "
+                       "maths, to measure what it buys (default: the kernels' own: momentum; none: IEEE everywhere; "
+                       "ignored on a CPU)")
     bench.add_argument("--keep-subnormals", action="store_true",
                        help="CPU: leave subnormal-float arithmetic on, to measure what flushing them buys")
     report = commands.add_parser("report", help="regenerate docs/validation.md (from finished studies) or "
@@ -458,7 +462,9 @@ def main(argv: list[str] | None = None) -> int:
                                      neighbour_search=args.neighbour_search,
                                      table_skin=TABLE_SKIN if args.table_skin is None else args.table_skin,
                                      cuda_graph=args.cuda_graph, max_registers=args.max_registers,
-                                     block_dim=args.block_dim, keep_subnormals=args.keep_subnormals)
+                                     block_dim=args.block_dim, keep_subnormals=args.keep_subnormals,
+                                     fast_math=None if args.fast_math is None else
+                                     tuple(name for name in args.fast_math if name != "none"))
             try:
                 time_specimen = None
                 if edges:

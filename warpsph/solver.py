@@ -68,6 +68,27 @@ def neighbour_pass_kernels(numerics, max_registers: int | None = None) -> dict:
     return kernels
 
 
+FAST_MATH_MODULES = {"kinematics": kinematics, "damage": damage, "momentum": momentum}
+"""The neighbour passes' modules whose CUDA build may take fast math (``warpsph bench --fast-math``)."""
+
+
+def set_fast_math(names) -> None:
+    """CUDA fast math (approximate division and square root, flushed subnormals) for the named
+    modules of FAST_MATH_MODULES and IEEE maths for the others, for this process: what
+    ``warpsph bench --fast-math`` compares against the kernels' own settings. The CPU build
+    ignores it."""
+    unknown = set(names) - set(FAST_MATH_MODULES)
+    if unknown:
+        raise ValueError(f"fast math for unknown modules {sorted(unknown)}: allowed {sorted(FAST_MATH_MODULES)}")
+    for name, module in FAST_MATH_MODULES.items():
+        wp.set_module_options({"fast_math": name in names}, module=module)
+
+
+def fast_math_modules() -> list[str]:
+    """The modules of FAST_MATH_MODULES now built with CUDA fast math."""
+    return [name for name, module in FAST_MATH_MODULES.items() if wp.get_module_options(module).get("fast_math")]
+
+
 def load_kernels(device) -> None:
     """Compile (or load from Warp's cache) every kernel module used by a step."""
     for module in KERNEL_MODULES:
