@@ -85,6 +85,106 @@ def compute_volumes(
     neighbour_share[i] = shepard_sum[i] - volume * cubic_spline(0.0, kernel)
 
 
+@wp.struct
+class DeformationSums:
+    """The kinematics loop's sums over the neighbours of one particle."""
+
+    shepard_sum: wp.float32
+    """S_i = sum_j V_j W_ij [-]."""
+    moment: wp.mat33
+    """sum_j V_j grad W_ij (x) (x_j - x_i) [-], whose inverse is L_i."""
+    raw_gradient: wp.mat33
+    """sum_j V_j (u_j - u_i) (x) grad W_ij [-], the displacement gradient before L_i."""
+    smoothing: wp.vec3
+    """sum_j (2 m_j / (rho_i + rho_j)) W_ij (v_j - v_i) [m/s], the XSPH sum."""
+    count: wp.int32
+    """Neighbours inside the support, self excluded."""
+
+
+@wp.func
+def add_deformation_pair(
+    sums: DeformationSums,
+    i: wp.int32,
+    j: wp.int32,
+    x_i: wp.vec3,
+    u_i: wp.vec3,
+    v_i: wp.vec3,
+    rho_i: wp.float32,
+    reuse: wp.bool,
+    positions: wp.array(dtype=wp.vec3),
+    displacements: wp.array(dtype=wp.vec3),
+    velocities: wp.array(dtype=wp.vec3),
+    masses: wp.array(dtype=wp.float32),
+    densities: wp.array(dtype=wp.float32),
+    volumes: wp.array(dtype=wp.float32),
+    kernel: KernelParams,
+):
+    """``sums`` with neighbour j's terms added if j lies inside the support (with ``reuse``, the
+    normalisation's are left out: they are read back)."""
+    x_ij = x_i - positions[j]
+    r = wp.sqrt(wp.dot(x_ij, x_ij))
+    if r < kernel.support_radius:
+        rho_j = densities[j]
+        volume_j = volumes[j]
+        # the self pair (r = 0) has a zero gradient: the spline is flat there
+        spline = cubic_spline_pair(r, wp.where(r > 0.0, 1.0 / r, 0.0), kernel)
+        w = spline[0]
+        grad_w = x_ij * spline[1]
+        if not reuse:
+            sums.shepard_sum += volume_j * w
+            sums.moment += volume_j * wp.outer(grad_w, -x_ij)  # grad W_ij (x) (x_j - x_i)
+            if j != i:
+                sums.count += 1
+        sums.raw_gradient += volume_j * wp.outer(displacements[j] - u_i, grad_w)
+        sums.smoothing += (2.0 * masses[j] / (rho_i + rho_j)) * w * (velocities[j] - v_i)
+    return sums
+
+
+@wp.func
+def finish_deformation(
+    i: wp.int32,
+    sums: DeformationSums,
+    reuse: wp.bool,
+    total_lagrangian: wp.int32,
+    xsph_coefficient: wp.float32,
+    reference_densities: wp.array(dtype=wp.float32),
+    shepard_sum: wp.array(dtype=wp.float32),
+    correction: wp.array(dtype=wp.mat33),
+    neighbour_count: wp.array(dtype=wp.int32),
+    deformation_gradient: wp.array(dtype=wp.mat33),
+    strain: wp.array(dtype=wp.mat33),
+    equivalent_strain: wp.array(dtype=wp.float32),
+    new_densities: wp.array(dtype=wp.float32),
+    xsph_velocity: wp.array(dtype=wp.vec3),
+):
+    """Particle i's fields from its sums: L_i (or the stored one with ``reuse``), F_i, the
+    strain, the equivalent strain, the density and the XSPH velocity."""
+    l_i = wp.mat33(0.0)
+    if reuse:
+        l_i = correction[i]
+    else:
+        l_i = invert_moment(sums.moment)
+        shepard_sum[i] = sums.shepard_sum
+        correction[i] = l_i
+        neighbour_count[i] = sums.count
+    displacement_gradient = sums.raw_gradient * wp.transpose(l_i)
+    identity = wp.identity(n=3, dtype=wp.float32)
+    f = identity
+    if total_lagrangian != 0:
+        f = identity + displacement_gradient
+    else:
+        inverse_f = identity - displacement_gradient
+        if wp.determinant(inverse_f) > MIN_JACOBIAN:
+            f = wp.inverse(inverse_f)
+    e = small_strain(f)
+
+    deformation_gradient[i] = f
+    strain[i] = e
+    equivalent_strain[i] = tensile_equivalent_strain(e)
+    new_densities[i] = reference_densities[i] / wp.determinant(f)
+    xsph_velocity[i] = xsph_coefficient * sums.smoothing
+
+
 @wp.kernel
 def compute_deformation(
     neighbours: Neighbours,
@@ -123,70 +223,70 @@ def compute_deformation(
 
     The displacement gradient needs L_i, which needs the whole loop: but
     ``(u_j - u_i) (x) (L_i gradW) = [(u_j - u_i) (x) gradW] L_i^T``, so the loop sums the raw
-    gradient and one matrix product per particle applies L_i afterwards."""
+    gradient and one matrix product per particle applies L_i afterwards.
+
+    For the particles the neighbour table lists; a row that overflows it, and every particle of
+    a solver without one, is :func:`compute_deformation_from_grid`'s (the grid walk's query
+    state would cost this loop registers, threads per SM, for a rare case), and the solver
+    launches both."""
     i = wp.tid()
+    listed = neighbours.count[i]
+    if listed == 0 or listed > neighbours.table.shape[0]:
+        return
     x_i = positions[i]
     u_i = displacements[i]
     v_i = velocities[i]
     rho_i = densities[i]
     reuse = reuse_normalisation != 0
-    total = wp.float32(0.0)
-    moment = wp.mat33(0.0)
-    raw_gradient = wp.mat33(0.0)
-    smoothing = wp.vec3(0.0)
-    count = int(0)
+    sums = DeformationSums()
+    for k in range(listed):
+        j = neighbours.table[k, i]
+        sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, reuse, positions, displacements, velocities,
+                                    masses, densities, volumes, kernel)
+    finish_deformation(i, sums, reuse, total_lagrangian, xsph_coefficient, reference_densities, shepard_sum, correction,
+                       neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities, xsph_velocity)
 
+
+@wp.kernel
+def compute_deformation_from_grid(
+    neighbours: Neighbours,
+    positions: wp.array(dtype=wp.vec3),
+    displacements: wp.array(dtype=wp.vec3),
+    velocities: wp.array(dtype=wp.vec3),
+    masses: wp.array(dtype=wp.float32),
+    densities: wp.array(dtype=wp.float32),
+    volumes: wp.array(dtype=wp.float32),
+    reference_densities: wp.array(dtype=wp.float32),
+    kernel: KernelParams,
+    xsph_coefficient: wp.float32,
+    total_lagrangian: wp.int32,
+    reuse_normalisation: wp.int32,
+    # outputs (shepard_sum, correction and neighbour_count are inputs when reuse_normalisation = 1)
+    shepard_sum: wp.array(dtype=wp.float32),
+    correction: wp.array(dtype=wp.mat33),
+    neighbour_count: wp.array(dtype=wp.int32),
+    deformation_gradient: wp.array(dtype=wp.mat33),
+    strain: wp.array(dtype=wp.mat33),
+    equivalent_strain: wp.array(dtype=wp.float32),
+    new_densities: wp.array(dtype=wp.float32),
+    xsph_velocity: wp.array(dtype=wp.vec3),
+):
+    """:func:`compute_deformation` for the particles it leaves (a row that overflows the table,
+    or no table): they walk the hash grid, in its order."""
+    i = wp.tid()
     listed = neighbours.count[i]
-    from_table = listed > 0 and listed <= neighbours.table.shape[0]
+    if listed > 0 and listed <= neighbours.table.shape[0]:
+        return
+    x_i = positions[i]
+    u_i = displacements[i]
+    v_i = velocities[i]
+    rho_i = densities[i]
+    reuse = reuse_normalisation != 0
+    sums = DeformationSums()
     query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
-    k = int(0)
     j = int(0)
-    while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
-        if from_table:
-            if k == listed:
-                break
-            j = neighbours.table[k, i]
-            k += 1
-        elif not wp.hash_grid_query_next(query, j):
-            break
-        x_ij = x_i - positions[j]
-        r = wp.sqrt(wp.dot(x_ij, x_ij))
-        if r < kernel.support_radius:
-            rho_j = densities[j]
-            volume_j = volumes[j]
-            # the self pair (r = 0) has a zero gradient: the spline is flat there
-            spline = cubic_spline_pair(r, wp.where(r > 0.0, 1.0 / r, 0.0), kernel)
-            w = spline[0]
-            grad_w = x_ij * spline[1]
-            if not reuse:
-                total += volume_j * w
-                moment += volume_j * wp.outer(grad_w, -x_ij)  # grad W_ij (x) (x_j - x_i)
-                if j != i:
-                    count += 1
-            raw_gradient += volume_j * wp.outer(displacements[j] - u_i, grad_w)
-            smoothing += (2.0 * masses[j] / (rho_i + rho_j)) * w * (velocities[j] - v_i)
-
-    l_i = wp.mat33(0.0)
-    if reuse:
-        l_i = correction[i]
-    else:
-        l_i = invert_moment(moment)
-        shepard_sum[i] = total
-        correction[i] = l_i
-        neighbour_count[i] = count
-    displacement_gradient = raw_gradient * wp.transpose(l_i)
-    identity = wp.identity(n=3, dtype=wp.float32)
-    f = identity
-    if total_lagrangian != 0:
-        f = identity + displacement_gradient
-    else:
-        inverse_f = identity - displacement_gradient
-        if wp.determinant(inverse_f) > MIN_JACOBIAN:
-            f = wp.inverse(inverse_f)
-    e = small_strain(f)
-
-    deformation_gradient[i] = f
-    strain[i] = e
-    equivalent_strain[i] = tensile_equivalent_strain(e)
-    new_densities[i] = reference_densities[i] / wp.determinant(f)
-    xsph_velocity[i] = xsph_coefficient * smoothing
+    while wp.hash_grid_query_next(query, j):
+        sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, reuse, positions, displacements, velocities,
+                                    masses, densities, volumes, kernel)
+    finish_deformation(i, sums, reuse, total_lagrangian, xsph_coefficient, reference_densities, shepard_sum, correction,
+                       neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities, xsph_velocity)

@@ -93,9 +93,6 @@ class MomentumParams:
     hourglass_from_displacements: wp.int32
     """1: the hourglass mismatch from displacements, ((F_i + F_j)/2 - I) X_ji - (u_j - u_i), and the
     kernels' ``current_positions`` argument holds u; 0: from positions (module docstring)."""
-    hourglass_bond_from_pair: wp.int32
-    """1: ``current_positions`` are the ``positions`` the pairs are found in (updated-Lagrangian,
-    mismatch from positions), so x_ji = -x_ij and |x_ji| = r: no second gather, no second length."""
 
 
 @wp.func
@@ -144,6 +141,7 @@ def pair_stabilisation(
     x_ji: wp.vec3,
     deformation_sum: wp.mat33,
     share_sum: wp.float32,
+    bond_from_pair: wp.int32,
     kernel: KernelParams,
     momentum: MomentumParams,
 ):
@@ -151,10 +149,11 @@ def pair_stabilisation(
     by the pair's remaining stiffness ``intact``. ``r`` = |x_ij| and ``inverse_r`` its reciprocal
     [1/m], ``w`` = W_ij, ``v_ij`` = v_i - v_j, ``density_sum`` = rho_i + rho_j, ``volume_j`` =
     m_j / rho_j; ``constants`` are the pair's (c_ij, E_ij), ``x_ji`` is x_j - x_i, or u_j - u_i
-    with ``momentum.hourglass_from_displacements`` (unused when the separation is the pair's own,
-    ``momentum.hourglass_bond_from_pair``), ``deformation_sum`` is F_i + F_j and ``share_sum``
-    N_i + N_j (module docstring). Each term takes one division: its factors are gathered over a
-    common denominator."""
+    with ``momentum.hourglass_from_displacements``; ``bond_from_pair`` = 1 when the configuration
+    of the pairs is the hourglass's (updated-Lagrangian, mismatch from positions): then x_ji =
+    -x_ij, of length r, and ``x_ji`` is unused. ``deformation_sum`` is F_i + F_j and
+    ``share_sum`` N_i + N_j (module docstring). Each term takes one division: its factors are
+    gathered over a common denominator."""
     force = wp.vec3(0.0)
     if momentum.viscosity_alpha > 0.0:
         # -m_j Pi_ij grad W with mu_ij and the mean density over one denominator
@@ -164,7 +163,7 @@ def pair_stabilisation(
     if momentum.hourglass_coefficient > 0.0:
         bond = wp.vec3(0.0)
         delta = wp.float32(0.0)
-        if momentum.hourglass_bond_from_pair != 0:
+        if bond_from_pair != 0:
             # the separation is the pair's own, x_ji = -x_ij, whose length is r
             bond = x_ij * (-inverse_r)
             delta = wp.dot(0.5 * (deformation_sum * ref_ji) + x_ij, bond)
@@ -182,94 +181,255 @@ def pair_stabilisation(
     return force
 
 
-@wp.kernel
-def compute_acceleration(
-    neighbours: Neighbours,
+@wp.struct
+class MomentumParticle:
+    """What the variational pair loop keeps of particle i (the thread's own), loaded once."""
+
+    position: wp.vec3
+    """x_i in the configuration the pairs are found in [m]."""
+    reference_position: wp.vec3
+    """X_i [m]."""
+    current_position: wp.vec3
+    """x_i, or u_i with ``momentum.hourglass_from_displacements`` [m]."""
+    deformation_gradient: wp.mat33
+    """F_i [-]."""
+    velocity: wp.vec3
+    """v_i [m/s]."""
+    density: wp.float32
+    """rho_i [kg/m^3]."""
+    inverse_density: wp.float32
+    """1 / rho_i [m^3/kg]."""
+    stress_correction: wp.mat33
+    """sigma_i L_i [Pa]."""
+    material_id: wp.int32
+    """Row of the material table."""
+    body_id: wp.int32
+    """Rigid body of i (-1: deformable)."""
+    remaining_stiffness: wp.float32
+    """E(D_i)/E0 [-]."""
+    neighbour_share: wp.float32
+    """N_i = S_i - V_i W(0) [-]."""
+
+
+@wp.func
+def load_momentum_particle(
+    i: wp.int32,
     positions: wp.array(dtype=wp.vec3),
     current_positions: wp.array(dtype=wp.vec3),
     reference_positions: wp.array(dtype=wp.vec3),
     velocities: wp.array(dtype=wp.vec3),
-    masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
-    volumes: wp.array(dtype=wp.float32),
     neighbour_share: wp.array(dtype=wp.float32),
-    correction: wp.array(dtype=wp.mat33),
     deformation_gradient: wp.array(dtype=wp.mat33),
-    stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
     remaining_stiffness: wp.array(dtype=wp.float32),
     material_id: wp.array(dtype=wp.int32),
     body_id: wp.array(dtype=wp.int32),
-    kernel: KernelParams,
-    materials: wp.array(dtype=MaterialParams),
-    momentum: MomentumParams,
-    # outputs
-    acceleration: wp.array(dtype=wp.vec3),
 ):
-    """dv_i/dt [m/s^2] of the variational form, artificial viscosity and hourglass control.
+    """Particle i's side of the variational pair terms."""
+    p = MomentumParticle()
+    p.position = positions[i]
+    p.reference_position = reference_positions[i]
+    p.current_position = current_positions[i]
+    p.deformation_gradient = deformation_gradient[i]
+    p.velocity = velocities[i]
+    p.density = densities[i]
+    p.inverse_density = 1.0 / p.density
+    p.stress_correction = stress_correction[i]
+    p.material_id = material_id[i]
+    p.body_id = body_id[i]
+    p.remaining_stiffness = remaining_stiffness[i]
+    p.neighbour_share = neighbour_share[i]
+    return p
 
-    ``volumes`` (V = m / rho of ``densities``) and ``neighbour_share`` (N = S - V W(0)) come from
-    :func:`~warpsph.kernels.kinematics.compute_volumes`: what depends on one particle only is
-    computed once per particle, not once per pair, and the pair loop takes one square root and
-    one reciprocal for r (its IEEE divisions and square roots were most of its instructions).
 
-    The form is its own kernel, not a branch of one kernel for all three: a GPU thread holds the
-    registers of every branch (152 registers per thread for sm_90 for all three forms in one
-    kernel, 118 for this one when it was split), which doubles the threads an SM can hold.
-    ``correction`` and ``stress_cauchy`` are unused here; the signature is shared with
-    :func:`compute_acceleration_collocated`."""
-    i = wp.tid()
-    x_i = positions[i]
-    ref_i = reference_positions[i]
-    cur_i = current_positions[i]
-    f_i = deformation_gradient[i]
-    v_i = velocities[i]
-    rho_i = densities[i]
-    inverse_rho_i = 1.0 / rho_i
-    stress_correction_i = stress_correction[i]
-    material_id_i = material_id[i]
-    body_i = body_id[i]
-    stiffness_i = remaining_stiffness[i]
-    share_i = neighbour_share[i]
-    h = kernel.support_radius
-    stress_sum = wp.vec3(0.0)
-    total = wp.vec3(0.0)
+def variational_kernels(bond_from_pair: bool):
+    """(table kernel, grid kernel) of the variational momentum form, built for one hourglass
+    separation: with ``bond_from_pair`` the pairs' own (updated-Lagrangian, mismatch from
+    positions: x_ji = -x_ij), else ``current_positions`` (total-Lagrangian, or the mismatch from
+    displacements). A compile-time choice, not a branch: the other separations' code cost every
+    thread of the loop 18 registers for sm_90 (114 against 96, ``tools/kernel_sass.py``), and
+    registers are what limits the threads an SM holds. The solver takes the pair its numerics
+    need (:func:`acceleration_kernels`)."""
 
-    listed = neighbours.count[i]
-    from_table = listed > 0 and listed <= neighbours.table.shape[0]
-    query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
-    k = int(0)
-    j = int(0)
-    while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
-        if from_table:
-            if k == listed:
-                break
-            j = neighbours.table[k, i]
-            k += 1
-        elif not wp.hash_grid_query_next(query, j):
-            break
-        x_ij = x_i - positions[j]
+    @wp.func
+    def variational_pair(
+        i: wp.int32,
+        j: wp.int32,
+        p: MomentumParticle,
+        positions: wp.array(dtype=wp.vec3),
+        current_positions: wp.array(dtype=wp.vec3),
+        reference_positions: wp.array(dtype=wp.vec3),
+        velocities: wp.array(dtype=wp.vec3),
+        masses: wp.array(dtype=wp.float32),
+        densities: wp.array(dtype=wp.float32),
+        volumes: wp.array(dtype=wp.float32),
+        neighbour_share: wp.array(dtype=wp.float32),
+        deformation_gradient: wp.array(dtype=wp.mat33),
+        stress_correction: wp.array(dtype=wp.mat33),
+        remaining_stiffness: wp.array(dtype=wp.float32),
+        material_id: wp.array(dtype=wp.int32),
+        body_id: wp.array(dtype=wp.int32),
+        kernel: KernelParams,
+        materials: wp.array(dtype=MaterialParams),
+        momentum: MomentumParams,
+    ):
+        """Neighbour j's terms of dv_i/dt: (V_j (sigma_i L_i + sigma_j L_j) grad W_ij [Pa/m^4 m^3],
+        to be divided by rho_i; the viscous and hourglass acceleration [m/s^2]), both zero for j
+        outside the support, j = i, or j in i's rigid body.
+
+        The pair takes one square root and one reciprocal for r; everything that depends on one
+        particle only (V, N, 1/rho_i, sigma L) is computed once per particle, not once per pair (the
+        IEEE divisions and square roots of the pair were most of its instructions)."""
+        stress_term = wp.vec3(0.0)
+        stabilisation = wp.vec3(0.0)
+        x_ij = p.position - positions[j]
         r = wp.sqrt(wp.dot(x_ij, x_ij))
         # a pair inside one rigid body moves nothing: its stress terms would torque the body
-        if r < h and j != i and (body_i < 0 or body_id[j] != body_i):
+        if r < kernel.support_radius and j != i and (p.body_id < 0 or body_id[j] != p.body_id):
             inverse_r = 1.0 / r
             spline = cubic_spline_pair(r, inverse_r, kernel)
             grad_w = x_ij * spline[1]
             volume_j = volumes[j]
-            intact = wp.min(stiffness_i, remaining_stiffness[j])
-            constants = pair_constants(material_id_i, j, material_id, materials, momentum)
-            # V_j (sigma_i L_i + sigma_j L_j) grad W, with sigma L stored once per particle; 1/rho_i after the loop
-            stress_sum += volume_j * ((stress_correction_i + stress_correction[j]) * grad_w)
-            ref_ji = reference_positions[j] - ref_i
+            intact = wp.min(p.remaining_stiffness, remaining_stiffness[j])
+            constants = pair_constants(p.material_id, j, material_id, materials, momentum)
+            # sigma L stored once per particle
+            stress_term = volume_j * ((p.stress_correction + stress_correction[j]) * grad_w)
+            ref_ji = reference_positions[j] - p.reference_position
             x_ji = wp.vec3(0.0)
-            if momentum.hourglass_bond_from_pair == 0:
-                x_ji = current_positions[j] - cur_i
-            total += pair_stabilisation(x_ij, r, inverse_r, spline[0], grad_w, v_i - velocities[j], masses[j],
-                                        rho_i + densities[j], volume_j, inverse_rho_i, intact, constants, ref_ji,
-                                        x_ji, f_i + deformation_gradient[j], share_i + neighbour_share[j],
-                                        kernel, momentum)
+            if wp.static(not bond_from_pair):
+                x_ji = current_positions[j] - p.current_position
+            stabilisation = pair_stabilisation(x_ij, r, inverse_r, spline[0], grad_w, p.velocity - velocities[j],
+                                               masses[j], p.density + densities[j], volume_j, p.inverse_density,
+                                               intact, constants, ref_ji, x_ji,
+                                               p.deformation_gradient + deformation_gradient[j],
+                                               p.neighbour_share + neighbour_share[j], wp.static(int(bond_from_pair)),
+                                               kernel, momentum)
+        return stress_term, stabilisation
 
-    acceleration[i] = stress_sum * inverse_rho_i + total
+
+    @wp.kernel
+    def table_kernel(
+        neighbours: Neighbours,
+        positions: wp.array(dtype=wp.vec3),
+        current_positions: wp.array(dtype=wp.vec3),
+        reference_positions: wp.array(dtype=wp.vec3),
+        velocities: wp.array(dtype=wp.vec3),
+        masses: wp.array(dtype=wp.float32),
+        densities: wp.array(dtype=wp.float32),
+        volumes: wp.array(dtype=wp.float32),
+        neighbour_share: wp.array(dtype=wp.float32),
+        correction: wp.array(dtype=wp.mat33),
+        deformation_gradient: wp.array(dtype=wp.mat33),
+        stress_cauchy: wp.array(dtype=wp.mat33),
+        stress_correction: wp.array(dtype=wp.mat33),
+        remaining_stiffness: wp.array(dtype=wp.float32),
+        material_id: wp.array(dtype=wp.int32),
+        body_id: wp.array(dtype=wp.int32),
+        kernel: KernelParams,
+        materials: wp.array(dtype=MaterialParams),
+        momentum: MomentumParams,
+        # outputs
+        acceleration: wp.array(dtype=wp.vec3),
+    ):
+        """dv_i/dt [m/s^2] of the variational form, artificial viscosity and hourglass control, for
+        the particles listed in the neighbour table (``variational_pair``).
+
+        ``volumes`` (V = m / rho of ``densities``) and ``neighbour_share`` (N = S - V W(0)) come from
+        :func:`~warpsph.kernels.kinematics.compute_volumes`. A row that overflows the table, and
+        every particle of a solver without one, is the grid kernel's: the
+        grid walk's query state would cost this loop registers (threads per SM) for a case that
+        is rare, so each kernel leaves the other's particles alone and the solver launches both.
+
+        The form is its own kernel, not a branch of one kernel for all three: a GPU thread holds the
+        registers of every branch (152 registers per thread for sm_90 for all three forms in one
+        kernel, 118 for this one when it was split), which doubles the threads an SM can hold.
+        ``correction`` and ``stress_cauchy`` are unused here; the signature is shared with
+        :func:`compute_acceleration_collocated`."""
+        i = wp.tid()
+        listed = neighbours.count[i]
+        if listed == 0 or listed > neighbours.table.shape[0]:
+            return
+        p = load_momentum_particle(i, positions, current_positions, reference_positions, velocities, densities,
+                                   neighbour_share, deformation_gradient, stress_correction, remaining_stiffness,
+                                   material_id, body_id)
+        stress_sum = wp.vec3(0.0)
+        total = wp.vec3(0.0)
+        for k in range(listed):
+            j = neighbours.table[k, i]
+            stress_term, stabilisation = variational_pair(i, j, p, positions, current_positions, reference_positions,
+                                                          velocities, masses, densities, volumes, neighbour_share,
+                                                          deformation_gradient, stress_correction, remaining_stiffness,
+                                                          material_id, body_id, kernel, materials, momentum)
+            stress_sum += stress_term
+            total += stabilisation
+        acceleration[i] = stress_sum * p.inverse_density + total
+
+
+    @wp.kernel
+    def grid_kernel(
+        neighbours: Neighbours,
+        positions: wp.array(dtype=wp.vec3),
+        current_positions: wp.array(dtype=wp.vec3),
+        reference_positions: wp.array(dtype=wp.vec3),
+        velocities: wp.array(dtype=wp.vec3),
+        masses: wp.array(dtype=wp.float32),
+        densities: wp.array(dtype=wp.float32),
+        volumes: wp.array(dtype=wp.float32),
+        neighbour_share: wp.array(dtype=wp.float32),
+        correction: wp.array(dtype=wp.mat33),
+        deformation_gradient: wp.array(dtype=wp.mat33),
+        stress_cauchy: wp.array(dtype=wp.mat33),
+        stress_correction: wp.array(dtype=wp.mat33),
+        remaining_stiffness: wp.array(dtype=wp.float32),
+        material_id: wp.array(dtype=wp.int32),
+        body_id: wp.array(dtype=wp.int32),
+        kernel: KernelParams,
+        materials: wp.array(dtype=MaterialParams),
+        momentum: MomentumParams,
+        # outputs
+        acceleration: wp.array(dtype=wp.vec3),
+    ):
+        """The table kernel's pass for the particles it leaves: those whose neighbourhood
+        overflows the table's row, or every particle where there is no table (count 0); they walk
+        the hash grid, in its order."""
+        i = wp.tid()
+        listed = neighbours.count[i]
+        if listed > 0 and listed <= neighbours.table.shape[0]:
+            return
+        p = load_momentum_particle(i, positions, current_positions, reference_positions, velocities, densities,
+                                   neighbour_share, deformation_gradient, stress_correction, remaining_stiffness,
+                                   material_id, body_id)
+        stress_sum = wp.vec3(0.0)
+        total = wp.vec3(0.0)
+        query = wp.hash_grid_query(neighbours.grid, p.position, neighbours.query_radius)
+        j = int(0)
+        while wp.hash_grid_query_next(query, j):
+            stress_term, stabilisation = variational_pair(i, j, p, positions, current_positions, reference_positions,
+                                                          velocities, masses, densities, volumes, neighbour_share,
+                                                          deformation_gradient, stress_correction, remaining_stiffness,
+                                                          material_id, body_id, kernel, materials, momentum)
+            stress_sum += stress_term
+            total += stabilisation
+        acceleration[i] = stress_sum * p.inverse_density + total
+
+    return table_kernel, grid_kernel
+
+
+compute_acceleration, compute_acceleration_from_grid = variational_kernels(True)
+"""The variational form's kernels when the hourglass bond is the pair's own (the default physics)."""
+compute_acceleration_separated, compute_acceleration_separated_from_grid = variational_kernels(False)
+"""The variational form's kernels that take the hourglass separation from ``current_positions``."""
+
+
+def acceleration_kernels(form: str, bond_from_pair: bool) -> tuple:
+    """The momentum kernels a solver launches, in order, for a momentum form ("variational",
+    "symmetric", "difference") and hourglass separation (see :func:`variational_kernels`)."""
+    if form != "variational":
+        return (compute_acceleration_collocated,)
+    if bond_from_pair:
+        return compute_acceleration, compute_acceleration_from_grid
+    return compute_acceleration_separated, compute_acceleration_separated_from_grid
 
 
 @wp.kernel
@@ -346,12 +506,10 @@ def compute_acceleration_collocated(
                 total += masses[j] * ((sigma_i * (inverse_rho_i * inverse_rho_i) + stress_cauchy[j] / (rho_j * rho_j))
                                       * corrected)
             ref_ji = reference_positions[j] - ref_i
-            x_ji = wp.vec3(0.0)
-            if momentum.hourglass_bond_from_pair == 0:
-                x_ji = current_positions[j] - cur_i
+            x_ji = current_positions[j] - cur_i
             total += pair_stabilisation(x_ij, r, inverse_r, spline[0], grad_w, v_i - velocities[j], masses[j],
                                         rho_i + rho_j, volume_j, inverse_rho_i, intact, constants, ref_ji,
-                                        x_ji, f_i + deformation_gradient[j], share_i + neighbour_share[j],
+                                        x_ji, f_i + deformation_gradient[j], share_i + neighbour_share[j], 0,
                                         kernel, momentum)
 
     acceleration[i] = total

@@ -8,7 +8,8 @@ import warp as wp
 from conftest import jittered_lattice
 from reference import cubic_spline, pair_geometry
 from test_correction import DENSITY, SPACING, SUPPORT, launch_correction, launch_volumes
-from warpsph.kernels.momentum import compute_acceleration, compute_acceleration_collocated
+from warpsph.kernels.momentum import (compute_acceleration, compute_acceleration_collocated,
+                                     compute_acceleration_separated)
 from dataclasses import replace
 
 from warpsph.kernels.damage import MaterialParams
@@ -200,8 +201,6 @@ def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, 
     params.form = FORMS["variational"]
     params.viscosity_alpha = viscosity
     params.hourglass_coefficient = hourglass
-    # the positions are passed as both configurations: the bond may be taken from the pair's own x_ij
-    params.hourglass_bond_from_pair = int(bond_from_pair)
     first = table[0] if table is not None else Material()
     params.wave_speed, params.youngs_modulus = first.p_wave_speed, first.youngs_modulus  # the table's first row
     ids, materials = material_table(device, n, damage_model, table, material_id)
@@ -210,7 +209,8 @@ def pair_forces(device, x, *, masses, densities, shepard=None, velocities=None, 
     zero = np.zeros((n, 3, 3))
     identity = np.broadcast_to(np.eye(3), (n, 3, 3))
     out = wp.zeros(n, dtype=wp.vec3, device=device)
-    wp.launch(compute_acceleration, dim=n, device=device,
+    # the positions are passed as both configurations: the bond may be taken from the pair's own x_ij
+    wp.launch(compute_acceleration if bond_from_pair else compute_acceleration_separated, dim=n, device=device,
               inputs=[search.neighbours, positions, positions, vec(x if reference is None else reference),
                       vec(np.zeros((n, 3)) if velocities is None else velocities), scalar(masses), scalar(densities),
                       *launch_volumes(device, scalar(masses), scalar(densities),

@@ -151,7 +151,7 @@ def pass_neighbour_counts(search: NeighbourSearch, positions: wp.array) -> np.nd
     """Neighbours inside the support, self excluded, as the kinematics pass counts them with
     this search (the grid walk where a row overflows)."""
     from test_correction import DENSITY, launch_volumes
-    from warpsph.kernels.kinematics import compute_deformation
+    from warpsph.kernels.kinematics import compute_deformation, compute_deformation_from_grid
     from warpsph.model import kernel_params
 
     n, device = positions.shape[0], positions.device
@@ -160,10 +160,12 @@ def pass_neighbour_counts(search: NeighbourSearch, positions: wp.array) -> np.nd
     zeros3 = wp.zeros(n, dtype=wp.vec3, device=device)
     outputs = [wp.zeros(n, dtype=t, device=device)
                for t in (wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3)]
-    wp.launch(compute_deformation, dim=n, device=device,
-              inputs=[search.neighbours, positions, zeros3, zeros3, masses, densities,
-                      launch_volumes(device, masses, densities)[0], densities, kernel_params(SUPPORT), 0.0, 0, 0],
-              outputs=outputs)
+    volumes = launch_volumes(device, masses, densities)[0]
+    for kernel in (compute_deformation, compute_deformation_from_grid):  # the table's rows, the others
+        wp.launch(kernel, dim=n, device=device,
+                  inputs=[search.neighbours, positions, zeros3, zeros3, masses, densities, volumes, densities,
+                          kernel_params(SUPPORT), 0.0, 0, 0],
+                  outputs=outputs)
     return outputs[2].numpy()
 
 

@@ -54,7 +54,8 @@ import warpsph.kernels.kinematics as kinematics
 import warpsph.kernels.momentum as momentum
 
 MODULES = {"momentum": momentum, "kinematics": kinematics, "damage": damage}
-KERNELS = [(momentum, "compute_acceleration"), (momentum, "compute_acceleration_collocated"),
+KERNELS = [(momentum, "compute_acceleration"), (momentum, "compute_acceleration_separated"),
+           (momentum, "compute_acceleration_collocated"),
            (kinematics, "compute_deformation"), (damage, "update_damage_and_stress")]
 TABLE_READ = re.compile(r"neighbours\.table\[k, i\]")
 
@@ -218,7 +219,10 @@ def measure(listing: bool) -> dict[str, dict]:
     plain, tagged = compile_all(out, lineinfo=False), compile_all(out, lineinfo=True)
     results = {}
     for module, kernel in KERNELS:
-        symbol_re, streams = re.compile(rf"{kernel}_[0-9a-f]+_cuda_kernel_forward"), []
+        # a kernel of a factory (kernels.momentum.variational_kernels) shares its key with its
+        # siblings: the mangled name, key and hash, tells them apart
+        mangled = getattr(module, kernel).get_mangled_name()
+        symbol_re, streams = re.compile(rf"{re.escape(mangled)}_cuda_kernel_forward"), []
         for cubin in (plain[module.__name__], tagged[module.__name__]):
             symbol, code = next((s, c) for s, c in disassemble(cubin).items() if symbol_re.fullmatch(s))
             streams.append([(i["guard"], i["op"], re.sub(r"_[0-9a-f]{8}_", "_", i["args"])) for i in code])

@@ -120,8 +120,6 @@ def momentum_params(numerics: Numerics, first_material: Material) -> MomentumPar
     params.wave_speed = first_material.p_wave_speed
     params.youngs_modulus = first_material.youngs_modulus
     params.hourglass_from_displacements = int(numerics.hourglass_separation == "displacements")
-    # the solver then hands the momentum pass one position array as both configurations
-    params.hourglass_bond_from_pair = int(numerics.formulation == "ulsph" and numerics.hourglass_separation == "positions")
     return params
 
 

@@ -56,12 +56,18 @@ def neighbour_pass_kernels(numerics, max_registers: int | None = None) -> dict:
     """The kernels of the three neighbour passes for these numerics; with max_registers, copies
     compiled with that CUDA register cap (``warpsph bench --max-registers``: fewer registers per
     thread let more threads share an SM, at the price of spilling to local memory)."""
+    # updated-Lagrangian with the mismatch from positions: the step hands the momentum pass one
+    # position array as both configurations, so the hourglass bond is the pair's own
+    bond_from_pair = numerics.formulation == "ulsph" and numerics.hourglass_separation == "positions"
     kernels = {
         "kinematics": kinematics.compute_deformation,
+        "kinematics_grid": kinematics.compute_deformation_from_grid,
         "damage": damage.update_damage_and_stress,
-        "momentum": (momentum.compute_acceleration if numerics.momentum_form == "variational"
-                     else momentum.compute_acceleration_collocated),
     }
+    # the variational form's second kernel serves the particles the table does not list
+    for name, kernel in zip(("momentum", "momentum_grid"),
+                            momentum.acceleration_kernels(numerics.momentum_form, bond_from_pair)):
+        kernels[name] = kernel
     if max_registers is not None:
         kernels = {name: wp.kernel(k.func, module="unique", enable_backward=False, cuda_max_registers=max_registers)
                    for name, k in kernels.items()}
@@ -161,14 +167,14 @@ class Solver:
         with self.phase("kinematics"):
             if not volumes_current:
                 self._compute_volumes(volumes_from)
-            wp.launch(self.kernels["kinematics"], dim=n, device=dev, block_dim=self.block_dim,
-                      inputs=[self.search.neighbours, where, state.displacements, state.velocities, model.masses,
-                              volumes_from, fields.volumes, model.reference_densities, model.kernel,
-                              model.numerics.xsph, int(tl),
-                              int(tl and self._reference_normalised)],
-                      outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
-                               fields.deformation_gradient, fields.strain, fields.equivalent_strain,
-                               state.densities, fields.xsph_velocity])
+            for name in ("kinematics", "kinematics_grid"):  # the table's particles, then the others
+                wp.launch(self.kernels[name], dim=n, device=dev, block_dim=self.block_dim,
+                          inputs=[self.search.neighbours, where, state.displacements, state.velocities, model.masses,
+                                  volumes_from, fields.volumes, model.reference_densities, model.kernel,
+                                  model.numerics.xsph, int(tl), int(tl and self._reference_normalised)],
+                          outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
+                                   fields.deformation_gradient, fields.strain, fields.equivalent_strain,
+                                   state.densities, fields.xsph_velocity])
         # total-Lagrangian: the Shepard sums, corrections and neighbour counts just computed are
         # those of the reference configuration for the whole run; later evaluations reuse them
         self._reference_normalised = tl
@@ -200,6 +206,20 @@ class Solver:
         """Evaluate the fields of the initial state (densities and damage are their own previous)."""
         self.evaluate(state, wp.clone(state.densities), wp.clone(state.damage))
 
+    def _launch_momentum(self, kernel, state_in: State, densities: wp.array) -> None:
+        """One momentum kernel on state_in: fields.acceleration for the particles it serves."""
+        model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
+        wp.launch(kernel, dim=n, device=dev, block_dim=self.block_dim,
+                  inputs=[self.search.neighbours, model.reference_positions if self.total_lagrangian else state_in.positions,
+                          state_in.displacements if self.hourglass_from_displacements else state_in.positions,
+                          model.reference_positions, state_in.velocities, model.masses, densities,
+                          fields.volumes, fields.neighbour_share, fields.correction,
+                          fields.deformation_gradient,
+                          fields.stress_cauchy, fields.stress_correction, fields.remaining_stiffness,
+                          model.material_id, model.bodies.body_id,
+                          model.kernel, model.materials, model.momentum_constants],
+                  outputs=[fields.acceleration])
+
     def step(self, state_in: State, state_out: State, dt: float) -> None:
         """Advance state_in by dt [s] into state_out, and evaluate state_out's fields."""
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
@@ -207,16 +227,9 @@ class Solver:
         with self.phase("momentum"):
             # the volumes of state_in's densities: the momentum pass's, and the kinematics' of state_out
             self._compute_volumes(densities)
-            wp.launch(self.kernels["momentum"], dim=n, device=dev, block_dim=self.block_dim,
-                      inputs=[self.search.neighbours, model.reference_positions if self.total_lagrangian else state_in.positions,
-                              state_in.displacements if self.hourglass_from_displacements else state_in.positions,
-                              model.reference_positions, state_in.velocities, model.masses, densities,
-                              fields.volumes, fields.neighbour_share, fields.correction,
-                              fields.deformation_gradient,
-                              fields.stress_cauchy, fields.stress_correction, fields.remaining_stiffness,
-                              model.material_id, model.bodies.body_id,
-                              model.kernel, model.materials, model.momentum_constants],
-                      outputs=[fields.acceleration])
+            for name in ("momentum", "momentum_grid"):
+                if name in self.kernels:
+                    self._launch_momentum(self.kernels[name], state_in, densities)
         with self.phase("integration"):
             model.bodies.advance(model, state_in, state_out, fields.acceleration, dt)
             wp.launch(integration.integrate_particles, dim=n, device=dev,
