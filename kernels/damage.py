@@ -132,12 +132,111 @@ def evaluate_damage_law(
     stiffness_ratios[tid] = stiffness_ratio(d, material)
 
 
+@wp.struct
+class NonlocalSums:
+    """The damage loop's sums over the neighbours of one particle."""
+
+    average: wp.float32
+    """sum_j V_j eps_j W_ij (strain form) or sum_j V_j (eps_j / (1 + beta_j D_j))^2 W_ij (energy) [-]."""
+    damageable_weight: wp.float32
+    """sum_j V_j W_ij over the neighbours whose material can damage [-]."""
+    excluded: wp.int32
+    """Neighbours inside the support whose material cannot damage."""
+
+
+@wp.func
+def add_nonlocal_pair(
+    sums: NonlocalSums,
+    j: wp.int32,
+    x_i: wp.vec3,
+    beta_i: wp.float32,
+    mode: wp.int32,
+    positions: wp.array(dtype=wp.vec3),
+    volumes: wp.array(dtype=wp.float32),
+    equivalent_strain: wp.array(dtype=wp.float32),
+    old_damage: wp.array(dtype=wp.float32),
+    material_id: wp.array(dtype=wp.int32),
+    kernel: KernelParams,
+    materials: wp.array(dtype=MaterialParams),
+):
+    """``sums`` with neighbour j's terms added if j lies inside the support."""
+    r = wp.length(x_i - positions[j])
+    if r < kernel.support_radius:
+        damageable = True
+        beta_j = beta_i
+        if materials.shape[0] > 1:  # a one-material table skips the per-neighbour row load
+            material_j = materials[material_id[j]]
+            damageable = material_j.damage_model != DAMAGE_NONE
+            beta_j = pcw_beta(material_j)
+        if not damageable:
+            sums.excluded += 1
+        else:
+            volume_j = volumes[j]
+            w = cubic_spline(r, kernel)
+            if mode == NONLOCAL_ENERGY:
+                # Y_j / ((alpha + beta) E0 / 2), with D_j of the previous step
+                scaled = equivalent_strain[j] / (1.0 + beta_j * old_damage[j])
+                sums.average += volume_j * scaled * scaled * w
+            else:
+                sums.average += volume_j * equivalent_strain[j] * w
+            sums.damageable_weight += volume_j * w  # used only where a neighbour was excluded
+    return sums
+
+
+@wp.func
+def nonlocal_strain_from(sums: NonlocalSums, shepard_sum_i: wp.float32, beta_i: wp.float32, old_damage_i: wp.float32,
+                         mode: wp.int32):
+    """eps_bar_i [-] from the loop's sums (module docstring)."""
+    average = wp.float32(0.0)
+    if sums.excluded == 0:
+        average = sums.average / shepard_sum_i
+    else:
+        average = sums.average / sums.damageable_weight
+    if mode == NONLOCAL_ENERGY:
+        # eq. (11) at equality, i's own D in (1 + beta D)^2: the strain whose Y is Y_bar_i
+        average = (1.0 + beta_i * old_damage_i) * wp.sqrt(average)
+    return average
+
+
+@wp.func
+def finish_damage_and_stress(
+    i: wp.int32,
+    average: wp.float32,
+    material_i: MaterialParams,
+    strain: wp.array(dtype=wp.mat33),
+    deformation_gradient: wp.array(dtype=wp.mat33),
+    old_damage: wp.array(dtype=wp.float32),
+    damage_allowed: wp.array(dtype=wp.int32),
+    correction: wp.array(dtype=wp.mat33),
+    total_lagrangian: wp.int32,
+    nonlocal_strain: wp.array(dtype=wp.float32),
+    new_damage: wp.array(dtype=wp.float32),
+    remaining_stiffness: wp.array(dtype=wp.float32),
+    stress_pk1: wp.array(dtype=wp.mat33),
+    stress_cauchy: wp.array(dtype=wp.mat33),
+    stress_correction: wp.array(dtype=wp.mat33),
+):
+    """Particle i's damage, remaining stiffness and stresses from its non-local strain ``average``."""
+    d = old_damage[i]
+    if damage_allowed[i] != 0:
+        d = wp.max(d, damage_from_strain(average, material_i))
+
+    p = damaged_stress(strain[i], d, material_i)
+    f = deformation_gradient[i]
+    nonlocal_strain[i] = average
+    new_damage[i] = d
+    remaining_stiffness[i] = stiffness_ratio(d, material_i)
+    sigma = p * wp.transpose(f) / wp.determinant(f)
+    stress_pk1[i] = p
+    stress_cauchy[i] = sigma
+    stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)
+
+
 @wp.kernel
 def update_damage_and_stress(
     neighbours: Neighbours,
     positions: wp.array(dtype=wp.vec3),
-    masses: wp.array(dtype=wp.float32),
-    densities: wp.array(dtype=wp.float32),
+    volumes: wp.array(dtype=wp.float32),
     shepard_sum: wp.array(dtype=wp.float32),
     equivalent_strain: wp.array(dtype=wp.float32),
     strain: wp.array(dtype=wp.mat33),
@@ -171,74 +270,82 @@ def update_damage_and_stress(
     pore is no neighbour at all. Where every neighbour can damage (a one-material body) the
     normaliser is the Shepard sum S_i of the kinematics pass, the paper's normalised kernel.
     A particle whose material cannot damage keeps D = 0 and its local strain as eps_bar.
-    In the energy form each neighbour's Y_j is scaled by its own (1 + beta_j D_j)^2.
+    In the energy form each neighbour's Y_j is scaled by its own (1 + beta_j D_j)^2. ``volumes``
+    are V = m / rho of the state's densities (kinematics.compute_volumes).
+
+    For the particles the neighbour table lists; the others (a row that overflows it, or no
+    table) are :func:`update_damage_and_stress_from_grid`'s, which the solver launches after
+    this one: the grid walk's query state would cost this loop registers for a rare case.
     """
     i = wp.tid()
-    x_i = positions[i]
+    listed = neighbours.count[i]
+    if listed == 0 or listed > neighbours.table.shape[0]:
+        return
     id_i = material_id[i]
     mode = nonlocal_average
     # scalars, not the material's row, live through the loop (registers on a GPU)
     beta_i = pcw_beta(materials[id_i])
     average = equivalent_strain[i]
     if mode != NONLOCAL_NONE and materials[id_i].damage_model != DAMAGE_NONE:
-        average = wp.float32(0.0)
-        damageable_weight = wp.float32(0.0)
-        excluded = int(0)
-        listed = neighbours.count[i]
-        from_table = listed > 0 and listed <= neighbours.table.shape[0]
+        x_i = positions[i]
+        sums = NonlocalSums()
+        for k in range(listed):
+            j = neighbours.table[k, i]
+            sums = add_nonlocal_pair(sums, j, x_i, beta_i, mode, positions, volumes, equivalent_strain,
+                                     old_damage, material_id, kernel, materials)
+        average = nonlocal_strain_from(sums, shepard_sum[i], beta_i, old_damage[i], mode)
+    finish_damage_and_stress(i, average, materials[id_i], strain, deformation_gradient, old_damage, damage_allowed,
+                             correction, total_lagrangian, nonlocal_strain, new_damage, remaining_stiffness,
+                             stress_pk1, stress_cauchy, stress_correction)
+
+
+@wp.kernel
+def update_damage_and_stress_from_grid(
+    neighbours: Neighbours,
+    positions: wp.array(dtype=wp.vec3),
+    volumes: wp.array(dtype=wp.float32),
+    shepard_sum: wp.array(dtype=wp.float32),
+    equivalent_strain: wp.array(dtype=wp.float32),
+    strain: wp.array(dtype=wp.mat33),
+    deformation_gradient: wp.array(dtype=wp.mat33),
+    old_damage: wp.array(dtype=wp.float32),
+    damage_allowed: wp.array(dtype=wp.int32),
+    material_id: wp.array(dtype=wp.int32),
+    correction: wp.array(dtype=wp.mat33),
+    kernel: KernelParams,
+    materials: wp.array(dtype=MaterialParams),
+    nonlocal_average: wp.int32,
+    total_lagrangian: wp.int32,
+    # outputs
+    nonlocal_strain: wp.array(dtype=wp.float32),
+    new_damage: wp.array(dtype=wp.float32),
+    remaining_stiffness: wp.array(dtype=wp.float32),
+    stress_pk1: wp.array(dtype=wp.mat33),
+    stress_cauchy: wp.array(dtype=wp.mat33),
+    stress_correction: wp.array(dtype=wp.mat33),
+):
+    """:func:`update_damage_and_stress` for the particles it leaves (a row that overflows the
+    table, or no table): they walk the hash grid, in its order."""
+    i = wp.tid()
+    listed = neighbours.count[i]
+    if listed > 0 and listed <= neighbours.table.shape[0]:
+        return
+    id_i = material_id[i]
+    mode = nonlocal_average
+    beta_i = pcw_beta(materials[id_i])
+    average = equivalent_strain[i]
+    if mode != NONLOCAL_NONE and materials[id_i].damage_model != DAMAGE_NONE:
+        x_i = positions[i]
+        sums = NonlocalSums()
         query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
-        k = int(0)
         j = int(0)
-        while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
-            if from_table:
-                if k == listed:
-                    break
-                j = neighbours.table[k, i]
-                k += 1
-            elif not wp.hash_grid_query_next(query, j):
-                break
-            r = wp.length(x_i - positions[j])
-            if r < kernel.support_radius:
-                damageable = True
-                beta_j = beta_i
-                if materials.shape[0] > 1:  # a one-material table skips the per-neighbour row load
-                    material_j = materials[material_id[j]]
-                    damageable = material_j.damage_model != DAMAGE_NONE
-                    beta_j = pcw_beta(material_j)
-                if not damageable:
-                    excluded += 1
-                else:
-                    volume_j = masses[j] / densities[j]
-                    w = cubic_spline(r, kernel)
-                    if mode == NONLOCAL_ENERGY:
-                        # Y_j / ((alpha + beta) E0 / 2), with D_j of the previous step
-                        scaled = equivalent_strain[j] / (1.0 + beta_j * old_damage[j])
-                        average += volume_j * scaled * scaled * w
-                    else:
-                        average += volume_j * equivalent_strain[j] * w
-                    damageable_weight += volume_j * w  # used only where a neighbour was excluded
-        if excluded == 0:
-            average = average / shepard_sum[i]
-        else:
-            average = average / damageable_weight
-        if mode == NONLOCAL_ENERGY:
-            # eq. (11) at equality, i's own D in (1 + beta D)^2: the strain whose Y is Y_bar_i
-            average = (1.0 + beta_i * old_damage[i]) * wp.sqrt(average)
-
-    material_i = materials[id_i]
-    d = old_damage[i]
-    if damage_allowed[i] != 0:
-        d = wp.max(d, damage_from_strain(average, material_i))
-
-    p = damaged_stress(strain[i], d, material_i)
-    f = deformation_gradient[i]
-    nonlocal_strain[i] = average
-    new_damage[i] = d
-    remaining_stiffness[i] = stiffness_ratio(d, material_i)
-    sigma = p * wp.transpose(f) / wp.determinant(f)
-    stress_pk1[i] = p
-    stress_cauchy[i] = sigma
-    stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)
+        while wp.hash_grid_query_next(query, j):
+            sums = add_nonlocal_pair(sums, j, x_i, beta_i, mode, positions, volumes, equivalent_strain,
+                                     old_damage, material_id, kernel, materials)
+        average = nonlocal_strain_from(sums, shepard_sum[i], beta_i, old_damage[i], mode)
+    finish_damage_and_stress(i, average, materials[id_i], strain, deformation_gradient, old_damage, damage_allowed,
+                             correction, total_lagrangian, nonlocal_strain, new_damage, remaining_stiffness,
+                             stress_pk1, stress_cauchy, stress_correction)
 
 
 @wp.kernel

@@ -80,7 +80,7 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
                        nonlocal_average="strain", material_id=None, table=None):
     """The damage pass on particles x of one material with damage law ``model``, or of the
     materials ``table`` (a list of Material) indexed by ``material_id``."""
-    from test_correction import SPACING, SUPPORT, launch_correction
+    from test_correction import SPACING, SUPPORT, launch_correction, launch_volumes
     from warpsph.kernels.damage import update_damage_and_stress
     from warpsph.model import kernel_params
 
@@ -98,7 +98,8 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
     materials = wp.array(rows, dtype=MaterialParams, device=device)
 
     wp.launch(update_damage_and_stress, dim=n, device=device,
-              inputs=[search.neighbours, positions, masses, densities, shepard, arr(equivalent, wp.float32),
+              inputs=[search.neighbours, positions, launch_volumes(device, masses, densities)[0], shepard,
+                      arr(equivalent, wp.float32),
                       arr(strain, wp.mat33), arr(deformation, wp.mat33), arr(old_damage, wp.float32),
                       arr(allowed, wp.int32), arr(np.zeros(n) if material_id is None else material_id, wp.int32),
                       correction, kernel_params(SUPPORT), materials,
@@ -232,7 +233,7 @@ def test_stress_average_of_eq_8b_against_float64_reference(device, rng):
     """--smooth-stress: sigma_i and P_i replaced by sum_j V_j s_j W_ij / S_i, then sigma_i L_i."""
     from conftest import jittered_lattice
     from reference import pair_geometry
-    from test_correction import SPACING, SUPPORT, launch_correction
+    from test_correction import SPACING, SUPPORT, launch_correction, launch_volumes
     from warpsph.kernels.damage import smooth_stress
     from warpsph.model import kernel_params
 

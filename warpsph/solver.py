@@ -63,6 +63,7 @@ def neighbour_pass_kernels(numerics, max_registers: int | None = None) -> dict:
         "kinematics": kinematics.compute_deformation,
         "kinematics_grid": kinematics.compute_deformation_from_grid,
         "damage": damage.update_damage_and_stress,
+        "damage_grid": damage.update_damage_and_stress_from_grid,
     }
     # the variational form's second kernel serves the particles the table does not list
     for name, kernel in zip(("momentum", "momentum_grid"),
@@ -154,8 +155,9 @@ class Solver:
 
         Volumes V_j = m_j / rho_j come from the previous densities (one step behind, as the
         new ones are what this pass computes); with ``volumes_current`` fields.volumes already
-        holds them (the step computed them for its momentum pass); damage grows from
-        ``previous_damage``.
+        holds them (the last evaluation computed them from its new densities, which are this
+        one's previous); then fields.volumes takes the new densities' volumes, for the damage
+        pass and the next step. Damage grows from ``previous_damage``.
         """
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
         tl = self.total_lagrangian
@@ -175,21 +177,26 @@ class Solver:
                           outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
                                    fields.deformation_gradient, fields.strain, fields.equivalent_strain,
                                    state.densities, fields.xsph_velocity])
+            # the volumes of the new densities: the damage pass's, and the next step's momentum and
+            # kinematics passes' (whose starting densities these are)
+            self._compute_volumes(self.reference_densities if tl else state.densities)
         # total-Lagrangian: the Shepard sums, corrections and neighbour counts just computed are
         # those of the reference configuration for the whole run; later evaluations reuse them
         self._reference_normalised = tl
         densities = self.reference_densities if tl else state.densities
         smooth = self.smooth_stress
         with self.phase("damage"):
-            wp.launch(self.kernels["damage"], dim=n, device=dev, block_dim=self.block_dim,
-                      inputs=[self.search.neighbours, where, model.masses, densities,
-                              fields.shepard_sum, fields.equivalent_strain, fields.strain, fields.deformation_gradient,
-                              previous_damage, model.damage_allowed, model.material_id, fields.correction,
-                              model.kernel, model.materials, self.nonlocal_average, int(tl)],
-                      outputs=[fields.nonlocal_strain, state.damage, fields.remaining_stiffness,
-                               fields.local_stress_pk1 if smooth else fields.stress_pk1,
-                               fields.local_stress_cauchy if smooth else fields.stress_cauchy,
-                               fields.stress_correction])
+            for name in ("damage", "damage_grid"):  # the table's particles, then the others
+                wp.launch(self.kernels[name], dim=n, device=dev, block_dim=self.block_dim,
+                          inputs=[self.search.neighbours, where, fields.volumes,
+                                  fields.shepard_sum, fields.equivalent_strain, fields.strain,
+                                  fields.deformation_gradient, previous_damage, model.damage_allowed,
+                                  model.material_id, fields.correction, model.kernel, model.materials,
+                                  self.nonlocal_average, int(tl)],
+                          outputs=[fields.nonlocal_strain, state.damage, fields.remaining_stiffness,
+                                   fields.local_stress_pk1 if smooth else fields.stress_pk1,
+                                   fields.local_stress_cauchy if smooth else fields.stress_cauchy,
+                                   fields.stress_correction])
             if model.bodies.count:
                 wp.launch(bodies.extrapolate_rigid_stress, dim=model.bodies.members.shape[0], device=dev,
                           inputs=[self.search.neighbours, where, model.masses, densities, model.bodies.body_id,
@@ -225,8 +232,6 @@ class Solver:
         model, fields, n, dev = self.model, self.fields, self.model.particle_count, self.device
         densities = self.reference_densities if self.total_lagrangian else state_in.densities
         with self.phase("momentum"):
-            # the volumes of state_in's densities: the momentum pass's, and the kinematics' of state_out
-            self._compute_volumes(densities)
             for name in ("momentum", "momentum_grid"):
                 if name in self.kernels:
                     self._launch_momentum(self.kernels[name], state_in, densities)
