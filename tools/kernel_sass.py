@@ -219,6 +219,8 @@ def measure(listing: bool) -> dict[str, dict]:
     plain, tagged = compile_all(out, lineinfo=False), compile_all(out, lineinfo=True)
     results = {}
     for module, kernel in KERNELS:
+        if not hasattr(module, kernel):  # an older tree (PYTHONPATH=bench_trees/NAME) may lack it
+            continue
         # a kernel of a factory (kernels.momentum.variational_kernels) shares its key with its
         # siblings: the mangled name, key and hash, tells them apart
         mangled = getattr(module, kernel).get_mangled_name()
