@@ -84,10 +84,12 @@ def build_neighbour_table(
     stale: wp.array(dtype=wp.int32),
     # outputs (neighbours.table, neighbours.count)
     filled_positions: wp.array(dtype=wp.vec3),
+    overflow: wp.array(dtype=wp.int32),
 ):
     """If stale[0]: row i of the table, the particles j with |x_i - x_j| < search_radius [m]
     in the grid's order, as many as fit; count[i] gets their true number, and
-    filled_positions[i] the position it was filled at [m]."""
+    filled_positions[i] the position it was filled at [m]; overflow[0] = 1 if the row did not
+    fit (every writer writes the same 1)."""
     i = wp.tid()
     if stale[0] == 0:
         return
@@ -103,6 +105,8 @@ def build_neighbour_table(
             found += 1
     neighbours.count[i] = found
     filled_positions[i] = x_i
+    if found > capacity:
+        overflow[0] = 1
 
 
 @wp.kernel

@@ -111,6 +111,7 @@ def test_a_table_stands_until_some_particle_has_moved_half_its_skin(device, rng)
     moved = centre + (x - centre) * (1.0 - 0.9 * 0.5 * skin / reach)
     search.build(wp.array(moved.astype(np.float32), dtype=wp.vec3, device=device))
     assert search.fills == 1
+    assert not search.overflowing  # every row fits: the solver skips the passes' grid kernels
     inside, ambiguous = brute_force_neighbours(moved, SUPPORT)
     assert any(inside[i] - filled_inside[i] for i in range(x.shape[0]))  # pairs did close in
     table, count = search.neighbours.table.numpy(), search.neighbours.count.numpy()
@@ -185,6 +186,7 @@ def test_overflowing_rows_find_every_neighbour_in_the_grid_of_the_last_fill(devi
         positions = wp.array(moved, dtype=wp.vec3, device=device)
         search.build(positions)
         assert search.fills == fills
+        assert search.overflowing  # so the solver launches the passes' grid kernels
         counts = pass_neighbour_counts(search, positions)
         inside, ambiguous = brute_force_neighbours(moved.astype(np.float64), SUPPORT)
         assert (counts > 3).all()  # every row overflows: the grid serves them all

@@ -70,6 +70,10 @@ class NeighbourSearch:
         self._filled_positions = wp.zeros_like(positions)
         self._stale = wp.ones(1, dtype=wp.int32, device=self.device)
         self._stale_on_host = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=self.device.is_cuda)
+        self._overflow = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self.overflowing = True
+        """False only when the host knows that every row fits the table (the last fill was
+        decided on the host and none overflowed): the passes' grid kernels then have nothing to do."""
         self._fills = wp.zeros(1, dtype=wp.int32, device=self.device)
         if table and capacity is None:
             self.grid.build(positions, self.support_radius)
@@ -116,6 +120,7 @@ class NeighbourSearch:
         self._filled_positions.assign(arrays["neighbour_table_filled_at"])
         self._fills.assign(arrays["neighbour_table_fills"])
         self._stale.zero_()
+        self.overflowing = True  # until a fill tells
         # the grid the table was filled from, for the rows that overflow it
         self.grid.build(self._filled_positions, self.support_radius)
 
@@ -136,16 +141,23 @@ class NeighbourSearch:
             return
         wp.launch(neighbours_kernels.mark_stale_table, dim=self.particle_count, device=self.device,
                   inputs=[positions, self._filled_positions, 0.5 * self.skin], outputs=[self._stale])
-        if self.skin > 0.0 and not (self.device.is_cuda and self.device.is_capturing):
-            wp.copy(self._stale_on_host, self._stale)
-            wp.synchronize_device(self.device)
-            if self._stale_on_host.numpy()[0] == 0:
-                return
+        on_host = self.skin > 0.0 and not (self.device.is_cuda and self.device.is_capturing)
+        if on_host and self._read(self._stale) == 0:
+            return
         self.grid.build(positions, self.support_radius)
+        self._overflow.zero_()
         self._fill(positions)
+        # a fill the device decided may not have taken place: then nothing is known of the rows
+        self.overflowing = self._read(self._overflow) != 0 if on_host else True
+
+    def _read(self, flag: wp.array) -> int:
+        """A one-int device array's value on the host (a copy through pinned memory and a sync)."""
+        wp.copy(self._stale_on_host, flag)
+        wp.synchronize_device(self.device)
+        return int(self._stale_on_host.numpy()[0])
 
     def _fill(self, positions: wp.array) -> None:
         wp.launch(neighbours_kernels.build_neighbour_table, dim=self.particle_count, device=self.device,
                   inputs=[self.neighbours, positions, self.search_radius, self._stale],
-                  outputs=[self._filled_positions])
+                  outputs=[self._filled_positions, self._overflow])
         wp.launch(neighbours_kernels.finish_table_fill, dim=1, device=self.device, outputs=[self._stale, self._fills])

@@ -142,6 +142,11 @@ class Solver:
         self._guard_offender = wp.zeros(1, dtype=wp.int32, device=model.device)
 
     # ---- the passes ---------------------------------------------------------------------
+    def _serves(self, name: str) -> bool:
+        """Whether a pass's kernel has particles to serve: a grid kernel (name ``*_grid``) only
+        where some row may overflow the table (NeighbourSearch.overflowing)."""
+        return not name.endswith("_grid") or self.search.overflowing
+
     def _compute_volumes(self, densities: wp.array) -> None:
         """fields.volumes = m / densities and fields.neighbour_share from the last Shepard sums."""
         model = self.model
@@ -169,7 +174,7 @@ class Solver:
         with self.phase("kinematics"):
             if not volumes_current:
                 self._compute_volumes(volumes_from)
-            for name in ("kinematics", "kinematics_grid"):  # the table's particles, then the others
+            for name in filter(self._serves, ("kinematics", "kinematics_grid")):  # the table's, then the rest
                 wp.launch(self.kernels[name], dim=n, device=dev, block_dim=self.block_dim,
                           inputs=[self.search.neighbours, where, state.displacements, state.velocities, model.masses,
                                   volumes_from, fields.volumes, model.reference_densities, model.kernel,
@@ -186,7 +191,7 @@ class Solver:
         densities = self.reference_densities if tl else state.densities
         smooth = self.smooth_stress
         with self.phase("damage"):
-            for name in ("damage", "damage_grid"):  # the table's particles, then the others
+            for name in filter(self._serves, ("damage", "damage_grid")):  # the table's, then the rest
                 wp.launch(self.kernels[name], dim=n, device=dev, block_dim=self.block_dim,
                           inputs=[self.search.neighbours, where, fields.volumes,
                                   fields.shepard_sum, fields.equivalent_strain, fields.strain,
@@ -233,7 +238,7 @@ class Solver:
         densities = self.reference_densities if self.total_lagrangian else state_in.densities
         with self.phase("momentum"):
             for name in ("momentum", "momentum_grid"):
-                if name in self.kernels:
+                if name in self.kernels and self._serves(name):
                     self._launch_momentum(self.kernels[name], state_in, densities)
         with self.phase("integration"):
             model.bodies.advance(model, state_in, state_out, fields.acceleration, dt)
