@@ -29,7 +29,7 @@ kernel average, is :func:`smooth_stress` (off by default).
 
 import warp as wp
 
-from warpsph.kernels.neighbours import Neighbours
+from warpsph.kernels.neighbours import GRID_WALK, TABLE_WALK, Neighbours, listed_in_table
 from warpsph.kernels.spline import KernelParams, cubic_spline
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
@@ -232,120 +232,89 @@ def finish_damage_and_stress(
     stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)
 
 
-@wp.kernel
-def update_damage_and_stress(
-    neighbours: Neighbours,
-    positions: wp.array(dtype=wp.vec3),
-    volumes: wp.array(dtype=wp.float32),
-    shepard_sum: wp.array(dtype=wp.float32),
-    equivalent_strain: wp.array(dtype=wp.float32),
-    strain: wp.array(dtype=wp.mat33),
-    deformation_gradient: wp.array(dtype=wp.mat33),
-    old_damage: wp.array(dtype=wp.float32),
-    damage_allowed: wp.array(dtype=wp.int32),
-    material_id: wp.array(dtype=wp.int32),
-    correction: wp.array(dtype=wp.mat33),
-    kernel: KernelParams,
-    materials: wp.array(dtype=MaterialParams),
-    nonlocal_average: wp.int32,
-    total_lagrangian: wp.int32,
-    # outputs
-    nonlocal_strain: wp.array(dtype=wp.float32),
-    new_damage: wp.array(dtype=wp.float32),
-    remaining_stiffness: wp.array(dtype=wp.float32),
-    stress_pk1: wp.array(dtype=wp.mat33),
-    stress_cauchy: wp.array(dtype=wp.mat33),
-    stress_correction: wp.array(dtype=wp.mat33),
-):
-    """Non-local strain eps_bar_i [-] by ``nonlocal_average`` (module docstring; the default
-    ``sum_j V_j eps_j W_ij / S_i``), D_i = max(D_i_old, D(eps_bar_i)) with i's own material law,
-    its remaining stiffness E(D_i)/E0_i of eq. (9) (what the momentum pass scales its pair terms by),
-    the first Piola-Kirchhoff stress P_i (the paper's measure), Cauchy sigma_i = P F^T / J [Pa],
-    and the per-particle factor of the variational momentum form [Pa]: sigma_i L_i
-    (updated-Lagrangian: current configuration) or P_i L_i (total-Lagrangian: reference).
+def damage_kernel(walk: str):
+    """The damage pass for the particles the neighbour table lists (TABLE_WALK) or for the
+    others (GRID_WALK: a row that overflows the table, or every particle where there is none),
+    through the hash grid, whose query state would cost the table loop registers for a rare
+    case; a compile-time choice (kernels.momentum.variational_kernel)."""
 
-    Across phases the average runs over the neighbours whose material can damage, and is
-    normalised by their own weight sum_j V_j W_ij: a stiff inclusion's near-zero strain would
-    otherwise dilute the strain concentration that the matrix beside it carries, and an empty
-    pore is no neighbour at all. Where every neighbour can damage (a one-material body) the
-    normaliser is the Shepard sum S_i of the kinematics pass, the paper's normalised kernel.
-    A particle whose material cannot damage keeps D = 0 and its local strain as eps_bar.
-    In the energy form each neighbour's Y_j is scaled by its own (1 + beta_j D_j)^2. ``volumes``
-    are V = m / rho of the state's densities (kinematics.compute_volumes).
+    @wp.kernel
+    def compute(
+        neighbours: Neighbours,
+        positions: wp.array(dtype=wp.vec3),
+        volumes: wp.array(dtype=wp.float32),
+        shepard_sum: wp.array(dtype=wp.float32),
+        equivalent_strain: wp.array(dtype=wp.float32),
+        strain: wp.array(dtype=wp.mat33),
+        deformation_gradient: wp.array(dtype=wp.mat33),
+        old_damage: wp.array(dtype=wp.float32),
+        damage_allowed: wp.array(dtype=wp.int32),
+        material_id: wp.array(dtype=wp.int32),
+        correction: wp.array(dtype=wp.mat33),
+        kernel: KernelParams,
+        materials: wp.array(dtype=MaterialParams),
+        nonlocal_average: wp.int32,
+        total_lagrangian: wp.int32,
+        # outputs
+        nonlocal_strain: wp.array(dtype=wp.float32),
+        new_damage: wp.array(dtype=wp.float32),
+        remaining_stiffness: wp.array(dtype=wp.float32),
+        stress_pk1: wp.array(dtype=wp.mat33),
+        stress_cauchy: wp.array(dtype=wp.mat33),
+        stress_correction: wp.array(dtype=wp.mat33),
+    ):
+        """Non-local strain eps_bar_i [-] by ``nonlocal_average`` (module docstring; the default
+        ``sum_j V_j eps_j W_ij / S_i``), D_i = max(D_i_old, D(eps_bar_i)) with i's own material law,
+        its remaining stiffness E(D_i)/E0_i of eq. (9) (what the momentum pass scales its pair terms by),
+        the first Piola-Kirchhoff stress P_i (the paper's measure), Cauchy sigma_i = P F^T / J [Pa],
+        and the per-particle factor of the variational momentum form [Pa]: sigma_i L_i
+        (updated-Lagrangian: current configuration) or P_i L_i (total-Lagrangian: reference).
 
-    For the particles the neighbour table lists; the others (a row that overflows it, or no
-    table) are :func:`update_damage_and_stress_from_grid`'s, which the solver launches after
-    this one: the grid walk's query state would cost this loop registers for a rare case.
-    """
-    i = wp.tid()
-    listed = neighbours.count[i]
-    if listed == 0 or listed > neighbours.table.shape[0]:
-        return
-    id_i = material_id[i]
-    mode = nonlocal_average
-    # scalars, not the material's row, live through the loop (registers on a GPU)
-    beta_i = pcw_beta(materials[id_i])
-    average = equivalent_strain[i]
-    if mode != NONLOCAL_NONE and materials[id_i].damage_model != DAMAGE_NONE:
-        x_i = positions[i]
-        sums = NonlocalSums()
-        for k in range(listed):
-            j = neighbours.table[k, i]
-            sums = add_nonlocal_pair(sums, j, x_i, beta_i, mode, positions, volumes, equivalent_strain,
-                                     old_damage, material_id, kernel, materials)
-        average = nonlocal_strain_from(sums, shepard_sum[i], beta_i, old_damage[i], mode)
-    finish_damage_and_stress(i, average, materials[id_i], strain, deformation_gradient, old_damage, damage_allowed,
-                             correction, total_lagrangian, nonlocal_strain, new_damage, remaining_stiffness,
-                             stress_pk1, stress_cauchy, stress_correction)
+        Across phases the average runs over the neighbours whose material can damage, and is
+        normalised by their own weight sum_j V_j W_ij: a stiff inclusion's near-zero strain would
+        otherwise dilute the strain concentration that the matrix beside it carries, and an empty
+        pore is no neighbour at all. Where every neighbour can damage (a one-material body) the
+        normaliser is the Shepard sum S_i of the kinematics pass, the paper's normalised kernel.
+        A particle whose material cannot damage keeps D = 0 and its local strain as eps_bar.
+        In the energy form each neighbour's Y_j is scaled by its own (1 + beta_j D_j)^2. ``volumes``
+        are V = m / rho of the state's densities (kinematics.compute_volumes).
+
+        For the particles of this kernel's walk (:func:`damage_kernel`).
+        """
+        i = wp.tid()
+        if listed_in_table(neighbours, i) != wp.static(walk == TABLE_WALK):
+            return
+        id_i = material_id[i]
+        mode = nonlocal_average
+        # scalars, not the material's row, live through the loop (registers on a GPU)
+        beta_i = pcw_beta(materials[id_i])
+        average = equivalent_strain[i]
+        if mode != NONLOCAL_NONE and materials[id_i].damage_model != DAMAGE_NONE:
+            x_i = positions[i]
+            sums = NonlocalSums()
+            if wp.static(walk == TABLE_WALK):
+                for k in range(neighbours.count[i]):
+                    j = neighbours.table[k, i]
+                    sums = add_nonlocal_pair(sums, j, x_i, beta_i, mode, positions, volumes, equivalent_strain,
+                                             old_damage, material_id, kernel, materials)
+            else:
+                query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
+                j = int(0)
+                while wp.hash_grid_query_next(query, j):  # in the grid's order
+                    sums = add_nonlocal_pair(sums, j, x_i, beta_i, mode, positions, volumes, equivalent_strain,
+                                             old_damage, material_id, kernel, materials)
+            average = nonlocal_strain_from(sums, shepard_sum[i], beta_i, old_damage[i], mode)
+        finish_damage_and_stress(i, average, materials[id_i], strain, deformation_gradient, old_damage,
+                                 damage_allowed, correction, total_lagrangian, nonlocal_strain, new_damage,
+                                 remaining_stiffness, stress_pk1, stress_cauchy, stress_correction)
+
+    return compute
 
 
-@wp.kernel
-def update_damage_and_stress_from_grid(
-    neighbours: Neighbours,
-    positions: wp.array(dtype=wp.vec3),
-    volumes: wp.array(dtype=wp.float32),
-    shepard_sum: wp.array(dtype=wp.float32),
-    equivalent_strain: wp.array(dtype=wp.float32),
-    strain: wp.array(dtype=wp.mat33),
-    deformation_gradient: wp.array(dtype=wp.mat33),
-    old_damage: wp.array(dtype=wp.float32),
-    damage_allowed: wp.array(dtype=wp.int32),
-    material_id: wp.array(dtype=wp.int32),
-    correction: wp.array(dtype=wp.mat33),
-    kernel: KernelParams,
-    materials: wp.array(dtype=MaterialParams),
-    nonlocal_average: wp.int32,
-    total_lagrangian: wp.int32,
-    # outputs
-    nonlocal_strain: wp.array(dtype=wp.float32),
-    new_damage: wp.array(dtype=wp.float32),
-    remaining_stiffness: wp.array(dtype=wp.float32),
-    stress_pk1: wp.array(dtype=wp.mat33),
-    stress_cauchy: wp.array(dtype=wp.mat33),
-    stress_correction: wp.array(dtype=wp.mat33),
-):
-    """:func:`update_damage_and_stress` for the particles it leaves (a row that overflows the
-    table, or no table): they walk the hash grid, in its order."""
-    i = wp.tid()
-    listed = neighbours.count[i]
-    if listed > 0 and listed <= neighbours.table.shape[0]:
-        return
-    id_i = material_id[i]
-    mode = nonlocal_average
-    beta_i = pcw_beta(materials[id_i])
-    average = equivalent_strain[i]
-    if mode != NONLOCAL_NONE and materials[id_i].damage_model != DAMAGE_NONE:
-        x_i = positions[i]
-        sums = NonlocalSums()
-        query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            sums = add_nonlocal_pair(sums, j, x_i, beta_i, mode, positions, volumes, equivalent_strain,
-                                     old_damage, material_id, kernel, materials)
-        average = nonlocal_strain_from(sums, shepard_sum[i], beta_i, old_damage[i], mode)
-    finish_damage_and_stress(i, average, materials[id_i], strain, deformation_gradient, old_damage, damage_allowed,
-                             correction, total_lagrangian, nonlocal_strain, new_damage, remaining_stiffness,
-                             stress_pk1, stress_cauchy, stress_correction)
+update_damage_and_stress = damage_kernel(TABLE_WALK)
+"""The damage pass for the particles the neighbour table lists."""
+update_damage_and_stress_from_grid = damage_kernel(GRID_WALK)
+"""The damage pass for the others, through the hash grid."""
 
 
 @wp.kernel

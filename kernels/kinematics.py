@@ -10,7 +10,7 @@ Displacements are carried as their own field (not x - X) to keep float32 digits 
 import warp as wp
 
 from warpsph.kernels.correction import invert_moment
-from warpsph.kernels.neighbours import Neighbours
+from warpsph.kernels.neighbours import GRID_WALK, TABLE_WALK, Neighbours, listed_in_table
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_pair
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
@@ -185,108 +185,81 @@ def finish_deformation(
     xsph_velocity[i] = xsph_coefficient * sums.smoothing
 
 
-@wp.kernel
-def compute_deformation(
-    neighbours: Neighbours,
-    positions: wp.array(dtype=wp.vec3),
-    displacements: wp.array(dtype=wp.vec3),
-    velocities: wp.array(dtype=wp.vec3),
-    masses: wp.array(dtype=wp.float32),
-    densities: wp.array(dtype=wp.float32),
-    volumes: wp.array(dtype=wp.float32),
-    reference_densities: wp.array(dtype=wp.float32),
-    kernel: KernelParams,
-    xsph_coefficient: wp.float32,
-    total_lagrangian: wp.int32,
-    reuse_normalisation: wp.int32,
-    # outputs (shepard_sum, correction and neighbour_count are inputs when reuse_normalisation = 1)
-    shepard_sum: wp.array(dtype=wp.float32),
-    correction: wp.array(dtype=wp.mat33),
-    neighbour_count: wp.array(dtype=wp.int32),
-    deformation_gradient: wp.array(dtype=wp.mat33),
-    strain: wp.array(dtype=wp.mat33),
-    equivalent_strain: wp.array(dtype=wp.float32),
-    new_densities: wp.array(dtype=wp.float32),
-    xsph_velocity: wp.array(dtype=wp.vec3),
-):
-    """One neighbour loop for the Shepard sum S_i, the correction matrix L_i and the neighbour
-    count (:mod:`~warpsph.kernels.correction`, self excluded from the count), then F_i,
-    strain_i, equivalent strain_i, density rho0_i/det F_i [kg/m^3] (rho0_i of i's material) and the XSPH term
-    ``eps_X sum_j (m_j / rho_ij) (v_j - v_i) W_ij`` [m/s] with rho_ij the pair mean density.
-    ``volumes`` are m / rho of ``densities`` (:func:`compute_volumes`).
+def deformation_kernel(walk: str):
+    """The kinematics pass for the particles the neighbour table lists (TABLE_WALK) or for the
+    others (GRID_WALK: a row that overflows the table, or every particle where there is none),
+    through the hash grid, whose query state would cost the table loop registers, threads per
+    SM, for a rare case; a compile-time choice (kernels.momentum.variational_kernel)."""
 
-    Updated-Lagrangian (``total_lagrangian`` = 0): positions and densities are the current
-    ones, the gradient is du/dx and F = (I - H)^-1. Total-Lagrangian (1): positions are the
-    reference ones and densities rho0, the gradient is du/dX and F = I + H. Its S_i, L_i and
-    neighbour count never change, so after the first evaluation the solver passes
-    ``reuse_normalisation`` = 1: they are read back instead of summed again.
+    @wp.kernel
+    def compute(
+        neighbours: Neighbours,
+        positions: wp.array(dtype=wp.vec3),
+        displacements: wp.array(dtype=wp.vec3),
+        velocities: wp.array(dtype=wp.vec3),
+        masses: wp.array(dtype=wp.float32),
+        densities: wp.array(dtype=wp.float32),
+        volumes: wp.array(dtype=wp.float32),
+        reference_densities: wp.array(dtype=wp.float32),
+        kernel: KernelParams,
+        xsph_coefficient: wp.float32,
+        total_lagrangian: wp.int32,
+        reuse_normalisation: wp.int32,
+        # outputs (shepard_sum, correction and neighbour_count are inputs when reuse_normalisation = 1)
+        shepard_sum: wp.array(dtype=wp.float32),
+        correction: wp.array(dtype=wp.mat33),
+        neighbour_count: wp.array(dtype=wp.int32),
+        deformation_gradient: wp.array(dtype=wp.mat33),
+        strain: wp.array(dtype=wp.mat33),
+        equivalent_strain: wp.array(dtype=wp.float32),
+        new_densities: wp.array(dtype=wp.float32),
+        xsph_velocity: wp.array(dtype=wp.vec3),
+    ):
+        """One neighbour loop for the Shepard sum S_i, the correction matrix L_i and the neighbour
+        count (:mod:`~warpsph.kernels.correction`, self excluded from the count), then F_i,
+        strain_i, equivalent strain_i, density rho0_i/det F_i [kg/m^3] (rho0_i of i's material) and the XSPH term
+        ``eps_X sum_j (m_j / rho_ij) (v_j - v_i) W_ij`` [m/s] with rho_ij the pair mean density.
+        ``volumes`` are m / rho of ``densities`` (:func:`compute_volumes`).
 
-    The displacement gradient needs L_i, which needs the whole loop: but
-    ``(u_j - u_i) (x) (L_i gradW) = [(u_j - u_i) (x) gradW] L_i^T``, so the loop sums the raw
-    gradient and one matrix product per particle applies L_i afterwards.
+        Updated-Lagrangian (``total_lagrangian`` = 0): positions and densities are the current
+        ones, the gradient is du/dx and F = (I - H)^-1. Total-Lagrangian (1): positions are the
+        reference ones and densities rho0, the gradient is du/dX and F = I + H. Its S_i, L_i and
+        neighbour count never change, so after the first evaluation the solver passes
+        ``reuse_normalisation`` = 1: they are read back instead of summed again.
 
-    For the particles the neighbour table lists; a row that overflows it, and every particle of
-    a solver without one, is :func:`compute_deformation_from_grid`'s (the grid walk's query
-    state would cost this loop registers, threads per SM, for a rare case), and the solver
-    launches both."""
-    i = wp.tid()
-    listed = neighbours.count[i]
-    if listed == 0 or listed > neighbours.table.shape[0]:
-        return
-    x_i = positions[i]
-    u_i = displacements[i]
-    v_i = velocities[i]
-    rho_i = densities[i]
-    reuse = reuse_normalisation != 0
-    sums = DeformationSums()
-    for k in range(listed):
-        j = neighbours.table[k, i]
-        sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, reuse, positions, displacements, velocities,
-                                    masses, densities, volumes, kernel)
-    finish_deformation(i, sums, reuse, total_lagrangian, xsph_coefficient, reference_densities, shepard_sum, correction,
-                       neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities, xsph_velocity)
+        The displacement gradient needs L_i, which needs the whole loop: but
+        ``(u_j - u_i) (x) (L_i gradW) = [(u_j - u_i) (x) gradW] L_i^T``, so the loop sums the raw
+        gradient and one matrix product per particle applies L_i afterwards.
+
+        For the particles of this kernel's walk (:func:`deformation_kernel`)."""
+        i = wp.tid()
+        if listed_in_table(neighbours, i) != wp.static(walk == TABLE_WALK):
+            return
+        x_i = positions[i]
+        u_i = displacements[i]
+        v_i = velocities[i]
+        rho_i = densities[i]
+        reuse = reuse_normalisation != 0
+        sums = DeformationSums()
+        if wp.static(walk == TABLE_WALK):
+            for k in range(neighbours.count[i]):
+                j = neighbours.table[k, i]
+                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, reuse, positions, displacements,
+                                            velocities, masses, densities, volumes, kernel)
+        else:
+            query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
+            j = int(0)
+            while wp.hash_grid_query_next(query, j):  # in the grid's order
+                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, reuse, positions, displacements,
+                                            velocities, masses, densities, volumes, kernel)
+        finish_deformation(i, sums, reuse, total_lagrangian, xsph_coefficient, reference_densities, shepard_sum,
+                           correction, neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities,
+                           xsph_velocity)
+
+    return compute
 
 
-@wp.kernel
-def compute_deformation_from_grid(
-    neighbours: Neighbours,
-    positions: wp.array(dtype=wp.vec3),
-    displacements: wp.array(dtype=wp.vec3),
-    velocities: wp.array(dtype=wp.vec3),
-    masses: wp.array(dtype=wp.float32),
-    densities: wp.array(dtype=wp.float32),
-    volumes: wp.array(dtype=wp.float32),
-    reference_densities: wp.array(dtype=wp.float32),
-    kernel: KernelParams,
-    xsph_coefficient: wp.float32,
-    total_lagrangian: wp.int32,
-    reuse_normalisation: wp.int32,
-    # outputs (shepard_sum, correction and neighbour_count are inputs when reuse_normalisation = 1)
-    shepard_sum: wp.array(dtype=wp.float32),
-    correction: wp.array(dtype=wp.mat33),
-    neighbour_count: wp.array(dtype=wp.int32),
-    deformation_gradient: wp.array(dtype=wp.mat33),
-    strain: wp.array(dtype=wp.mat33),
-    equivalent_strain: wp.array(dtype=wp.float32),
-    new_densities: wp.array(dtype=wp.float32),
-    xsph_velocity: wp.array(dtype=wp.vec3),
-):
-    """:func:`compute_deformation` for the particles it leaves (a row that overflows the table,
-    or no table): they walk the hash grid, in its order."""
-    i = wp.tid()
-    listed = neighbours.count[i]
-    if listed > 0 and listed <= neighbours.table.shape[0]:
-        return
-    x_i = positions[i]
-    u_i = displacements[i]
-    v_i = velocities[i]
-    rho_i = densities[i]
-    reuse = reuse_normalisation != 0
-    sums = DeformationSums()
-    query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, reuse, positions, displacements, velocities,
-                                    masses, densities, volumes, kernel)
-    finish_deformation(i, sums, reuse, total_lagrangian, xsph_coefficient, reference_densities, shepard_sum, correction,
-                       neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities, xsph_velocity)
+compute_deformation = deformation_kernel(TABLE_WALK)
+"""The kinematics pass for the particles the neighbour table lists."""
+compute_deformation_from_grid = deformation_kernel(GRID_WALK)
+"""The kinematics pass for the others, through the hash grid."""

@@ -61,7 +61,7 @@ round back to it: a one-material body is bit for bit what it was before the tabl
 import warp as wp
 
 from warpsph.kernels.damage import MaterialParams
-from warpsph.kernels.neighbours import Neighbours
+from warpsph.kernels.neighbours import GRID_WALK, TABLE_WALK, Neighbours, listed_in_table
 from warpsph.kernels.spline import KernelParams, cubic_spline_pair
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster).
@@ -243,14 +243,19 @@ def load_momentum_particle(
     return p
 
 
-def variational_kernels(bond_from_pair: bool):
-    """(table kernel, grid kernel) of the variational momentum form, built for one hourglass
-    separation: with ``bond_from_pair`` the pairs' own (updated-Lagrangian, mismatch from
-    positions: x_ji = -x_ij), else ``current_positions`` (total-Lagrangian, or the mismatch from
-    displacements). A compile-time choice, not a branch: the other separations' code cost every
-    thread of the loop 18 registers for sm_90 (114 against 96, ``tools/kernel_sass.py``), and
-    registers are what limits the threads an SM holds. The solver takes the pair its numerics
-    need (:func:`acceleration_kernels`)."""
+def variational_kernel(bond_from_pair: bool, walk: str):
+    """A kernel of the variational momentum form, built for one hourglass separation and one
+    neighbour walk (both compile-time choices, not branches: a GPU thread holds the registers of
+    every branch, and registers are what limits the threads an SM holds).
+
+    ``bond_from_pair``: the separation is the pairs' own (updated-Lagrangian, mismatch from
+    positions: x_ji = -x_ij), else ``current_positions``' (total-Lagrangian, or the mismatch from
+    displacements); the other separations' code cost the loop 18 registers for sm_90 (114
+    against 96, ``tools/kernel_sass.py``). ``walk``: TABLE_WALK serves the particles the
+    neighbour table lists, GRID_WALK the others (a row that overflows the table, or every
+    particle where there is none) through the hash grid, whose query state would cost the table
+    loop registers for a rare case. The solver launches the table kernel and, where a row may
+    overflow, the grid kernel (:func:`acceleration_kernels`)."""
 
     @wp.func
     def variational_pair(
@@ -307,9 +312,8 @@ def variational_kernels(bond_from_pair: bool):
                                                kernel, momentum)
         return stress_term, stabilisation
 
-
     @wp.kernel
-    def table_kernel(
+    def compute(
         neighbours: Neighbours,
         positions: wp.array(dtype=wp.vec3),
         current_positions: wp.array(dtype=wp.vec3),
@@ -332,99 +336,62 @@ def variational_kernels(bond_from_pair: bool):
         # outputs
         acceleration: wp.array(dtype=wp.vec3),
     ):
-        """dv_i/dt [m/s^2] of the variational form, artificial viscosity and hourglass control, for
-        the particles listed in the neighbour table (``variational_pair``).
+        """dv_i/dt [m/s^2] of the variational form, artificial viscosity and hourglass control
+        (``variational_pair``) for the particles of this kernel's walk (:func:`variational_kernel`).
 
-        ``volumes`` (V = m / rho of ``densities``) and ``neighbour_share`` (N = S - V W(0)) come from
-        :func:`~warpsph.kernels.kinematics.compute_volumes`. A row that overflows the table, and
-        every particle of a solver without one, is the grid kernel's: the
-        grid walk's query state would cost this loop registers (threads per SM) for a case that
-        is rare, so each kernel leaves the other's particles alone and the solver launches both.
+        ``volumes`` (V = m / rho of ``densities``) and ``neighbour_share`` (N = S - V W(0)) come
+        from :func:`~warpsph.kernels.kinematics.compute_volumes`.
 
-        The form is its own kernel, not a branch of one kernel for all three: a GPU thread holds the
-        registers of every branch (152 registers per thread for sm_90 for all three forms in one
-        kernel, 118 for this one when it was split), which doubles the threads an SM can hold.
-        ``correction`` and ``stress_cauchy`` are unused here; the signature is shared with
+        The form is its own kernel, not a branch of one kernel for all three: a GPU thread holds
+        the registers of every branch (152 registers per thread for sm_90 for all three forms in
+        one kernel, 118 for this one when it was split), which doubles the threads an SM can
+        hold. ``correction`` and ``stress_cauchy`` are unused here; the signature is shared with
         :func:`compute_acceleration_collocated`."""
         i = wp.tid()
-        listed = neighbours.count[i]
-        if listed == 0 or listed > neighbours.table.shape[0]:
+        if listed_in_table(neighbours, i) != wp.static(walk == TABLE_WALK):
             return
         p = load_momentum_particle(i, positions, current_positions, reference_positions, velocities, densities,
                                    neighbour_share, deformation_gradient, stress_correction, remaining_stiffness,
                                    material_id, body_id)
         stress_sum = wp.vec3(0.0)
         total = wp.vec3(0.0)
-        for k in range(listed):
-            j = neighbours.table[k, i]
-            stress_term, stabilisation = variational_pair(i, j, p, positions, current_positions, reference_positions,
-                                                          velocities, masses, densities, volumes, neighbour_share,
-                                                          deformation_gradient, stress_correction, remaining_stiffness,
-                                                          material_id, body_id, kernel, materials, momentum)
-            stress_sum += stress_term
-            total += stabilisation
+        if wp.static(walk == TABLE_WALK):
+            for k in range(neighbours.count[i]):
+                j = neighbours.table[k, i]
+                stress_term, stabilisation = variational_pair(
+                    i, j, p, positions, current_positions, reference_positions, velocities, masses, densities,
+                    volumes, neighbour_share, deformation_gradient, stress_correction, remaining_stiffness,
+                    material_id, body_id, kernel, materials, momentum)
+                stress_sum += stress_term
+                total += stabilisation
+        else:
+            query = wp.hash_grid_query(neighbours.grid, p.position, neighbours.query_radius)
+            j = int(0)
+            while wp.hash_grid_query_next(query, j):  # in the grid's order
+                stress_term, stabilisation = variational_pair(
+                    i, j, p, positions, current_positions, reference_positions, velocities, masses, densities,
+                    volumes, neighbour_share, deformation_gradient, stress_correction, remaining_stiffness,
+                    material_id, body_id, kernel, materials, momentum)
+                stress_sum += stress_term
+                total += stabilisation
         acceleration[i] = stress_sum * p.inverse_density + total
 
-
-    @wp.kernel
-    def grid_kernel(
-        neighbours: Neighbours,
-        positions: wp.array(dtype=wp.vec3),
-        current_positions: wp.array(dtype=wp.vec3),
-        reference_positions: wp.array(dtype=wp.vec3),
-        velocities: wp.array(dtype=wp.vec3),
-        masses: wp.array(dtype=wp.float32),
-        densities: wp.array(dtype=wp.float32),
-        volumes: wp.array(dtype=wp.float32),
-        neighbour_share: wp.array(dtype=wp.float32),
-        correction: wp.array(dtype=wp.mat33),
-        deformation_gradient: wp.array(dtype=wp.mat33),
-        stress_cauchy: wp.array(dtype=wp.mat33),
-        stress_correction: wp.array(dtype=wp.mat33),
-        remaining_stiffness: wp.array(dtype=wp.float32),
-        material_id: wp.array(dtype=wp.int32),
-        body_id: wp.array(dtype=wp.int32),
-        kernel: KernelParams,
-        materials: wp.array(dtype=MaterialParams),
-        momentum: MomentumParams,
-        # outputs
-        acceleration: wp.array(dtype=wp.vec3),
-    ):
-        """The table kernel's pass for the particles it leaves: those whose neighbourhood
-        overflows the table's row, or every particle where there is no table (count 0); they walk
-        the hash grid, in its order."""
-        i = wp.tid()
-        listed = neighbours.count[i]
-        if listed > 0 and listed <= neighbours.table.shape[0]:
-            return
-        p = load_momentum_particle(i, positions, current_positions, reference_positions, velocities, densities,
-                                   neighbour_share, deformation_gradient, stress_correction, remaining_stiffness,
-                                   material_id, body_id)
-        stress_sum = wp.vec3(0.0)
-        total = wp.vec3(0.0)
-        query = wp.hash_grid_query(neighbours.grid, p.position, neighbours.query_radius)
-        j = int(0)
-        while wp.hash_grid_query_next(query, j):
-            stress_term, stabilisation = variational_pair(i, j, p, positions, current_positions, reference_positions,
-                                                          velocities, masses, densities, volumes, neighbour_share,
-                                                          deformation_gradient, stress_correction, remaining_stiffness,
-                                                          material_id, body_id, kernel, materials, momentum)
-            stress_sum += stress_term
-            total += stabilisation
-        acceleration[i] = stress_sum * p.inverse_density + total
-
-    return table_kernel, grid_kernel
+    return compute
 
 
-compute_acceleration, compute_acceleration_from_grid = variational_kernels(True)
-"""The variational form's kernels when the hourglass bond is the pair's own (the default physics)."""
-compute_acceleration_separated, compute_acceleration_separated_from_grid = variational_kernels(False)
-"""The variational form's kernels that take the hourglass separation from ``current_positions``."""
+compute_acceleration = variational_kernel(True, TABLE_WALK)
+"""The variational form where the hourglass bond is the pair's own (the default physics), the table's particles."""
+compute_acceleration_from_grid = variational_kernel(True, GRID_WALK)
+"""The same for the particles the table does not list."""
+compute_acceleration_separated = variational_kernel(False, TABLE_WALK)
+"""The variational form that takes the hourglass separation from ``current_positions``, the table's particles."""
+compute_acceleration_separated_from_grid = variational_kernel(False, GRID_WALK)
+"""The same for the particles the table does not list."""
 
 
 def acceleration_kernels(form: str, bond_from_pair: bool) -> tuple:
     """The momentum kernels a solver launches, in order, for a momentum form ("variational",
-    "symmetric", "difference") and hourglass separation (see :func:`variational_kernels`)."""
+    "symmetric", "difference") and hourglass separation (see :func:`variational_kernel`)."""
     if form != "variational":
         return (compute_acceleration_collocated,)
     if bond_from_pair:

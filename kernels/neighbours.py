@@ -61,6 +61,20 @@ class Neighbours:
     plus the distance the grid's points may lie from the particles' present positions."""
 
 
+TABLE_WALK = "table"
+"""A pass kernel for the particles the table lists (a compile-time choice: kernels.momentum)."""
+GRID_WALK = "grid"
+"""A pass kernel for the other particles, through the hash grid."""
+
+
+@wp.func
+def listed_in_table(neighbours: Neighbours, i: wp.int32):
+    """Whether particle i's neighbours are all in its table row (else, count 0 or a row that
+    overflowed, the grid serves it)."""
+    listed = neighbours.count[i]
+    return listed > 0 and listed <= neighbours.table.shape[0]
+
+
 @wp.kernel
 def mark_stale_table(
     positions: wp.array(dtype=wp.vec3),
