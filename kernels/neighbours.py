@@ -10,32 +10,24 @@ in the order the grid returns them; the passes read that row and keep the j insi
 The search radius is the support radius plus a skin (Verlet's device): while no particle has
 moved more than half the skin since the table was filled, no pair has closed by more than the
 skin, so every pair now inside the support is in the table and the table stands. Each step
-:func:`mark_stale_table` checks that, and :func:`build_neighbour_table` refills the table only
-when some particle has moved farther; all on the device, with no copy to the host. With a skin
-of 0 the table is refilled whenever anything moved, and the sums are bit-identical to a grid
-walk, since the terms come in the same order.
+:func:`mark_stale_table` checks that on the device; the host reads its flag and only then
+rebuilds the grid and refills the table (warpsph.neighbours). With a skin of 0 the table is
+refilled whenever anything moved, and the sums are bit-identical to a grid walk, since the
+terms come in the same order.
 
 A row holds at most ``capacity`` entries (the table's first dimension). A particle with more
 neighbours than that (a compressed region beyond the solver's margin) keeps ``count`` at its true
-value and every pass walks the grid for it instead: always correct, slower only there.
-``count[i] = 0`` means "not listed", which is how a solver without a table runs.
+value and walks the grid instead: always correct, slower only there. ``count[i] = 0`` means "not
+listed", which is how a solver without a table runs. Between fills the grid is the one the table
+was filled from, its points where the particles were then, so a grid walk queries within the
+support plus the skin (``query_radius``).
 
-The passes share one loop head; Warp has no user-defined iterators, so each kernel spells it::
-
-    listed = neighbours.count[i]
-    from_table = listed > 0 and listed <= neighbours.table.shape[0]
-    query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
-    k = int(0)
-    j = int(0)
-    while True:
-        if from_table:
-            if k == listed:
-                break
-            j = neighbours.table[k, i]
-            k += 1
-        elif not wp.hash_grid_query_next(query, j):
-            break
-        ...  # the distance test stays: the grid's candidates and the skin's need it
+Each pass is two kernels built from one body, a compile-time choice of walk (TABLE_WALK,
+GRID_WALK; kernels.momentum.variational_kernel): the table's, for the particles
+:func:`listed_in_table`, and the grid's, for the others, which the solver launches only where a
+row may overflow. One kernel for both walks would hold the grid query's state in registers
+through the table's loop, and registers are what limits the threads a GPU's SM holds. The
+distance test stays in both: the grid's candidates and the skin's need it.
 """
 
 import warp as wp

@@ -40,11 +40,12 @@ class NeighbourSearch:
     search radius support + skin whose rows hold ``TABLE_MARGIN`` times the largest
     neighbourhood of ``positions``.
 
-    ``build(positions)`` rebuilds the grid on new positions and refills the table if some
-    particle has moved more than skin/2 since its last fill (kernels/neighbours.py), deciding on
-    the device; ``neighbours`` is the struct the neighbour passes take. Without a table every
-    pass walks the grid (``warpsph bench --neighbour-search grid``, and the fallback for a
-    particle whose neighbourhood outgrows its row).
+    ``build(positions)`` refills the table, and rebuilds the grid it is filled from, if some
+    particle has moved more than skin/2 since its last fill (kernels/neighbours.py);
+    ``neighbours`` is the struct the neighbour passes take, and ``overflowing`` says whether
+    their grid kernels have particles to serve. Without a table every pass walks the grid
+    (``warpsph bench --neighbour-search grid``, and the fallback for a particle whose
+    neighbourhood outgrows its row).
     """
 
     def __init__(self, positions: wp.array, support_radius: float, table: bool = True, capacity: int | None = None,

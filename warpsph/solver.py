@@ -1,7 +1,7 @@
 """The explicit SPH solver: one time step as a fixed sequence of kernel launches.
 
 Two formulations share every kernel (``Numerics.formulation``): updated-Lagrangian, the paper's,
-with neighbours and gradients in the current configuration (the grid rebuilt every step), and
+with neighbours and gradients in the current configuration (the table refilled as particles move), and
 total-Lagrangian, the reference study's, with neighbours, volumes and gradients in the
 reference configuration (the grid built once; F = I + du/dX; the variational momentum form
 with the first Piola-Kirchhoff stress).
@@ -12,10 +12,11 @@ Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are a
 2. integration: the rigid bodies' force, torque and motion (kernels.bodies), then v, x, u of
    state_out, the prescribed axes of the boundary conditions at the new time and the rigid
    particles on their bodies (kernels.integration)
-3. neighbours: hash grid rebuilt on the new positions, the neighbour table refilled if some
-   particle has moved more than half its skin (kernels.neighbours)
+3. neighbours: the neighbour table refilled, and the hash grid rebuilt on the new positions
+   for it, if some particle has moved more than half its skin (kernels.neighbours)
 4. one neighbour loop: Shepard sum, correction matrix (kernels.correction), deformation
-   gradient, strain, density, XSPH velocity (kernels.kinematics)
+   gradient, strain, density, XSPH velocity (kernels.kinematics); then the volumes m / rho of the
+   new densities, which the damage pass and the next step's momentum and kinematics take
 5. non-local damage and stress (kernels.damage); with ``Numerics.smooth_stress``, a second pass
    replaces the stress by its kernel average (eq. 8b)
 
