@@ -48,7 +48,7 @@ def bytes_per_particle(support_over_dx: float) -> float:
     fields, the model's arrays and its row of the neighbour table (the neighbours of a lattice
     within the support and the table's skin, 4 bytes each, with room to spare)."""
     state = 2 * (3 * 12 + 2 * 4 + 8)
-    fields = 6 * 36 + 2 * 12 + 6 * 4
+    fields = 6 * 36 + 2 * 12 + 8 * 4  # the mat33, vec3 and scalar fields (volumes and shares included)
     model = 3 * 12 + 6 * 4 + 8
     neighbours = 4 * 1.6 * (4.0 / 3.0) * math.pi * (support_over_dx * 1.25) ** 3
     return state + fields + model + neighbours + 64  # + the hash grid's cells and the bodies' lists
