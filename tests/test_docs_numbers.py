@@ -106,6 +106,9 @@ R = "docs/results/"
 CPU_RUN = R + "bar151_cpu_3450b6f_run.json"
 CPU_PROFILE = R + "bar151_cpu_3450b6f_profile.csv"
 GPU_RUN = R + "bar151_h100_20d01c1_run.json"
+# the default run's cost on the CPU after issue 15's pair-loop diet, and before it in the same session
+CPU_RUN_NOW = R + "issue15/bar151_cpu_732b55a_run.json"
+CPU_RUN_BEFORE_DIET = R + "issue15/bar151_cpu_3d8b293_run.json"
 VALIDATION = "docs/validation.md"
 
 
@@ -196,13 +199,15 @@ CLAIMS = [
                      grouped(r["derived"]["particles_total"]), str(r["derived"]["steps"]),
                      f"{r['parameters']['end_time'] / (0.5 * r['parameters']['length'] / r['derived']['wave_speed']):.2g}",
                      fixed(r["parameters"]["end_time"] * 1e6, 1), _frames(r)), also=((GPU_RUN,),)),
-    Claim(r"\*\*CPU\*\*, this project's (\d+)-core Intel Xeon", (CPU_RUN,),
+    Claim(r"\*\*CPU\*\*, this project's (\d+)-core Intel Xeon", (CPU_RUN_NOW,),
           lambda r: (str(r["host_cores"]) if r["device"] == "cpu" and "Xeon" in r["host_cpu"] else "?",)),
-    Claim(r"`bar151_cpu_3450b6f_run.json`: ([\d.]+) s for the time loop with its frames \(([\d.]+) s in all\),\s+"
-          r"([\d.e]+) particle-steps/s", (CPU_RUN,),
-          lambda r: (fixed(r["loop_wall_time_s"], 1), fixed(r["total_wall_time_s"], 1), sci(r["particle_steps_per_s"], 2))),
-    Claim(r"the (\d+) x (\d+) x (\d+) bar at the default run's support/dx = ([\d.]+), same commit and machine, "
-          r"`bench_cpu_3450b6f_ratio.json`\): ([\d.e]+)", (R + "bench_cpu_3450b6f_ratio.json", CPU_RUN),
+    Claim(r"`issue15/bar151_cpu_732b55a_run.json`: ([\d.]+) s for the time loop with its frames, ([\d.e]+)\s+"
+          r"particle-steps/s", (CPU_RUN_NOW,),
+          lambda r: (fixed(r["loop_wall_time_s"], 1), sci(r["particle_steps_per_s"], 2))),
+    Claim(r"pair-loop diet of `docs/benchmarks.md`, at ([\d.e]+) \(`issue15/bar151_cpu_3d8b293_run.json`\)",
+          (CPU_RUN_BEFORE_DIET,), lambda r: (sci(r["particle_steps_per_s"], 2),)),
+    Claim(r"the (\d+) x (\d+) x (\d+) bar at the default run's support/dx = ([\d.]+),\s+commit 3450b6f, "
+          r"`bench_cpu_3450b6f_ratio.json`\): ([\d.e]+)", (R + "bench_cpu_3450b6f_ratio.json", CPU_RUN_NOW),
           lambda b, r: (*row(b, support_over_dx=r["derived"]["support_over_spacing"])["bar"].split(" x "),
                         fixed(r["derived"]["support_over_spacing"], 2),
                         sci(row(b, support_over_dx=r["derived"]["support_over_spacing"])["particle_steps_per_s"], 2))
