@@ -91,7 +91,10 @@ def build_parser() -> argparse.ArgumentParser:
                                "curve (profiles.png); a specimen's damage on the mid-slices (damage_slices.png), "
                                "damage iso-surface (damage_isosurface.png) and response (response.png)",
                                formatter_class=fmt)
-    plot.add_argument("run_dir", type=Path, help="output directory of a bar or specimen run")
+    plot.add_argument("run_dir", type=Path, help="output directory of a bar or specimen run, or of a sweep "
+                      "(its sweep.csv: --x and --y)")
+    plot.add_argument("--x", metavar="PARAMETER", default=None, help="sweep: the swept parameter along x")
+    plot.add_argument("--y", metavar="OUTPUT", default=None, help="sweep: the collected output along y")
     plot.add_argument("--output", type=Path, default=None,
                       help="bar: the PNG to write (default: RUN_DIR/profiles.png); specimen: the directory its "
                       "PNGs go to (default: RUN_DIR)")
@@ -120,6 +123,22 @@ def build_parser() -> argparse.ArgumentParser:
                        "voxels on the CPU, also 16 on a GPU); short: 3 x 3 layers, N = 67-134, and spheres of a = 4 "
                        "(the test suite's form); cpu, gpu: the sphere studies' a = 4, 8 and a = 4, 8, 16 on any "
                        "device (the bars of paper)")
+    sweep = commands.add_parser("sweep", help="a parameter sweep of any scenario on Dask distributed (warpsph.sweep)",
+                                formatter_class=fmt)
+    sweep.add_argument("file", metavar="FILE.toml", type=Path, help="the sweep file: scenario, [fixed], [sweep] or "
+                       "[[case]], [collect]")
+    sweep.add_argument("--out", metavar="DIR", type=Path, default=None,
+                       help="the sweep's directory (default: out/sweep/<file's stem>)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                       help="a running Dask scheduler (tcp://host:port) instead of a local cluster")
+    sweep.add_argument("--workers", metavar="N", type=number("int", 0, integer=True), default=None,
+                       help="local workers (default: one per CPU core, or --workers-per-gpu per GPU for CUDA cases)")
+    sweep.add_argument("--workers-per-gpu", metavar="K", type=number("int", 0, integer=True), default=1,
+                       help="local workers sharing each GPU, each pinned to its card")
+    sweep.add_argument("--retries", metavar="R", type=number("int", 0, low_open=False, integer=True), default=2,
+                       help="retries of a case the infrastructure failed (a signal, a lost worker); exit codes 2 "
+                       "(bad input) and 3 (unstable) are results, never retried")
+    sweep.add_argument("--rerun", action="store_true", help="run every case again instead of reusing finished ones")
     bench = commands.add_parser("bench", help="time the full step of bars or grain specimens, per phase",
                                 formatter_class=fmt)
     bench.add_argument("--device", metavar="DEVICE", default=None,
@@ -401,6 +420,18 @@ def main(argv: list[str] | None = None) -> int:
             for name, scenario in available().items():
                 print(f"{name:10s} {scenario.summary}")
             return EXIT_OK
+        if args.command == "plot" and (args.run_dir / "sweep.csv").is_file():
+            from warpsph.sweep import plot_sweep
+
+            if not (args.x and args.y):
+                raise UsageError("--x PARAMETER and --y OUTPUT must name what to plot from a sweep's sweep.csv")
+            try:
+                print(plot_sweep(args.run_dir, args.x, args.y, args.output))
+            except ParameterError as error:
+                raise UsageError(str(error))
+            except OSError as error:
+                raise UsageError(f"--output cannot be written ({error.strerror or error})")
+            return EXIT_OK
         if args.command == "plot":
             from warpsph.driver import read_record
 
@@ -449,6 +480,17 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"warpsph: error: {error}", file=sys.stderr)
                 return EXIT_UNSTABLE
             return EXIT_OK
+        if args.command == "sweep":
+            from warpsph.sweep import load_sweep, run_sweep
+
+            try:
+                plan = load_sweep(args.file)
+            except ParameterError as error:
+                raise UsageError(str(error))
+            rows = run_sweep(plan, args.out or Path("out/sweep") / args.file.stem, args.scheduler, args.workers,
+                             args.workers_per_gpu, args.retries, args.rerun,
+                             log=lambda msg: print(msg, file=sys.stderr, flush=True))
+            return EXIT_OK if all(row["status"] != "failed" for row in rows.values()) else EXIT_UNSTABLE
         if args.command == "bench":
             import warp as wp
 

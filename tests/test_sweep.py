@@ -1,0 +1,188 @@
+"""`warpsph sweep` on real Dask clusters: a local one of 2 workers and a `dask scheduler` with two
+`dask worker` processes on localhost, each case a real `warpsph scenario bar` process on the CPU."""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("distributed")
+
+from warpsph.params import ParameterError  # noqa: E402
+from warpsph.sweep import KILL_ONCE, load_sweep, run_sweep  # noqa: E402
+
+# a 41 x 3 x 3 bar (support 2 dx) to 1.35 L/c, just past the waves' meeting: a few seconds a
+# case, damage included
+SWEEP = """
+scenario = "bar"
+[fixed]
+particles = 41
+layers = 3
+h = 0.01
+frames = 1
+device = "cpu"
+end-time = 2e-5
+[sweep]
+velocity = [90.0, 140.0]
+damage-model = ["1", "2"]
+[collect]
+run = ["width_half_peak", "at_0.28.width_half_peak", "particles_total"]
+"""
+
+
+def sweep_file(tmp_path: Path, text: str = SWEEP, name: str = "bars.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def table(directory: Path) -> list[dict]:
+    with open(directory / "sweep.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_grid_crosses_the_swept_lists_in_the_files_order(tmp_path):
+    sweep = load_sweep(sweep_file(tmp_path))
+    assert [c.values for c in sweep.cases] == [
+        {"velocity": 90.0, "damage-model": "1"}, {"velocity": 90.0, "damage-model": "2"},
+        {"velocity": 140.0, "damage-model": "1"}, {"velocity": 140.0, "damage-model": "2"}]
+    assert sweep.cases[0].flags == ["--particles", "41", "--layers", "3", "--h", "0.01", "--frames", "1", "--device", "cpu",
+                                    "--end-time", "2e-05", "--velocity", "90.0", "--damage-model", "1"]
+    assert len({c.name for c in sweep.cases}) == 4
+
+
+@pytest.mark.parametrize("text, name", [
+    ('scenario = "nope"', "scenario"),
+    ('scenario = "bar"\n[sweep]\nvelocity = 90.0', "sweep.velocity"),
+    ('scenario = "bar"\n[fixed]\nout = "x"', "out"),
+    ('scenario = "bar"\n[sweep]\nvelocity = [1.0]\n[[case]]\nvelocity = 2.0', "sweep file"),
+    ('scenario = "bar"\n[extra]\na = 1', "sweep file"),
+])
+def test_a_bad_sweep_file_is_refused_by_name(tmp_path, text, name):
+    with pytest.raises(ParameterError) as error:
+        load_sweep(sweep_file(tmp_path, text))
+    assert error.value.name == name
+
+
+def test_a_local_cluster_runs_reuses_retries_and_records_results(tmp_path, monkeypatch):
+    """4 cases and one with bad input on 2 workers: every case finishes; the one killed by a
+    signal on its first attempt is retried and succeeds; the bad one is recorded with exit code
+    2 and not retried; a rerun reuses all of them."""
+    text = SWEEP.replace("[sweep]\nvelocity = [90.0, 140.0]\ndamage-model = [\"1\", \"2\"]\n", "") + "".join(
+        f'[[case]]\nname = "{name}"\nvelocity = {v}\ndamage-model = "{m}"\n'
+        for name, v, m in (("slow1", 90.0, "1"), ("slow2", 90.0, "2"), ("fast1", 140.0, "1"), ("fast2", 140.0, "2"),
+                           ("negative", -5.0, "1")))
+    sweep = load_sweep(sweep_file(tmp_path, text))
+    out = tmp_path / "out"
+    monkeypatch.setenv(KILL_ONCE, "fast1")
+    rows = run_sweep(sweep, out, workers=2, retries=2, log=lambda msg: None)
+    records = {r["case"]: r for r in table(out)}
+    assert [r["case"] for r in table(out)] == ["slow1", "slow2", "fast1", "fast2", "negative"]
+    for name in ("slow1", "slow2", "fast1", "fast2"):
+        assert records[name]["status"] == "completed", records[name]
+        assert float(records[name]["width_half_peak"]) > 0  # the end's damage summary, not the one at D_c = 0.28
+        assert float(records[name]["at_0.28.width_half_peak"]) != float(records[name]["width_half_peak"])
+        assert records[name]["particles_total"] == "369"  # 41 x 3 x 3
+    assert rows["fast1"]["attempts"] == 2 and (out / "fast1" / ".killed-once").exists()  # killed, then retried
+    assert rows["slow1"]["attempts"] == 1
+    assert records["negative"]["status"] == "bad input" and records["negative"]["exit_code"] == "2"
+    assert rows["negative"]["attempts"] == 1  # a result, not retried
+    assert "velocity" in records["negative"]["message"]
+    # the collected values are each case's own
+    assert records["fast1"]["width_half_peak"] != records["slow1"]["width_half_peak"]
+
+    again = run_sweep(sweep, out, workers=2, retries=2, log=lambda msg: None)
+    assert all(again[name]["reused"] for name in ("slow1", "slow2", "fast1", "fast2"))
+    assert [r["status"] for r in table(out)] == [r["status"] for r in records.values()]
+
+    # warpsph plot of a collected output against a swept parameter: a line per damage model
+    from warpsph.cli import main
+
+    assert main(["plot", str(out), "--x", "velocity", "--y", "width_half_peak"]) == 0
+    import matplotlib.image
+
+    picture = matplotlib.image.imread(out / "width_half_peak_vs_velocity.png")
+    assert picture.shape[0] > 300 and picture[..., :3].std() > 0.05  # drawn, not blank
+    assert main(["plot", str(out), "--x", "velocity", "--y", "nonsense"]) == 2
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_running_dask_scheduler_with_two_workers_runs_the_sweep(tmp_path):
+    """`dask scheduler` and two `dask worker` processes on localhost, the sweep sent with
+    --scheduler through the CLI; everything is stopped at the end, whatever happens."""
+    dask = shutil.which("dask", path=os.path.dirname(sys.executable)) or shutil.which("dask")
+    if dask is None:
+        pytest.skip("the dask command is not installed")
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    processes = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                   "--dashboard-address", ":0", "--no-show"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(2):
+            processes.append(subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--nworkers", "1",
+                                               "--no-dashboard", "--host", "127.0.0.1"],
+                                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=60)
+        out = tmp_path / "remote"
+        done = subprocess.run([sys.executable, "-m", "warpsph", "sweep", str(sweep_file(tmp_path)), "--out", str(out),
+                               "--scheduler", address], capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        assert [r["status"] for r in table(out)] == ["completed"] * 4
+        assert "sweep: 4 bar cases on tcp://127.0.0.1" in done.stderr
+    finally:
+        for process in reversed(processes):
+            process.terminate()
+        for process in processes:
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+
+
+def test_sigint_mid_sweep_keeps_finished_cases_and_the_rerun_finishes_the_rest(tmp_path):
+    """Ctrl-C while cases run: the finished ones stay whole, sweep.csv marks the others
+    unfinished (or interrupted), and running the sweep again completes every case."""
+    text = SWEEP.replace("end-time = 2e-5", "end-time = 6e-5").replace(
+        "velocity = [90.0, 140.0]", "velocity = [90.0, 100.0, 110.0, 120.0, 130.0, 140.0]")
+    path = sweep_file(tmp_path, text)
+    out = tmp_path / "interrupted"
+    command = [sys.executable, "-m", "warpsph", "sweep", str(path), "--out", str(out), "--workers", "2"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:  # until one case has finished and others are still to run
+        if (out / "sweep.csv").exists() and 0 < sum(r["status"] == "completed" for r in table(out)) < 12:
+            break
+        time.sleep(0.5)
+    os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C reaches the whole process group
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    rows = table(out)
+    finished = [r["case"] for r in rows if r["status"] == "completed"]
+    assert 0 < len(finished) < 12
+    assert all(r["status"] in ("completed", "unfinished") for r in rows)
+    for name in finished:
+        assert (out / name / "run.json").exists() and (out / name / "profile.csv").exists()
+
+    done = subprocess.run(command, capture_output=True, text=True, timeout=400)
+    assert done.returncode == 0, done.stderr
+    assert [r["status"] for r in table(out)] == ["completed"] * 12
+    assert done.stderr.count("(reused)") >= len(finished)
