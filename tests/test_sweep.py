@@ -186,3 +186,33 @@ def test_sigint_mid_sweep_keeps_finished_cases_and_the_rerun_finishes_the_rest(t
     assert done.returncode == 0, done.stderr
     assert [r["status"] for r in table(out)] == ["completed"] * 12
     assert done.stderr.count("(reused)") >= len(finished)
+
+
+def test_a_case_interrupted_mid_run_resumes_from_its_checkpoint(tmp_path):
+    """A case's process stopped by SIGINT writes a checkpoint and an 'interrupted' run.json; the
+    sweep continues it with warpsph resume instead of starting over."""
+    text = SWEEP.replace("end-time = 2e-5", "end-time = 3e-4").replace(
+        'velocity = [90.0, 140.0]\ndamage-model = ["1", "2"]', "velocity = [90.0]")
+    sweep = load_sweep(sweep_file(tmp_path, text))
+    case = sweep.cases[0]
+    out = tmp_path / "resume"
+    case_dir = out / case.name
+    case_dir.mkdir(parents=True)
+    import json
+
+    # the case started as the sweep starts it, then stopped part of the way
+    (case_dir / "case.json").write_text(json.dumps({"name": case.name, "command": ["bar", *case.flags]}))
+    process = subprocess.Popen([sys.executable, "-m", "warpsph", "scenario", "bar", *case.flags, "--out",
+                                str(case_dir), "--quiet", "--overwrite"], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (case_dir / "bar_0000.vtu").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    stopped_at = json.loads((case_dir / "run.json").read_text())["derived"]["steps"]
+
+    rows = run_sweep(sweep, out, workers=1, log=lambda msg: None)
+    record = json.loads((case_dir / "run.json").read_text())
+    assert rows[case.name]["status"] == "completed" and record["status"] == "completed"
+    assert record["resumed_from_step"] == stopped_at > 0

@@ -331,7 +331,7 @@ def run_sweep(sweep: Sweep, directory: Path, scheduler: str | None = None, worke
             done += 1
             write_table(table, sweep, rows)
             log(f"  [{done}/{len(sweep.cases)}] {case.name}: {row['status']}"
-                f"{' (reused)' if row.get('reused') else ''}; running {len(sweep.cases) - done}, failed {failed}")
+                f"{' (reused)' if row.get('reused') else ''}; {len(sweep.cases) - done} to finish, {failed} failed")
     finally:
         write_table(table, sweep, rows)
         client.close()
