@@ -3,6 +3,7 @@ real `warpsph study` machinery and the same measures as docs/validation.md. The 
 studies are not run here (see README, 'Reproducing the paper')."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -43,6 +44,30 @@ def test_study_writes_summary_and_figures(studies):
             expected = q[key] if q[key] is not None and np.isfinite(q[key]) else np.nan
             np.testing.assert_allclose(float(first[key]), expected, rtol=1e-5)  # written with %.6g
         assert list(directory.glob("*_profiles.png")) and list(directory.glob("*_energy.png"))
+
+
+GOLDEN_SUMMARIES = Path(__file__).parent / "golden" / "studies_short"
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in GOLDEN_SUMMARIES.iterdir() if p.is_dir()))
+def test_summaries_through_the_sweep_equal_those_of_the_study_pool(studies, name):
+    """Golden comparison: every short-form study run through warpsph.sweep (Dask, a process a
+    case) gives the summary.csv that the study's own process pool gave (tests/golden/studies_short/,
+    written by the pool of commit 42f307d, which the sweep replaced), cell for cell but the wall
+    times: the cases are the same processes with the same arguments. Bytes hold only for the Warp build that
+    wrote them (another compiles the kernels anew, and a width can move by a particle spacing)."""
+    import warp as wp
+
+    if (GOLDEN_SUMMARIES / "warp_version").read_text().strip() != wp.config.version:
+        pytest.skip("the golden summaries come from another Warp version")
+    import csv
+
+    def cells(path):  # every cell as written, but the wall time: the machine's, not the physics'
+        with open(path, newline="") as f:
+            return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in csv.DictReader(f)]
+
+    new, old = cells(studies / name / "summary.csv"), cells(GOLDEN_SUMMARIES / name / "summary.csv")
+    assert new == old
 
 
 def test_identical_cases_of_two_studies_run_once(studies):

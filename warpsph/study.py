@@ -2,10 +2,11 @@
 
 A study is a list of :class:`Case` objects, each one ``warpsph scenario bar`` run (or, for the
 sphere studies of :mod:`warpsph.study_spheres`, ``warpsph scenario specimen``) with its own
-output directory under ``out/study/<study>/<case>/``. Cases run as separate processes: as many
-at once as there are CPU cores on the CPU device (Warp's CPU backend uses one thread per
-process), one after another on a GPU. A case whose directory already holds a completed run with
-the same arguments is reused unless ``rerun`` is set.
+output directory under ``out/study/<study>/<case>/``. Cases run as a sweep (warpsph.sweep:
+Dask distributed, each case its own process): as many at once as there are CPU cores on the CPU
+device (Warp's CPU backend uses one thread per process), one after another on a GPU. A case
+whose directory already holds a completed run with the same arguments is reused unless
+``rerun`` is set, and one that another study of the same root ran identically is copied.
 """
 
 from __future__ import annotations
@@ -13,9 +14,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
-import sys
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -164,10 +162,6 @@ SPECIMEN_STUDIES = ("cavity", "inclusion")
 BAR_STUDIES = tuple(name for name in STUDIES if name not in SPECIMEN_STUDIES)
 
 
-EXIT_UNSTABLE = 3
-"""The exit code of a bar run that went unstable (warpsph.cli)."""
-
-
 def _completed(case_dir: Path, args: list[str], unstable_is_a_result: bool = False, scenario: str = "bar") -> bool:
     """A finished run of these arguments (of this scenario): completed, or, where an unstable
     run is a result (an ablation's variant), recorded as unstable."""
@@ -196,33 +190,20 @@ def _case_record(case: Case, args: list[str]) -> dict:
     return record if case.scenario == "bar" else {**record, "scenario": case.scenario}
 
 
-def run_case(case: Case, directory: Path, device: str, rerun: bool) -> tuple[Case, str]:
-    """Run one case in its own process, or reuse it: from its own directory, or copied from
-    another study's identical run (a run is bit for bit determined by its arguments and device);
-    returns (case, 'ran'|'reused'|'copied from ...'|'unstable'|error text)."""
+def _reuse(case: Case, directory: Path, args: list[str], rerun: bool) -> str | None:
+    """'reused' (a finished run in the case's directory) or 'copied from ...' (another study's
+    identical run: a run is bit for bit determined by its arguments and device), else None."""
     case_dir = directory / case.name
-    args = case.args + ["--device", device, "--frames", str(case.frames)]
     if not rerun and _completed(case_dir, args, unstable_is_a_result=case.labels.get("variant") is not None,
                                 scenario=case.scenario):
-        return case, "reused"
+        return "reused"
     source = None if rerun else _same_run_elsewhere(directory, args, case.scenario)
-    if source is not None:
-        shutil.rmtree(case_dir, ignore_errors=True)
-        shutil.copytree(source, case_dir)
-        write_json(case_dir / "case.json", _case_record(case, args))
-        return case, f"copied from {source.parent.name}/{source.name}"
-    command = [sys.executable, "-m", "warpsph", "scenario", case.scenario, *args, "--out", str(case_dir), "--quiet",
-               "--overwrite"]
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    done = subprocess.run(command, capture_output=True, text=True, env=env)
-    if done.returncode == EXIT_UNSTABLE and case.labels.get("variant") is not None:
-        # an ablation that makes the bar unstable is a finding, not a failure of the study
-        write_json(case_dir / "case.json", _case_record(case, args))
-        return case, "unstable"
-    if done.returncode != 0:
-        return case, f"failed (exit {done.returncode}): {done.stderr.strip().splitlines()[-1:] or ''}"
+    if source is None:
+        return None
+    shutil.rmtree(case_dir, ignore_errors=True)
+    shutil.copytree(source, case_dir)
     write_json(case_dir / "case.json", _case_record(case, args))
-    return case, "ran"
+    return f"copied from {source.parent.name}/{source.name}"
 
 
 def estimated_cost(case: Case) -> float:
@@ -238,21 +219,37 @@ def estimated_cost(case: Case) -> float:
 
 def run_cases(cases: list[Case], directory: Path, device: str, rerun: bool, jobs: int | None, log,
               cost=estimated_cost) -> list[str]:
-    """Run cases in parallel processes on the CPU, one at a time on a GPU, the costliest first
-    (``cost(case)``, by default the bar's estimate); returns failures."""
+    """Run cases as a sweep (warpsph.sweep: Dask, each case its own process), as many at once as
+    there are CPU cores on the CPU, one at a time on a GPU (``jobs`` overrides both), the costliest
+    first (``cost(case)``, by default the bar's estimate); a case is reused, or copied from another
+    study's identical run, where one finished. Returns failures: a case that did not finish, or
+    went unstable where that is no result (only an ablation's variant may)."""
+    from warpsph.sweep import Sweep, SweepCase, run_sweep
+
     directory.mkdir(parents=True, exist_ok=True)
     # a GPU runs one case at a time unless told otherwise: the paper's bars are small for a GPU,
     # so a few at once can share it (--jobs)
     workers = (jobs or 1) if device.startswith("cuda") else (jobs or os.cpu_count() or 1)
-    cases = sorted(cases, key=cost, reverse=True)
-    failures = []
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_case, case, directory, device, rerun) for case in cases]
-        for k, future in enumerate(as_completed(futures), 1):
-            case, status = future.result()
-            log(f"  [{k}/{len(cases)}] {case.name}: {status}")
-            if status not in ("ran", "reused", "unstable") and not status.startswith("copied from"):
-                failures.append(f"{case.name}: {status}")
+    failures, pending = [], []
+    for case in sorted(cases, key=cost, reverse=True):
+        args = case.args + ["--device", device, "--frames", str(case.frames)]
+        status = _reuse(case, directory, args, rerun)
+        if status is None:
+            pending.append(SweepCase(case.name, {}, args, case.scenario, {"args": args, "labels": case.labels,
+                                                                         "scenario": case.scenario}))
+        else:
+            log(f"  [{len(cases) - len(pending)}/{len(cases)}] {case.name}: {status}")
+    if not pending:
+        return failures
+    by_name = {case.name: case for case in cases}
+    rows = run_sweep(Sweep(cases[0].scenario, {}, pending), directory, workers=workers, rerun=True,
+                     log=lambda msg: log(msg) if msg.startswith("  [") else None, table="cases.csv")
+    for name, row in rows.items():
+        unstable_is_a_result = by_name[name].labels.get("variant") is not None
+        if row["status"] == "unstable" and not unstable_is_a_result:
+            failures.append(f"{name}: unstable (exit 3)")
+        elif row["status"] not in ("completed", "unstable"):
+            failures.append(f"{name}: {row['status']} (exit {row.get('exit_code')}): {row.get('message', '')}")
     return failures
 
 

@@ -66,6 +66,10 @@ class SweepCase:
     """The swept flags' values of this case, by flag name."""
     flags: list[str]
     """Flags of ``warpsph scenario <scenario>`` (without --out and --quiet)."""
+    scenario: str | None = None
+    """The case's own scenario (None: the sweep's), for a set of cases of several scenarios."""
+    record: dict = field(default_factory=dict)
+    """More for its case.json (a study's labels and arguments)."""
 
 
 @dataclass
@@ -172,6 +176,7 @@ def pinned_device(flags: list[str], gpu: int | None) -> list[str]:
 def run_case(scenario: str, case: SweepCase, directory: str, rerun: bool, gpus: int = 0) -> dict:
     """Run (or reuse, or resume) one case in its own process; its row of sweep.csv. Runs on a
     Dask worker: an exit by a signal or an unknown code raises InfrastructureFailure (retried)."""
+    scenario = case.scenario or scenario
     case_dir = Path(directory) / case.name
     command = [scenario, *case.flags]
     if not rerun and (status := _finished(case_dir, command)):
@@ -188,8 +193,8 @@ def run_case(scenario: str, case: SweepCase, directory: str, rerun: bool, gpus: 
         argv = ["scenario", scenario, *pinned_device(case.flags, gpu), "--out", str(case_dir), "--quiet",
                 "--overwrite"]
         case_dir.mkdir(parents=True, exist_ok=True)
-        (case_dir / "case.json").write_text(json.dumps({"name": case.name, "command": command,
-                                                        "values": case.values}, indent=1) + "\n")
+        (case_dir / "case.json").write_text(json.dumps({"name": case.name, "command": command, "values": case.values,
+                                                        **case.record}, indent=1) + "\n")
     attempts_file = case_dir / ".attempts"  # this sweep's attempts at the case, across retries
     attempts = 1 + (int(attempts_file.read_text()) if attempts_file.exists() else 0)
     attempts_file.write_text(str(attempts))
@@ -299,7 +304,8 @@ def write_table(path: Path, sweep: Sweep, rows: dict) -> None:
 
 
 def run_sweep(sweep: Sweep, directory: Path, scheduler: str | None = None, workers: int | None = None,
-              workers_per_gpu: int = 1, retries: int = 2, rerun: bool = False, log=print) -> dict:
+              workers_per_gpu: int = 1, retries: int = 2, rerun: bool = False, log=print,
+              table: str = "sweep.csv") -> dict:
     """Run every case of a sweep on Dask and write sweep.csv after each; returns the rows by case
     name. On KeyboardInterrupt the cluster is closed, sweep.csv marks the cases that did not
     finish (a case's process, interrupted too, leaves a checkpoint that the rerun resumes), and
@@ -308,7 +314,7 @@ def run_sweep(sweep: Sweep, directory: Path, scheduler: str | None = None, worke
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    table = directory / "sweep.csv"
+    table = directory / table
     rows: dict = {}
     n_workers, gpus = cluster_size(sweep, workers, workers_per_gpu)
     cluster = None if scheduler else LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
