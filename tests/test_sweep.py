@@ -216,3 +216,44 @@ def test_a_case_interrupted_mid_run_resumes_from_its_checkpoint(tmp_path):
     record = json.loads((case_dir / "run.json").read_text())
     assert rows[case.name]["status"] == "completed" and record["status"] == "completed"
     assert record["resumed_from_step"] == stopped_at > 0
+
+
+@pytest.mark.parametrize("study, size", [("mesh", "short"), ("ablation", "short"), ("h", "paper")])
+def test_a_study_written_as_a_sweep_file_runs_the_studys_cases(tmp_path, study, size):
+    """`warpsph study NAME --write-sweep FILE` gives a sweep whose cases parse to the very
+    parameters of the study's cases (same names, same BarParameters)."""
+    from warpsph.cli import main
+    from warpsph.flags import parse
+    from warpsph.scenarios.bar import BarParameters
+    from warpsph.study import study_cases
+
+    path = tmp_path / f"{study}.toml"
+    assert main(["study", study, "--size", size, "--device", "cpu", "--write-sweep", str(path)]) == 0
+    sweep = load_sweep(path)
+    cases = study_cases(study, size)
+    assert [c.name for c in sweep.cases] == [c.name for c in cases]
+    def parameters(flags):  # the bar's parameters, the device (not one of them) left out
+        k = flags.index("--device")
+        return parse(BarParameters, flags[:k] + flags[k + 2:])
+
+    for written, case in zip(sweep.cases, cases):
+        assert written.flags[written.flags.index("--device") + 1] == "cpu"
+        expected = parameters(case.args + ["--device", "cpu", "--frames", str(case.frames)])
+        assert parameters(written.flags) == expected
+
+
+@pytest.mark.parametrize("shipped, args", [("mesh.toml", ["mesh", "--device", "cpu"]),
+                                           ("h_cuda.toml", ["h", "--device", "cuda"])])
+def test_the_shipped_study_sweep_files_are_what_the_studies_write(tmp_path, shipped, args):
+    """docs/examples/sweeps/ holds the paper's mesh study (CPU) and h study (CUDA) as sweep files:
+    they cannot drift from the studies' own cases."""
+    from warpsph.cli import main
+
+    path = tmp_path / shipped
+    assert main(["study", *args, "--write-sweep", str(path)]) == 0
+    assert path.read_text() == (Path(__file__).parents[1] / "docs" / "examples" / "sweeps" / shipped).read_text()
+
+
+def test_the_example_sweep_file_loads(tmp_path):
+    sweep = load_sweep(Path(__file__).parents[1] / "docs" / "examples" / "sweeps" / "bar_velocity.toml")
+    assert len(sweep.cases) == 6 and sweep.swept == ["velocity", "damage-model"]

@@ -111,6 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=fmt)
     study.add_argument("name", choices=list(STUDIES) + ["all"],
                        help="; ".join(f"{k}: {v}" for k, v in STUDIES.items()) + "; all: every study")
+    study.add_argument("--write-sweep", metavar="FILE.toml", type=Path, default=None,
+                       help="write the study's cases as a sweep file (explicit [[case]] tables, for 'warpsph sweep') "
+                       "instead of running them")
     study.add_argument("--out", type=Path, default=Path("out/study"), help="studies' root directory")
     study.add_argument("--device", default=None, help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
     study.add_argument("--jobs", type=number("int", 0, integer=True), default=None,
@@ -469,8 +472,21 @@ def main(argv: list[str] | None = None) -> int:
             from warpsph.study import SPECIMEN_STUDIES, STUDIES, run_study
             from warpsph.study_spheres import run_sphere_study
 
-            device = resolve_device(args.device)
             names = list(STUDIES) if args.name == "all" else [args.name]
+            if args.write_sweep is not None:
+                # the device is written into the file as given: its cases resolve it where they run
+                device = args.device or "cpu"
+                from warpsph.study_sweep import study_sweep_file
+
+                if len(names) != 1:
+                    raise UsageError("--write-sweep writes one study's cases: name one study, not 'all'")
+                try:
+                    args.write_sweep.write_text(study_sweep_file(names[0], args.size, args.formulation, device))
+                except OSError as error:
+                    raise UsageError(f"--write-sweep cannot be written ({error.strerror or error})")
+                print(args.write_sweep)
+                return EXIT_OK
+            device = resolve_device(args.device)
             try:
                 for name in names:
                     runner = run_sphere_study if name in SPECIMEN_STUDIES else run_study
