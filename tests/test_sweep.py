@@ -257,3 +257,13 @@ def test_the_shipped_study_sweep_files_are_what_the_studies_write(tmp_path, ship
 def test_the_example_sweep_file_loads(tmp_path):
     sweep = load_sweep(Path(__file__).parents[1] / "docs" / "examples" / "sweeps" / "bar_velocity.toml")
     assert len(sweep.cases) == 6 and sweep.swept == ["velocity", "damage-model"]
+
+
+def test_a_bad_sweep_file_exits_2_with_one_line_and_writes_nothing(tmp_path):
+    path = sweep_file(tmp_path, 'scenario = "bar"\n[sweep]\nvelocity = 90.0\n', name="bad.toml")
+    out = tmp_path / "never"
+    done = subprocess.run([sys.executable, "-m", "warpsph", "sweep", str(path), "--out", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().count("\n") == 0 and "sweep.velocity" in done.stderr and "Traceback" not in done.stderr
+    assert not out.exists()
