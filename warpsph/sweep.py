@@ -384,3 +384,37 @@ def plot_sweep(directory: Path, x: str, y: str, output: Path | None = None) -> P
     fig.savefig(output, dpi=120)
     plt.close(fig)
     return output
+
+
+def _toml_value(tokens: list[str]) -> str:
+    """A flag's value tokens as TOML: true for none, a number or string for one, a list for more."""
+    def one(token: str) -> str:
+        try:
+            float(token)
+        except ValueError:
+            return json.dumps(token)
+        return token if token.lower() not in ("nan", "inf", "-inf", "infinity") else json.dumps(token)
+
+    if not tokens:
+        return "true"
+    return one(tokens[0]) if len(tokens) == 1 else "[" + ", ".join(one(t) for t in tokens) + "]"
+
+
+def sweep_toml(scenario: str, cases: list[tuple[str, list[str]]], collect: list[str] = ()) -> str:
+    """A sweep file of explicit ``[[case]]`` tables, one per (name, flags) case: what `warpsph
+    study NAME --write-sweep FILE` writes, to edit and run with `warpsph sweep`."""
+    lines = [f"scenario = {json.dumps(scenario)}", ""]
+    for name, flags in cases:
+        lines += ["[[case]]", f"name = {json.dumps(name)}"]
+        key, values = None, []
+        for token in [*flags, "--"]:
+            if token.startswith("--"):
+                if key is not None:
+                    lines.append(f"{json.dumps(key)} = {_toml_value(values)}")
+                key, values = token[2:], []
+            else:
+                values.append(token)
+        lines.append("")
+    if collect:
+        lines += ["[collect]", "run = [" + ", ".join(json.dumps(k) for k in collect) + "]", ""]
+    return "\n".join(lines)
