@@ -16,12 +16,6 @@ import warpsph.kernels.kinematics as kinematics
 import warpsph.kernels.momentum as momentum
 import warpsph.kernels.neighbours as neighbours
 
-wp.config.quiet = True
-out = tempfile.mkdtemp(prefix="warpsph-aot-")
-for module in (neighbours, kinematics, damage, momentum):
-    wp.compile_aot_module(module, arch=90, module_dir=out, use_ptx=False)
-
-
 ELF_SECTION = "<IIQQQQIIQQ"  # Elf64_Shdr: name, type, flags, addr, offset, size, link, info, addralign, entsize
 EIATTR_REGCOUNT = 0x2F
 EIFMT_SVAL = 0x04  # a record with a 2-byte size and that many bytes of value
@@ -52,6 +46,15 @@ def register_counts(path: str) -> dict[str, int]:
     return counts
 
 
-for cubin in sorted(glob.glob(os.path.join(out, "**", "*.cubin"), recursive=True)):
-    for kernel, registers in register_counts(cubin).items():
-        print(f"{kernel.split('_cuda_kernel_forward')[0].rsplit('_', 1)[0]:32s} {registers:4d} registers")
+def main() -> None:
+    wp.config.quiet = True
+    out = tempfile.mkdtemp(prefix="warpsph-aot-")
+    for module in (neighbours, kinematics, damage, momentum):
+        wp.compile_aot_module(module, arch=90, module_dir=out, use_ptx=False)
+    for cubin in sorted(glob.glob(os.path.join(out, "**", "*.cubin"), recursive=True)):
+        for kernel, registers in register_counts(cubin).items():
+            print(f"{kernel.split('_cuda_kernel_forward')[0].rsplit('_', 1)[0]:32s} {registers:4d} registers")
+
+
+if __name__ == "__main__":
+    main()

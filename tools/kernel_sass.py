@@ -42,7 +42,6 @@ import json
 import os
 import re
 import shutil
-import struct
 import subprocess
 import sys
 import tempfile
@@ -59,32 +58,7 @@ KERNELS = [(momentum, "compute_acceleration"), (momentum, "compute_acceleration_
            (kinematics, "compute_deformation"), (damage, "update_damage_and_stress")]
 TABLE_READ = re.compile(r"neighbours\.table\[k, i\]")
 
-ELF_SECTION = "<IIQQQQIIQQ"  # Elf64_Shdr: name, type, flags, addr, offset, size, link, info, addralign, entsize
-EIATTR_REGCOUNT, EIFMT_SVAL = 0x2F, 0x04  # EIFMT_SVAL: a record with a 2-byte size and that many bytes
-
-
-def register_counts(path: str) -> dict[str, int]:
-    """{kernel symbol: registers per thread} of one cubin (the parser of tools/kernel_registers.py)."""
-    data = open(path, "rb").read()
-    (section_table,) = struct.unpack_from("<Q", data, 0x28)
-    entry_size, count, names_index = struct.unpack_from("<HHH", data, 0x3A)
-    sections = [struct.unpack_from(ELF_SECTION, data, section_table + k * entry_size) for k in range(count)]
-
-    def string(table, offset):
-        start = table[4] + offset
-        return data[start: data.index(b"\0", start)].decode()
-
-    by_name = {string(sections[names_index], s[0]): s for s in sections}
-    symbols, symbol_names, info = by_name[".symtab"], by_name[".strtab"], by_name[".nv.info"]
-    counts, offset, end = {}, info[4], info[4] + info[5]
-    while offset < end:
-        form, attribute, size = data[offset], data[offset + 1], struct.unpack_from("<H", data, offset + 2)[0]
-        if attribute == EIATTR_REGCOUNT:
-            symbol, registers = struct.unpack_from("<II", data, offset + 4)
-            (name,) = struct.unpack_from("<I", data, symbols[4] + 24 * symbol)  # Elf64_Sym: 24 bytes, name first
-            counts[string(symbol_names, name)] = registers
-        offset += 4 + (size if form == EIFMT_SVAL else 0)
-    return counts
+from kernel_registers import register_counts  # noqa: E402  (tools/ is the script's directory)
 
 
 def nvdisasm() -> str:
