@@ -267,3 +267,13 @@ def test_a_bad_sweep_file_exits_2_with_one_line_and_writes_nothing(tmp_path):
     assert done.returncode == 2
     assert done.stderr.strip().count("\n") == 0 and "sweep.velocity" in done.stderr and "Traceback" not in done.stderr
     assert not out.exists()
+
+
+def test_a_worker_pins_cuda_cases_to_its_card_and_leaves_the_rest():
+    from warpsph.sweep import pinned_device
+
+    flags = ["--particles", "41", "--device", "cuda", "--layers", "3"]
+    assert pinned_device(flags, 1) == ["--particles", "41", "--device", "cuda:1", "--layers", "3"]
+    assert pinned_device(["--device", "cuda:0"], 1) == ["--device", "cuda:0"]  # a card the file names
+    assert pinned_device(["--device", "cpu"], 1) == ["--device", "cpu"]
+    assert pinned_device(flags, None) == flags  # no GPUs to pin to
