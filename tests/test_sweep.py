@@ -55,8 +55,9 @@ def test_a_grid_crosses_the_swept_lists_in_the_files_order(tmp_path):
     assert [c.values for c in sweep.cases] == [
         {"velocity": 90.0, "damage-model": "1"}, {"velocity": 90.0, "damage-model": "2"},
         {"velocity": 140.0, "damage-model": "1"}, {"velocity": 140.0, "damage-model": "2"}]
-    assert sweep.cases[0].flags == ["--particles", "41", "--layers", "3", "--h", "0.01", "--frames", "1", "--device", "cpu",
-                                    "--end-time", "2e-05", "--velocity", "90.0", "--damage-model", "1"]
+    assert sweep.cases[0].flags == ["--particles", "41", "--layers", "3", "--h", "0.01", "--frames", "1",
+                                    "--device", "cpu", "--end-time", "2e-05", "--velocity", "90.0",
+                                    "--damage-model", "1"]
     assert len({c.name for c in sweep.cases}) == 4
 
 
@@ -277,3 +278,13 @@ def test_a_worker_pins_cuda_cases_to_its_card_and_leaves_the_rest():
     assert pinned_device(["--device", "cuda:0"], 1) == ["--device", "cuda:0"]  # a card the file names
     assert pinned_device(["--device", "cpu"], 1) == ["--device", "cpu"]
     assert pinned_device(flags, None) == flags  # no GPUs to pin to
+
+
+def test_a_scheduler_that_does_not_answer_exits_2_with_one_line_and_writes_nothing(tmp_path):
+    out = tmp_path / "never"
+    nobody = f"tcp://127.0.0.1:{free_port()}"
+    done = subprocess.run([sys.executable, "-m", "warpsph", "sweep", str(sweep_file(tmp_path)), "--out", str(out),
+                           "--scheduler", nobody], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip().count("\n") == 0 and "--scheduler" in done.stderr and "Traceback" not in done.stderr
+    assert not out.exists()

@@ -503,9 +503,12 @@ def main(argv: list[str] | None = None) -> int:
                 plan = load_sweep(args.file)
             except ParameterError as error:
                 raise UsageError(str(error))
-            rows = run_sweep(plan, args.out or Path("out/sweep") / args.file.stem, args.scheduler, args.workers,
-                             args.workers_per_gpu, args.retries, args.rerun,
-                             log=lambda msg: print(msg, file=sys.stderr, flush=True))
+            try:
+                rows = run_sweep(plan, args.out or Path("out/sweep") / args.file.stem, args.scheduler, args.workers,
+                                 args.workers_per_gpu, args.retries, args.rerun,
+                                 log=lambda msg: print(msg, file=sys.stderr, flush=True))
+            except ParameterError as error:
+                raise UsageError(str(error))
             return EXIT_OK if all(row["status"] != "failed" for row in rows.values()) else EXIT_UNSTABLE
         if args.command == "bench":
             import warp as wp

@@ -51,6 +51,8 @@ RESULT_CODES = {EXIT_OK: "completed", EXIT_USAGE: "bad input", EXIT_UNSTABLE: "u
 """Exit codes that are a case's result, never retried."""
 SECTIONS = {"scenario", "fixed", "sweep", "case", "collect"}
 KILL_ONCE = "WARPSPH_SWEEP_KILL_ONCE"
+SCHEDULER_TIMEOUT = 15
+"""Seconds to wait for a scheduler to answer [s] before the sweep gives up on it."""
 
 
 class InfrastructureFailure(RuntimeError):
@@ -313,13 +315,19 @@ def run_sweep(sweep: Sweep, directory: Path, scheduler: str | None = None, worke
     from distributed import Client, LocalCluster, as_completed
 
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
     table = directory / table
     rows: dict = {}
     n_workers, gpus = cluster_size(sweep, workers, workers_per_gpu)
     cluster = None if scheduler else LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                                   host="127.0.0.1", dashboard_address=None)
-    client = Client(scheduler or cluster)
+    try:
+        client = Client(scheduler or cluster, timeout=SCHEDULER_TIMEOUT)
+    except (OSError, TimeoutError) as error:
+        if cluster is not None:
+            cluster.close()
+        raise ParameterError("--scheduler", scheduler, f"the address of a running Dask scheduler, as tcp://host:port "
+                             f"(none answered within {SCHEDULER_TIMEOUT} s: {error})")
+    directory.mkdir(parents=True, exist_ok=True)  # once there is a cluster to run the cases
     try:
         where = scheduler or f"a local cluster of {n_workers} worker(s)"
         log(f"sweep: {len(sweep.cases)} {sweep.scenario} cases on {where} -> {directory}")
