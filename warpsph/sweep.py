@@ -344,8 +344,11 @@ def run_sweep(sweep: Sweep, directory: Path, scheduler: str | None = None, worke
             rows[case.name] = row
             done += 1
             write_table(table, sweep, rows)
-            log(f"  [{done}/{len(sweep.cases)}] {case.name}: {row['status']}"
-                f"{' (reused)' if row.get('reused') else ''}; {len(sweep.cases) - done} to finish, {failed} failed")
+            # running or queued on a worker; the rest wait at the scheduler
+            assigned = sum(len(tasks) for tasks in client.processing().values())
+            reused = " (reused)" if row.get("reused") else ""
+            log(f"  [{done}/{len(sweep.cases)}] {case.name}: {row['status']}{reused}; {assigned} on workers, "
+                f"{len(sweep.cases) - done - assigned} waiting, {failed} failed")
     finally:
         write_table(table, sweep, rows)
         client.close()
