@@ -2,7 +2,7 @@
 # Device calls for the throughput work of issue 15, each on one warm machine so that every
 # before/after pair shares a card. Earlier commits are laid out under bench_trees/NAME by
 # tools/baseline_tree.sh (NAME: base, precompute, grid, fastmath, split), and each runs from its own
-# tree.
+# tree (bench_trees/ is ignored by git: name it in the device call's carry list).
 #   PART=bench     the kernel tests on cuda:0, then warpsph bench at 24k and 8.34M particles for the
 #                  working tree, the baseline, the tree with IEEE maths everywhere, the
 #                  intermediate commits, the tree with fast kinematics too and at 128 threads a block
