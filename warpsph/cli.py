@@ -14,10 +14,10 @@ import sys
 from pathlib import Path
 
 from warpsph import __version__
-from warpsph.flags import UsageError, add_arguments, build, config_defaults, number, options
+from warpsph.flags import (EXIT_INTERRUPTED, EXIT_OK, EXIT_UNSTABLE, EXIT_USAGE, UsageError, add_arguments, build,
+                           config_defaults, number, options)
 from warpsph.params import FORMULATIONS, ParameterError
 
-EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 2, 3, 130
 RUN_OUTPUTS = ("run.json", "energy.csv", "checkpoint.npz")
 """What every run directory holds, besides the series and the scenario's own outputs."""
 

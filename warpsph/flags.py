@@ -17,6 +17,10 @@ from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 
 
+EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 2, 3, 130
+"""warpsph's exit codes: finished, bad input, the run went unstable, interrupted (a checkpoint written)."""
+
+
 class UsageError(Exception):
     """Bad input: the message is printed as one line, the exit code is 2."""
 

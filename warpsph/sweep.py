@@ -44,9 +44,9 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from warpsph.flags import EXIT_OK, EXIT_UNSTABLE, EXIT_USAGE
 from warpsph.params import ParameterError
 
-EXIT_OK, EXIT_USAGE, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 2, 3, 130
 RESULT_CODES = {EXIT_OK: "completed", EXIT_USAGE: "bad input", EXIT_UNSTABLE: "unstable"}
 """Exit codes that are a case's result, never retried."""
 SECTIONS = {"scenario", "fixed", "sweep", "case", "collect"}
@@ -145,26 +145,14 @@ def load_sweep(path: Path) -> Sweep:
     return Sweep(scenario, fixed, cases, list(collect.get("run", [])), swept)
 
 
-def _finished(case_dir: Path, command: list[str]) -> str | None:
-    """'completed' or 'unstable' if case_dir holds that result of this command, else None."""
+def _status(case_dir: Path, command: list[str]) -> str | None:
+    """The status in case_dir's run.json if that folder ran this command (its case.json), else None."""
     try:
         record = json.loads((case_dir / "run.json").read_text())
         stored = json.loads((case_dir / "case.json").read_text())
     except (OSError, ValueError):
         return None
-    if stored.get("command") == command and record.get("status") in ("completed", "unstable"):
-        return record["status"]
-    return None
-
-
-def _resumable(case_dir: Path, command: list[str]) -> bool:
-    try:
-        record = json.loads((case_dir / "run.json").read_text())
-        stored = json.loads((case_dir / "case.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return (stored.get("command") == command and record.get("status") == "interrupted"
-            and (case_dir / "checkpoint.npz").exists())
+    return record.get("status") if stored.get("command") == command else None
 
 
 def pinned_device(flags: list[str], gpu: int | None) -> list[str]:
@@ -181,7 +169,8 @@ def run_case(scenario: str, case: SweepCase, directory: str, rerun: bool, gpus: 
     scenario = case.scenario or scenario
     case_dir = Path(directory) / case.name
     command = [scenario, *case.flags]
-    if not rerun and (status := _finished(case_dir, command)):
+    status = None if rerun else _status(case_dir, command)
+    if status in ("completed", "unstable"):
         return {"status": status, "exit_code": None, "reused": True, "attempts": 0, "wall_time_s": 0.0}
     gpu = None
     if gpus:
@@ -189,7 +178,7 @@ def run_case(scenario: str, case: SweepCase, directory: str, rerun: bool, gpus: 
 
         name = get_worker().name
         gpu = int(name) % gpus if isinstance(name, int) or str(name).isdigit() else None
-    if not rerun and _resumable(case_dir, command):
+    if status == "interrupted" and (case_dir / "checkpoint.npz").exists():
         argv = ["resume", str(case_dir), "--quiet"]
     else:
         argv = ["scenario", scenario, *pinned_device(case.flags, gpu), "--out", str(case_dir), "--quiet",
