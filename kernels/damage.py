@@ -30,7 +30,7 @@ kernel average, is :func:`smooth_stress` (off by default).
 import warp as wp
 
 from warpsph.kernels.neighbours import GRID_WALK, TABLE_WALK, Neighbours, listed_in_table
-from warpsph.kernels.spline import KernelParams, cubic_spline
+from warpsph.kernels.spline import KernelParams, cubic_spline, pair_distance
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
@@ -160,7 +160,7 @@ def add_nonlocal_pair(
     materials: wp.array(dtype=MaterialParams),
 ):
     """``sums`` with neighbour j's terms added if j lies inside the support."""
-    r = wp.length(x_i - positions[j])
+    r = pair_distance(x_i - positions[j])
     if r < kernel.support_radius:
         damageable = True
         beta_j = beta_i

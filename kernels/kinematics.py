@@ -11,7 +11,7 @@ import warp as wp
 
 from warpsph.kernels.correction import invert_moment
 from warpsph.kernels.neighbours import GRID_WALK, TABLE_WALK, Neighbours, listed_in_table
-from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_pair
+from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_pair, inverse_distance, pair_distance
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
@@ -63,6 +63,61 @@ def tensile_equivalent_strain(strain: wp.mat33):
         e = wp.max(principal[k], 0.0)
         total += e * e
     return wp.sqrt(total)
+
+
+@wp.func
+def jacobi_rotation(a: wp.mat33, v: wp.mat33, p: wp.int32, q: wp.int32):
+    """One Jacobi rotation that zeroes a[p, q] of a symmetric a, with v's columns rotated alike:
+    (a', v') = (J^T a J, v J) (Golub & Van Loan, algorithm 8.4.1)."""
+    apq = a[p, q]
+    result_a = a
+    result_v = v
+    if wp.abs(apq) > 1.0e-12 * (wp.abs(a[p, p]) + wp.abs(a[q, q])) + 1.0e-30:
+        theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+        t = wp.sign(theta) / (wp.abs(theta) + wp.sqrt(theta * theta + 1.0))
+        if theta == 0.0:
+            t = 1.0
+        c = 1.0 / wp.sqrt(t * t + 1.0)
+        s = t * c
+        rotation = wp.identity(n=3, dtype=wp.float32)
+        rotation[p, p] = c
+        rotation[q, q] = c
+        rotation[p, q] = s
+        rotation[q, p] = -s
+        result_a = wp.transpose(rotation) * a * rotation
+        result_v = v * rotation
+    return result_a, result_v
+
+
+@wp.func
+def tensile_part(strain: wp.mat33):
+    """The tensile part eps_+ = sum_k <e_k>+ n_k (x) n_k of a symmetric strain [-], with the
+    principal directions n_k of cyclic Jacobi sweeps: unlike the closed-form eigenvalues'
+    derivatives it is defined where principal strains coincide, as e_yy = e_zz everywhere in
+    the nu = 0 bar."""
+    a = strain
+    v = wp.identity(n=3, dtype=wp.float32)
+    for sweep in range(6):  # quadratic convergence: float32 is exhausted after three or four
+        a, v = jacobi_rotation(a, v, 0, 1)
+        a, v = jacobi_rotation(a, v, 0, 2)
+        a, v = jacobi_rotation(a, v, 1, 2)
+    positive = wp.mat33(0.0)
+    for k in range(3):
+        n_k = wp.vec3(v[0, k], v[1, k], v[2, k])
+        positive += wp.max(a[k, k], 0.0) * wp.outer(n_k, n_k)
+    return positive
+
+
+@wp.func_grad(tensile_equivalent_strain)
+def adjoint_tensile_equivalent_strain(strain: wp.mat33, adj_equivalent: wp.float32):
+    """d eps_eq / d eps = eps_+ / eps_eq (the gradient of a spectral function: each principal
+    strain's derivative is its direction's projector), 0 where no principal strain is tensile.
+    Replaces the adjoint of the closed-form eigenvalues, whose acos is singular at coinciding
+    principal strains (only differentiable builds compile it, warpsph.adjoint)."""
+    positive = tensile_part(strain)
+    norm = wp.sqrt(wp.ddot(positive, positive))
+    if norm > 0.0:
+        wp.adjoint[strain] += positive * (adj_equivalent / norm)
 
 
 @wp.kernel
@@ -122,12 +177,12 @@ def add_deformation_pair(
     """``sums`` with neighbour j's terms added if j lies inside the support (with ``reuse``, the
     normalisation's are left out: they are read back)."""
     x_ij = x_i - positions[j]
-    r = wp.sqrt(wp.dot(x_ij, x_ij))
+    r = pair_distance(x_ij)
     if r < kernel.support_radius:
         rho_j = densities[j]
         volume_j = volumes[j]
         # the self pair (r = 0) has a zero gradient: the spline is flat there
-        spline = cubic_spline_pair(r, wp.where(r > 0.0, 1.0 / r, 0.0), kernel)
+        spline = cubic_spline_pair(r, inverse_distance(r), kernel)
         w = spline[0]
         grad_w = x_ij * spline[1]
         if not reuse:

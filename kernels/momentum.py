@@ -62,7 +62,7 @@ import warp as wp
 
 from warpsph.kernels.damage import MaterialParams
 from warpsph.kernels.neighbours import GRID_WALK, TABLE_WALK, Neighbours, listed_in_table
-from warpsph.kernels.spline import KernelParams, cubic_spline_pair
+from warpsph.kernels.spline import KernelParams, cubic_spline_pair, pair_distance
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster).
 # fast_math: the CUDA build's divisions and square roots approximate (2 ulp, flushed subnormals),
@@ -96,6 +96,29 @@ class MomentumParams:
 
 
 @wp.func
+def row_pair_constants(
+    material_id_i: wp.int32,
+    j: wp.int32,
+    material_id: wp.array(dtype=wp.int32),
+    materials: wp.array(dtype=MaterialParams),
+):
+    """(c_ij [m/s], E_ij [Pa]) of particle i and neighbour j from the rows of the material
+    table (module docstring); i's own values where j is of i's material."""
+    material_id_j = material_id[j]
+    c_i = materials[material_id_i].wave_speed
+    e_i = materials[material_id_i].youngs_modulus
+    constants = wp.vec2(c_i, e_i)
+    if material_id_j != material_id_i:
+        e_j = materials[material_id_j].youngs_modulus
+        c_j = materials[material_id_j].wave_speed
+        if e_i == 0.0:  # i rigid (a rigid row has E = c = 0): the deformable side's values
+            constants = wp.vec2(c_j, e_j)
+        elif e_j != 0.0:
+            constants = wp.vec2(0.5 * (c_i + c_j), 2.0 * e_i * e_j / (e_i + e_j))
+    return constants
+
+
+@wp.func
 def pair_constants(
     material_id_i: wp.int32,
     j: wp.int32,
@@ -104,22 +127,12 @@ def pair_constants(
     momentum: MomentumParams,
 ):
     """(c_ij [m/s], E_ij [Pa]) of particle i and neighbour j: the viscosity's wave speed and the
-    hourglass modulus (module docstring); i's own values where j is of i's material. A
-    one-material table's values are the uniform ones of ``momentum``: no row is loaded, and no
-    per-particle value lives in a register through the loop."""
+    hourglass modulus (module docstring). A one-material table's values are the uniform ones of
+    ``momentum``: no row is loaded, and no per-particle value lives in a register through the
+    loop."""
     constants = wp.vec2(momentum.wave_speed, momentum.youngs_modulus)
     if materials.shape[0] > 1:
-        material_id_j = material_id[j]
-        c_i = materials[material_id_i].wave_speed
-        e_i = materials[material_id_i].youngs_modulus
-        constants = wp.vec2(c_i, e_i)
-        if material_id_j != material_id_i:
-            e_j = materials[material_id_j].youngs_modulus
-            c_j = materials[material_id_j].wave_speed
-            if e_i == 0.0:  # i rigid (a rigid row has E = c = 0): the deformable side's values
-                constants = wp.vec2(c_j, e_j)
-            elif e_j != 0.0:
-                constants = wp.vec2(0.5 * (c_i + c_j), 2.0 * e_i * e_j / (e_i + e_j))
+        constants = row_pair_constants(material_id_i, j, material_id, materials)
     return constants
 
 
@@ -243,19 +256,11 @@ def load_momentum_particle(
     return p
 
 
-def variational_kernel(bond_from_pair: bool, walk: str):
-    """A kernel of the variational momentum form, built for one hourglass separation and one
-    neighbour walk (both compile-time choices, not branches: a GPU thread holds the registers of
-    every branch, and registers are what limits the threads an SM holds).
-
-    ``bond_from_pair``: the separation is the pairs' own (updated-Lagrangian, mismatch from
-    positions: x_ji = -x_ij), else ``current_positions``' (total-Lagrangian, or the mismatch from
-    displacements); the other separations' code cost the loop 18 registers for sm_90 (114
-    against 96, ``tools/kernel_sass.py``). ``walk``: TABLE_WALK serves the particles the
-    neighbour table lists, GRID_WALK the others (a row that overflows the table, or every
-    particle where there is none) through the hash grid, whose query state would cost the table
-    loop registers for a rare case. The solver launches the table kernel and, where a row may
-    overflow, the grid kernel (:func:`acceleration_kernels`)."""
+def variational_pair_function(bond_from_pair: bool, constants_from_rows: bool = False):
+    """The variational form's pair function for one hourglass separation (see
+    :func:`variational_kernel`). ``constants_from_rows``: the pair's c and E always from the
+    material table's rows, never from the uniforms of MomentumParams, whose by-value fields a
+    differentiable build cannot carry a gradient back to (kernels.differentiable)."""
 
     @wp.func
     def variational_pair(
@@ -289,7 +294,7 @@ def variational_kernel(bond_from_pair: bool, walk: str):
         stress_term = wp.vec3(0.0)
         stabilisation = wp.vec3(0.0)
         x_ij = p.position - positions[j]
-        r = wp.sqrt(wp.dot(x_ij, x_ij))
+        r = pair_distance(x_ij)
         # a pair inside one rigid body moves nothing: its stress terms would torque the body
         if r < kernel.support_radius and j != i and (p.body_id < 0 or body_id[j] != p.body_id):
             inverse_r = 1.0 / r
@@ -297,7 +302,11 @@ def variational_kernel(bond_from_pair: bool, walk: str):
             grad_w = x_ij * spline[1]
             volume_j = volumes[j]
             intact = wp.min(p.remaining_stiffness, remaining_stiffness[j])
-            constants = pair_constants(p.material_id, j, material_id, materials, momentum)
+            constants = wp.vec2(0.0)
+            if wp.static(constants_from_rows):
+                constants = row_pair_constants(p.material_id, j, material_id, materials)
+            else:
+                constants = pair_constants(p.material_id, j, material_id, materials, momentum)
             # sigma L stored once per particle
             stress_term = volume_j * ((p.stress_correction + stress_correction[j]) * grad_w)
             ref_ji = reference_positions[j] - p.reference_position
@@ -311,6 +320,25 @@ def variational_kernel(bond_from_pair: bool, walk: str):
                                                p.neighbour_share + neighbour_share[j], wp.static(int(bond_from_pair)),
                                                kernel, momentum)
         return stress_term, stabilisation
+
+    return variational_pair
+
+
+def variational_kernel(bond_from_pair: bool, walk: str):
+    """A kernel of the variational momentum form, built for one hourglass separation and one
+    neighbour walk (both compile-time choices, not branches: a GPU thread holds the registers of
+    every branch, and registers are what limits the threads an SM holds).
+
+    ``bond_from_pair``: the separation is the pairs' own (updated-Lagrangian, mismatch from
+    positions: x_ji = -x_ij), else ``current_positions``' (total-Lagrangian, or the mismatch from
+    displacements); the other separations' code cost the loop 18 registers for sm_90 (114
+    against 96, ``tools/kernel_sass.py``). ``walk``: TABLE_WALK serves the particles the
+    neighbour table lists, GRID_WALK the others (a row that overflows the table, or every
+    particle where there is none) through the hash grid, whose query state would cost the table
+    loop registers for a rare case. The solver launches the table kernel and, where a row may
+    overflow, the grid kernel (:func:`acceleration_kernels`)."""
+
+    variational_pair = variational_pair_function(bond_from_pair)
 
     @wp.kernel
     def compute(

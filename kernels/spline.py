@@ -61,6 +61,35 @@ def cubic_spline_grad(x_ij: wp.vec3, kernel: KernelParams):
 
 
 @wp.func
+def pair_distance(x_ij: wp.vec3):
+    """r = |x_ij| [m] of a pair's separation x_ij [m]."""
+    return wp.sqrt(wp.dot(x_ij, x_ij))
+
+
+@wp.func_grad(pair_distance)
+def adjoint_pair_distance(x_ij: wp.vec3, adj_r: wp.float32):
+    """dr/dx_ij = x_ij / r, and 0 at r = 0: the self pair's separation is identically zero, and
+    the square root's own adjoint there (0 times infinity) would make every gradient NaN
+    (only differentiable builds compile it, warpsph.adjoint)."""
+    r = wp.sqrt(wp.dot(x_ij, x_ij))
+    if r > 0.0:
+        wp.adjoint[x_ij] += x_ij * (adj_r / r)
+
+
+@wp.func
+def inverse_distance(r: wp.float32):
+    """1 / r [1/m], or 0 at r = 0 (the self pair, where the spline is flat)."""
+    return wp.where(r > 0.0, 1.0 / r, 0.0)
+
+
+@wp.func_grad(inverse_distance)
+def adjoint_inverse_distance(r: wp.float32, adj_inverse: wp.float32):
+    """-1 / r^2, and 0 at r = 0 (see :func:`adjoint_pair_distance`)."""
+    if r > 0.0:
+        wp.adjoint[r] -= adj_inverse / (r * r)
+
+
+@wp.func
 def cubic_spline_pair(r: wp.float32, inverse_r: wp.float32, kernel: KernelParams):
     """(W(r) [1/m^3], dW/dr / r [1/m^5]) of eq. (4) for a distance r [m] and its reciprocal
     [1/m], from one q and no division: what a pair loop needs for the value and the gradient
