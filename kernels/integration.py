@@ -41,6 +41,32 @@ def ramp(time: wp.float32, ramp_time: wp.float32):
     return scale
 
 
+@wp.func
+def axis_motion(code: wp.int32, a: wp.int32, v_a: wp.float32, motion_a: wp.float32, target: wp.float32,
+                u_a: wp.float32, dt: wp.float32):
+    """(velocity [m/s], motion [m/s]) of axis a under constraint ``code``: the free ones, the
+    prescribed velocity ``target``, or the rate that reaches the prescribed displacement
+    ``target`` [m] from u_a [m] in dt [s]. A new value per axis, not an assignment into the
+    vector, whose adjoint Warp would let through the overwritten component (warpsph.adjoint)."""
+    result = wp.vec2(v_a, motion_a)
+    if (code & (VELOCITY_X << a)) != 0:
+        result = wp.vec2(target, target)
+    elif (code & (DISPLACEMENT_X << a)) != 0:
+        rate = (target - u_a) / dt
+        result = wp.vec2(rate, rate)
+    return result
+
+
+@wp.func
+def placed_axis(code: wp.int32, a: wp.int32, u_a: wp.float32, x_a: wp.float32, target: wp.float32,
+                reference_a: wp.float32):
+    """(u [m], x [m]) of axis a: a prescribed displacement ``target`` placed exactly, else as integrated."""
+    result = wp.vec2(u_a, x_a)
+    if (code & (DISPLACEMENT_X << a)) != 0:
+        result = wp.vec2(target, reference_a + target)
+    return result
+
+
 @wp.kernel
 def integrate_particles(
     positions: wp.array(dtype=wp.vec3),
@@ -80,25 +106,24 @@ def integrate_particles(
         amplitude = prescribed[i]
         ramps = ramp_time[i]
         u = displacements[i]
-        for a in range(3):
-            target = ramp(time, ramps[a]) * amplitude[a]
-            if (code & (VELOCITY_X << a)) != 0:
-                v[a] = target
-                motion[a] = target
-            elif (code & (DISPLACEMENT_X << a)) != 0:
-                v[a] = (target - u[a]) / dt
-                motion[a] = v[a]
+        m0 = axis_motion(code, 0, v[0], motion[0], ramp(time, ramps[0]) * amplitude[0], u[0], dt)
+        m1 = axis_motion(code, 1, v[1], motion[1], ramp(time, ramps[1]) * amplitude[1], u[1], dt)
+        m2 = axis_motion(code, 2, v[2], motion[2], ramp(time, ramps[2]) * amplitude[2], u[2], dt)
+        v = wp.vec3(m0[0], m1[0], m2[0])
+        motion = wp.vec3(m0[1], m1[1], m2[1])
     x_new = positions[i] + motion * dt
     u_new = displacements[i] + motion * dt
     if code != 0:
+        # a prescribed displacement exactly where the condition puts it, not where the rate's
+        # round-off would
         amplitude = prescribed[i]
         ramps = ramp_time[i]
         reference = reference_positions[i]
-        for a in range(3):
-            if (code & (DISPLACEMENT_X << a)) != 0:
-                # exactly where the condition puts it, not where the rate's round-off would
-                u_new[a] = ramp(time, ramps[a]) * amplitude[a]
-                x_new[a] = reference[a] + u_new[a]
+        p0 = placed_axis(code, 0, u_new[0], x_new[0], ramp(time, ramps[0]) * amplitude[0], reference[0])
+        p1 = placed_axis(code, 1, u_new[1], x_new[1], ramp(time, ramps[1]) * amplitude[1], reference[1])
+        p2 = placed_axis(code, 2, u_new[2], x_new[2], ramp(time, ramps[2]) * amplitude[2], reference[2])
+        u_new = wp.vec3(p0[0], p1[0], p2[0])
+        x_new = wp.vec3(p0[1], p1[1], p2[1])
     b = body_id[i]
     if b >= 0:
         offset = reference_positions[i] - body_reference_centre[b]
