@@ -360,7 +360,6 @@ class AdjointRun:
 def column_weights(values: np.ndarray, weights: np.ndarray, rows: int) -> np.ndarray:
     """Target.weights from the columns' own weights: each over its scale squared and the rows."""
     scale = np.abs(values).max(axis=0)
-    with np.errstate(divide="ignore"):
-        result = np.where((weights > 0) & (scale > 0), weights / (scale**2 * max(rows, 1)), 0.0)
-    return result
+    fitted = (weights > 0) & (scale > 0)
+    return np.divide(weights, scale**2 * max(rows, 1), out=np.zeros(3), where=fitted)
 

@@ -142,6 +142,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help="retries of a case the infrastructure failed (a signal, a lost worker); exit codes 2 "
                        "(bad input) and 3 (unstable) are results, never retried")
     sweep.add_argument("--rerun", action="store_true", help="run every case again instead of reusing finished ones")
+    calibrate = commands.add_parser("calibrate", help="fit eps_t0, eps_tu or E0 to a measured response with the "
+                                    "solver's gradients (warpsph.calibrate)", formatter_class=fmt)
+    calibrate.add_argument("file", metavar="FILE.toml", type=Path, help="the calibration file: scenario, [fixed], "
+                           "[fit.NAME], [target], [optimiser], [adjoint]")
+    calibrate.add_argument("--out", metavar="DIR", type=Path, default=None,
+                           help="the calibration's directory (default: out/calibrate/<file's stem>)")
+    calibrate.add_argument("--overwrite", action="store_true", help="replace an earlier calibration in --out")
     bench = commands.add_parser("bench", help="time the full step of bars or grain specimens, per phase",
                                 formatter_class=fmt)
     bench.add_argument("--device", metavar="DEVICE", default=None,
@@ -410,6 +417,36 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
     return _execute(parser.scenario, params, args.out, device, args.quiet, args.checkpoint_every, problem=problem)
 
 
+def _calibrate(args) -> int:
+    """warpsph calibrate: everything checked before the directory is made (exit 2 with one line)."""
+    from warpsph.calibrate import calibrate, load_calibration, prepare
+    from warpsph.solver import InstabilityError
+
+    try:
+        prepared = prepare(load_calibration(args.file))
+    except ParameterError as error:
+        raise UsageError(str(error))
+    except ModuleNotFoundError as error:
+        raise UsageError(f"warpsph calibrate needs {error.name}: pip install 'warpsph[calibrate]'")
+    out = args.out or Path("out/calibrate") / args.file.stem
+    if (out / "calibration.json").exists() and not args.overwrite:
+        raise UsageError(f"--out {str(out)!r} already holds a calibration; pass --overwrite to replace it")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UsageError(f"--out {str(out)!r} cannot be made ({error.strerror or error})")
+    try:
+        record = calibrate(prepared, out, log=lambda msg: print(msg, file=sys.stderr, flush=True))
+    except InstabilityError as error:
+        print(f"warpsph: error: {error}; the calibration stops (calibration.csv holds the evaluations so far)",
+              file=sys.stderr)
+        return EXIT_UNSTABLE
+    except ParameterError as error:
+        raise UsageError(str(error))
+    print(", ".join(f"{name} = {value:.6g}" for name, value in record["fitted"].items()))
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -510,6 +547,8 @@ def main(argv: list[str] | None = None) -> int:
             except ParameterError as error:
                 raise UsageError(str(error))
             return EXIT_OK if all(row["status"] != "failed" for row in rows.values()) else EXIT_UNSTABLE
+        if args.command == "calibrate":
+            return _calibrate(args)
         if args.command == "bench":
             import warp as wp
 
