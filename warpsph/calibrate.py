@@ -223,12 +223,14 @@ def group_target(calibration: Calibration, scenario, params, problem, model, sim
     if unknown:
         raise ParameterError("target.columns", ", ".join(unknown), f"columns of {history.file}: {', '.join(columns)}")
     t = calibration.target["t"]
-    first, last = float(t.min()), float(t.max())
-    if calibration.time_range is not None:
-        first, last = max(first, calibration.time_range[0]), min(last, calibration.time_range[1])
+    first, last = calibration.time_range or (float(t.min()), float(t.max()))
     end = sim.steps * sim.dt
-    if last > end * (1 + 1e-9) or first >= last:
-        raise ParameterError("target.time", f"[{first:.6g}, {last:.6g}] s", f"a range inside the run, [0, {end:.6g}] s")
+    if last > end * (1 + 1e-9):
+        raise ParameterError("target.time", f"[{first:.6g}, {last:.6g}] s", f"a range inside the run, [0, {end:.6g}] s "
+                             "(a longer run: --end-time in [fixed])")
+    if first < t.min() - 1e-9 * end or last > t.max() + 1e-9 * end:
+        raise ParameterError("target.time", f"[{first:.6g}, {last:.6g}] s",
+                             f"a range inside the target's times, [{t.min():.6g}, {t.max():.6g}] s")
     steps = np.arange(int(math.ceil(first / sim.dt - 1e-9)), int(math.floor(last / sim.dt + 1e-9)) + 1)
     order = np.argsort(t)
     values = np.zeros((steps.size, 3))
