@@ -2,7 +2,7 @@
 
 Warp's reverse mode replays a dynamic loop's body with the loop-carried values of the last
 iteration, so the adjoint of ``sums = add_pair(sums, ...)`` over a table row is wrong (a sum
-carried through the loop and then inverted, say: tests/test_adjoint.py shows it). Here each pass
+carried through the loop and then inverted, say: tests/test_adjoint.py shows it on four terms). Here each pass
 is split in two, with the physics of the passes' own functions:
 
 - a pair kernel, whose loop carries nothing: each pair's terms, ``add_pair`` of empty sums, are

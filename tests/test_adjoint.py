@@ -272,3 +272,58 @@ def test_whole_run_gradient_against_finite_differences(whole_run, regime, parame
         down[k] -= h
         difference = (run.misfit(up) - run.misfit(down)) / (2.0 * h)
         assert gradient[k] == pytest.approx(difference, rel=TOLERANCE), key
+
+
+# ---- why the passes are split ------------------------------------------------------------------
+
+@wp.kernel(enable_backward=True, module="unique")
+def _carried_sum(x: wp.array(dtype=wp.float32), out: wp.array(dtype=wp.float32)):
+    i = wp.tid()
+    total = wp.mat33(0.0)
+    for k in range(x.shape[0]):  # a dynamic loop carrying its sum, as the normal passes do
+        total += (x[k] * x[i]) * wp.identity(n=3, dtype=wp.float32)
+    out[i] = wp.determinant(total)
+
+
+@wp.kernel(enable_backward=True, module="unique")
+def _split_sum(x: wp.array(dtype=wp.float32), sums: wp.array(dtype=wp.mat33)):
+    i = wp.tid()
+    for k in range(x.shape[0]):  # nothing carried: each term added to the thread's own slot
+        wp.atomic_add(sums, i, (x[k] * x[i]) * wp.identity(n=3, dtype=wp.float32))
+
+
+@wp.kernel(enable_backward=True, module="unique")
+def _split_finish(sums: wp.array(dtype=wp.mat33), out: wp.array(dtype=wp.float32)):
+    i = wp.tid()
+    out[i] = wp.determinant(sums[i])
+
+
+def test_warp_replays_a_loop_carried_sum_wrongly():
+    """The reason for kernels.differentiable: Warp's adjoint of a sum carried through a dynamic
+    loop and then used non-linearly is wrong, the split form's is right (central differences in
+    float64 of a float32 cubic, h = 1e-3: truncation 1e-6). If the first assertion fails, Warp's
+    reverse mode has learnt loop-carried sums, and the split could go."""
+    x0 = np.array([0.3, 0.5, 0.7, 0.9], np.float32)
+
+    def gradient(split: bool) -> np.ndarray:
+        x = wp.array(x0, dtype=wp.float32, device="cpu", requires_grad=True)
+        out = wp.zeros(4, dtype=wp.float32, device="cpu", requires_grad=True)
+        tape = wp.Tape()
+        with tape:
+            if split:
+                sums = wp.zeros(4, dtype=wp.mat33, device="cpu", requires_grad=True)
+                wp.launch(_split_sum, dim=4, inputs=[x], outputs=[sums], device="cpu")
+                wp.launch(_split_finish, dim=4, inputs=[sums], outputs=[out], device="cpu")
+            else:
+                wp.launch(_carried_sum, dim=4, inputs=[x], outputs=[out], device="cpu")
+        tape.backward(grads={out: wp.ones(4, dtype=wp.float32, device="cpu")})
+        return x.grad.numpy().astype(np.float64)
+
+    def functional(x: np.ndarray) -> float:
+        return float(np.sum((x * np.sum(x)) ** 3))  # det((sum_k x_k x_i) I)
+
+    h = 1e-3
+    difference = np.array([(functional(x0 + h * e) - functional(x0 - h * e)) / (2 * h)
+                           for e in np.eye(4)])
+    assert not np.allclose(gradient(split=False), difference, rtol=TOLERANCE)
+    np.testing.assert_allclose(gradient(split=True), difference, rtol=TOLERANCE)
