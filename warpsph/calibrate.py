@@ -328,6 +328,7 @@ def calibrate(prepared: Prepared, out_dir: Path, log=print) -> dict:
         "message": str(result.message), "target": str(calibration.target_file),
         "target_columns": calibration.columns, "steps": steps, "time_step": sim.dt,
         "gradient_cost": run.stats, "wall_time_s": wallclock.perf_counter() - started,
+        **provenance(run.model.device),
     }
     _plot(out_dir / "calibration.png", target, columns, sim.dt, start_means, run.means, calibration)
     write_json(out_dir / "calibration.json", record)
@@ -341,6 +342,18 @@ def calibrate(prepared: Prepared, out_dir: Path, log=print) -> dict:
     run_scenario(prepared.scenario, prepared.params, out_dir / "fitted", calibration.device, problem=problem,
                  log=log)
     return record
+
+
+def provenance(device) -> dict:
+    """What a result names besides its numbers: the commit, the device and the host."""
+    import os
+
+    import warp as wp
+
+    from warpsph.provenance import host_cpu, source_commit
+
+    return {"source_commit": source_commit(), "device": str(device), "device_name": device.name,
+            "host_cpu": host_cpu(), "host_cores": os.cpu_count(), "warp_version": wp.config.version}
 
 
 def _write_history(path: Path, header: list[str], rows: list[list[float]]) -> None:
