@@ -63,9 +63,11 @@ def test_exchange_lists_pair_each_ghost_with_its_owner():
     x = porous_block()
     layouts = decompose(x, 4, 2.6e-3)
     for receiver in layouts:
-        for source, (first, end) in receiver.receive.items():
-            sent = layouts[source].owned[layouts[source].send[receiver.rank]]
-            np.testing.assert_array_equal(sent, receiver.ghosts[first:end])
+        assert np.all(np.diff(receiver.local) > 0)  # one domain's order: the same summation order
+        for source, slots in receiver.receive.items():
+            sent = layouts[source].local[layouts[source].send[receiver.rank]]
+            np.testing.assert_array_equal(sent, receiver.local[slots])
+            assert np.isin(sent, layouts[source].owned).all()
     assert sum(len(s) for layout in layouts for s in layout.send.values()) == sum(len(l.ghosts) for l in layouts)
 
 

@@ -9,7 +9,7 @@ cut is the same on every rank and every run.
 :func:`decompose` adds, for each rank, the particles of the other ranks within the halo width
 (the support plus the neighbour table's skin: everything a rank's passes read of its
 neighbours until the next refill) and the lists by which ranks exchange them: rank r's local
-arrays hold its own particles first, in global order, then its ghosts grouped by owner.
+arrays hold its own particles and its ghosts together in ascending global order (RankLayout).
 """
 
 from __future__ import annotations
@@ -46,22 +46,29 @@ def bisect(positions: np.ndarray, ranks: int) -> np.ndarray:
 
 @dataclass
 class RankLayout:
-    """One rank's particles: its own, then its ghosts, by global index."""
+    """One rank's particles, its own and its ghosts, held in ascending global order: a rank's hash
+    grid then lists each neighbourhood in the order one domain's does, so a decomposed run adds
+    its neighbours' terms in the same order."""
 
     rank: int
     owned: np.ndarray
     """Global indices of the rank's own particles, ascending."""
     ghosts: np.ndarray
-    """Global indices of its ghosts, grouped by owner rank, ascending within a group."""
+    """Global indices of its ghosts, ascending."""
     receive: dict
-    """Owner rank -> (first, end) of the slice of ``ghosts`` that rank sends."""
+    """Owner rank -> local slots of the ghosts that rank sends, in the order it sends them."""
     send: dict
-    """Rank -> local indices (into ``owned``) of the own particles that rank holds as ghosts."""
+    """Rank -> local slots of the own particles that rank holds as ghosts, in its order."""
 
     @property
     def local(self) -> np.ndarray:
-        """Global index of each local slot: owned, then ghosts."""
-        return np.concatenate([self.owned, self.ghosts])
+        """Global index of each local slot."""
+        return np.union1d(self.owned, self.ghosts)
+
+    @property
+    def owned_slots(self) -> np.ndarray:
+        """Local slots of the rank's own particles."""
+        return np.searchsorted(self.local, self.owned)
 
 
 def ghost_flags(positions: np.ndarray, owner: np.ndarray, rank: int, halo: float, device="cpu") -> np.ndarray:
@@ -91,17 +98,14 @@ def decompose(positions: np.ndarray, ranks: int, halo: float, device="cpu") -> l
     layouts = []
     for r in range(ranks):
         ghosts = np.flatnonzero(flags[r])
-        ghosts = ghosts[np.lexsort((ghosts, owner[ghosts]))]
-        receive = {}
-        for source in np.unique(owner[ghosts]):
-            where = np.flatnonzero(owner[ghosts] == source)
-            receive[int(source)] = (int(where[0]), int(where[-1]) + 1)
+        local = np.union1d(np.flatnonzero(owner == r), ghosts)
+        receive = {int(source): np.searchsorted(local, ghosts[owner[ghosts] == source])
+                   for source in np.unique(owner[ghosts])}
         layouts.append(RankLayout(r, np.flatnonzero(owner == r), ghosts, receive, {}))
     for layout in layouts:
-        position_in_owned = {int(g): k for k, g in enumerate(layout.owned)}
+        local = layout.local
         for other in layouts:
             if layout.rank in other.receive:
-                first, end = other.receive[layout.rank]
-                layout.send[other.rank] = np.array([position_in_owned[int(g)] for g in other.ghosts[first:end]],
-                                                   np.int64)
+                wanted = other.local[other.receive[layout.rank]]
+                layout.send[other.rank] = np.searchsorted(local, wanted)
     return layouts

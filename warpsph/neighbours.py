@@ -76,6 +76,9 @@ class NeighbourSearch:
         """False only when the host knows that every row fits the table (the last fill was
         decided on the host and none overflowed): the passes' grid kernels then have nothing to do."""
         self._fills = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self.agree = None
+        """A decomposed run's vote on a refill, ``agree(stale: int) -> int`` (the ranks' largest,
+        warpsph.distributed): every rank refills when any must; None: one domain decides."""
         if table and capacity is None:
             self.grid.build(positions, self.support_radius)
             self._fill(positions)  # counts only: a table of capacity 0 lists nobody
@@ -143,8 +146,13 @@ class NeighbourSearch:
         wp.launch(neighbours_kernels.mark_stale_table, dim=self.particle_count, device=self.device,
                   inputs=[positions, self._filled_positions, 0.5 * self.skin], outputs=[self._stale])
         on_host = self.skin > 0.0 and not (self.device.is_cuda and self.device.is_capturing)
-        if on_host and self._read(self._stale) == 0:
-            return
+        if on_host:
+            stale = self._read(self._stale)
+            if self.agree is not None and self.agree(stale) != stale:
+                stale = 1  # another rank's table is stale: all refill at one step, as one domain does
+                self._stale.fill_(1)
+            if stale == 0:
+                return
         self.grid.build(positions, self.support_radius)
         self._overflow.zero_()
         self._fill(positions)

@@ -139,6 +139,9 @@ class Solver:
         self.hourglass_from_displacements = model.numerics.hourglass_separation == "displacements"
         self.phase = lambda name: nullcontext()
         """Context manager factory wrapped around each phase's launches (see warpsph.bench)."""
+        self.halo = None
+        """A decomposed run's ghost exchange (warpsph.halo.HaloExchange): ``exchange(round, state,
+        fields)`` after the integration, the kinematics and the damage passes; None: one domain."""
         self._guard_status = wp.zeros(1, dtype=wp.int32, device=model.device)
         self._guard_offender = wp.zeros(1, dtype=wp.int32, device=model.device)
 
@@ -183,6 +186,8 @@ class Solver:
                           outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
                                    fields.deformation_gradient, fields.strain, fields.equivalent_strain,
                                    state.densities, fields.xsph_velocity])
+            if self.halo is not None:  # the ghosts' densities and Shepard sums, for their volumes
+                self.halo.exchange("kinematics", state, fields)
             # the volumes of the new densities: the damage pass's, and the next step's momentum and
             # kinematics passes' (whose starting densities these are)
             self._compute_volumes(self.reference_densities if tl else state.densities)
@@ -214,6 +219,8 @@ class Solver:
                                   fields.local_stress_pk1, fields.local_stress_cauchy, fields.correction,
                                   model.kernel, int(tl)],
                           outputs=[fields.stress_pk1, fields.stress_cauchy, fields.stress_correction])
+            if self.halo is not None:  # what the next momentum and damage passes read of the ghosts
+                self.halo.exchange("damage", state, fields)
 
     def initialise(self, state: State) -> None:
         """Evaluate the fields of the initial state (densities and damage are their own previous)."""
@@ -249,6 +256,8 @@ class Solver:
                               model.ramp_time, state_in.time + dt, dt, model.damping,
                               *model.bodies.integration_inputs(state_out)],
                       outputs=[state_out.positions, state_out.displacements, state_out.velocities])
+            if self.halo is not None:  # the ghosts where their owners moved them
+                self.halo.exchange("integration", state_out, fields)
         state_out.time = state_in.time + dt
         self.evaluate(state_out, state_in.densities, state_in.damage, volumes_current=True)
         if model.track_dissipation:

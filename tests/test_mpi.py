@@ -1,0 +1,121 @@
+"""A bar decomposed over 2 and 4 real MPI ranks (mpich, localhost, shared memory only) against
+the same bar in one domain (warpsph.distributed, warpsph.halo; DISTRIBUTED.md section 5).
+
+The ranks hold their particles in ascending global order and refill their tables at the same
+steps, so each neighbourhood is summed in one domain's order: the profile and the centre history
+agree to the digits the CSV files keep (9 significant), not merely to float32 round-off.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mpi4py")
+MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
+pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install mpich)")
+SCRIPT = Path(__file__).with_name("mpi_bar.py")
+AGREEMENT = 1e-7
+"""Largest difference per column over its largest magnitude: the CSV files' 9 digits (the runs
+themselves sum in one order)."""
+
+
+def mpirun(ranks: int, out: Path, halo: float, bar: list[str], fail_at: int | None = None,
+           timeout: int = 300) -> subprocess.CompletedProcess:
+    env = {**os.environ, "UCX_TLS": "self,sm", "PYTHONUNBUFFERED": "1",
+           "WARPSPH_MPI_FAIL_AT": "" if fail_at is None else str(fail_at)}
+    command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py", str(SCRIPT),
+               str(out), repr(halo), *bar]
+    return subprocess.run(["timeout", str(timeout), *command], capture_output=True, text=True, env=env,
+                          cwd=SCRIPT.parents[1])
+
+
+def single_domain(bar: list[str]):
+    """(profile, centre history) of the bar in one process (which also fills Warp's kernel cache
+    before the ranks start)."""
+    from warpsph import flags
+    from warpsph import scenario as scenarios
+    from warpsph.decomposition import decompose
+    from warpsph.driver import simulate
+    from warpsph.recorders import GroupHistory
+    from warpsph.scenarios.bar import state_profile
+
+    scenario = scenarios.get("bar")
+    run = simulate(scenario, flags.parse(scenario.Parameters, bar), "cpu")
+    decompose(run.problem.positions, 2, 8e-3)  # and the ghost kernel's
+    profile = np.array(state_profile(run.problem.context, run.sim.state, run.sim.fields)).T
+    return profile, run.recorder(GroupHistory).rows(run.sim.step).astype(np.float64)
+
+
+@pytest.fixture(scope="module")
+def one_domain():
+    sys.path.insert(0, str(SCRIPT.parent))
+    from mpi_bar import BAR
+
+    return single_domain(BAR)
+
+
+def worst(new: np.ndarray, old: np.ndarray) -> np.ndarray:
+    return np.abs(new - old).max(axis=0) / np.maximum(np.abs(old).max(axis=0), 1e-300)
+
+
+def compare(out: Path, reference) -> list[dict]:
+    """Assert that a decomposed run's files agree with one domain's; the ranks' halo records."""
+    profile = np.loadtxt(out / "profile.csv", delimiter=",", skiprows=1)
+    centre = np.loadtxt(out / "centre.csv", delimiter=",", skiprows=1)[:, 1:]
+    assert profile.shape == reference[0].shape and centre.shape == reference[1].shape
+    assert worst(profile, reference[0]).max() < AGREEMENT
+    assert worst(centre, reference[1]).max() < AGREEMENT
+    halo = json.loads((out / "halo.json").read_text())
+    assert sum(rank["owned"] for rank in halo) == reference[0].shape[0] * 9  # stations x 3 x 3
+    assert all(rank["ghosts"] > 0 and rank["rounds"] == halo[0]["rounds"] for rank in halo)
+    return halo
+
+
+@pytest.mark.parametrize("ranks", [2, 4])
+def test_decomposed_bar_gives_the_single_domain_result(tmp_path, one_domain, ranks):
+    """The whole run to failure, with ghosts so deep that the ones next to a rank's own see all
+    of their neighbours."""
+    from mpi_bar import BAR, WIDE_HALO
+
+    done = mpirun(ranks, tmp_path, WIDE_HALO, BAR)
+    assert done.returncode == 0, done.stderr[-2000:]
+    compare(tmp_path, one_domain)
+    assert one_domain[0][:, 1].max() == 1.0  # the comparison covers a bar that failed at its centre
+
+
+def test_thin_halo_rounds_carry_what_the_passes_read(tmp_path):
+    """Ghosts one support plus the skin deep: a ghost's own sums miss neighbours, so every field
+    the passes read of a ghost must come from its owner (warpsph.halo.ROUNDS). A short bar (21
+    stations, cut at its centre by 2 ranks, into quarters by 4) whose waves cross every cut
+    before the ends have moved the halo's margin."""
+    bar = ["--particles", "21", "--layers", "3", "--length", "0.04", "--velocity", "50", "--end-time", "2.4e-6",
+           "--frames", "1"]
+    reference = single_domain(bar)
+    assert np.abs(reference[0][1:-1, 4]).min() > 1e-3  # strain inside the grips: the waves crossed the cuts
+    support = 2.5e-3
+    for ranks in (2, 4):
+        out = tmp_path / str(ranks)
+        done = mpirun(ranks, out, support * 1.125, bar)
+        assert done.returncode == 0, done.stderr[-2000:]
+        compare(out, reference)
+
+
+def test_a_failing_rank_ends_the_whole_job_within_seconds(tmp_path, one_domain):
+    started = time.monotonic()
+    from mpi_bar import BAR, WIDE_HALO
+
+    done = mpirun(4, tmp_path, WIDE_HALO, BAR, fail_at=20, timeout=120)
+    elapsed = time.monotonic() - started
+    assert done.returncode not in (0, 124), done.stderr[-2000:]  # failed, and not by the outer timeout
+    assert "fails at step 20" in done.stderr
+    assert elapsed < 60  # start-up of 4 ranks on 2 cores and 20 steps; a hang would wait for the timeout
+    assert not (tmp_path / "profile.csv").exists()
