@@ -34,6 +34,8 @@ PROFILE_AT_LEVEL = "at_0.28"
 reaches the paper's 0.28."""
 PROFILE_AT_TIME = "at_time"
 """Name of the recorder of the moment --profile-at names."""
+PROFILE_AT_DAMAGE = "at_damage"
+"""Name of the recorder of the moment the centre's D first reaches --profile-at-damage."""
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,9 @@ class BarParameters:
     profile_time: float | None = param(None, "also write profile_at_time.csv, the profile at this time [s] (the "
                                        "profile when the centre's D first reaches 0.28 is always written, as "
                                        "profile_at_0.28.csv)", flag="--profile-at", metavar="SECONDS")
+    profile_damage: float | None = param(None, "also write profile_at_damage.csv, the profile when the centre's D "
+                                         "first reaches this level [-], in (0, 1)", flag="--profile-at-damage",
+                                         metavar="D")
     material: Material = nested(Material, "material (defaults: the paper's Table 1)")
     numerics: Numerics = nested(Numerics, "numerics")
 
@@ -85,6 +90,9 @@ class BarParameters:
             if self.end_time > longest:
                 raise ParameterError("end_time", self.end_time,
                                      f"in (0, {longest:.4g}] s (at most {self.MAX_STEPS} time steps of {self.time_step_cfl:.4g} s)")
+        if self.profile_damage is not None and not (isinstance(self.profile_damage, (int, float))
+                                                    and 0.0 < self.profile_damage < 1.0):
+            raise ParameterError("profile_damage", self.profile_damage, "a damage level in (0, 1)")
         if self.profile_time is not None and not (isinstance(self.profile_time, (int, float))
                                                   and 0.0 < self.profile_time <= self.resolved_end_time):
             raise ParameterError("profile_time", self.profile_time,
@@ -325,7 +333,8 @@ class Bar(ScenarioBase):
     name = "bar"
     summary = "Dynamically pulled strain-softening bar (Bazant-Belytschko; the paper's Figs. 4-6)."
     Parameters = BarParameters
-    outputs = ("profile.csv", "centre.csv", f"profile_{PROFILE_AT_LEVEL}.csv", f"profile_{PROFILE_AT_TIME}.csv")
+    outputs = ("profile.csv", "centre.csv", f"profile_{PROFILE_AT_LEVEL}.csv", f"profile_{PROFILE_AT_TIME}.csv",
+               f"profile_{PROFILE_AT_DAMAGE}.csv")
 
     def build(self, params: BarParameters) -> Problem:
         return build_problem(params)
@@ -337,6 +346,8 @@ class Bar(ScenarioBase):
         recorders = [history, profile_recorder(geometry, PROFILE_AT_LEVEL, sim.dt, history, level=PAPER_PEAK_DAMAGE)]
         if params.profile_time is not None:
             recorders.append(profile_recorder(geometry, PROFILE_AT_TIME, sim.dt, at=params.profile_time))
+        if params.profile_damage is not None:
+            recorders.append(profile_recorder(geometry, PROFILE_AT_DAMAGE, sim.dt, history, level=params.profile_damage))
         return recorders + [BarSummary(geometry, history)]
 
     def describe(self, params: BarParameters, problem: Problem) -> dict:

@@ -152,6 +152,7 @@ def test_smooth_stress_changes_the_run_and_keeps_it_stable(tmp_path):
 @pytest.mark.parametrize("flags, message", [
     (["--nonlocal", "stress"], "--nonlocal: invalid choice: 'stress'"),
     (["--profile-at", "1"], "--profile-at must be a time in (0, "),
+    (["--profile-at-damage", "1.5"], "--profile-at-damage must be a damage level in (0, 1) (got 1.5)"),
 ])
 def test_bad_nonlocal_input_is_one_line_and_writes_nothing(tmp_path, capsys, flags, message):
     out = tmp_path / "run"

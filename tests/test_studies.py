@@ -12,7 +12,7 @@ from dataclasses import replace
 
 from warpsph.analysis import PAPER_PEAK_DAMAGE, compare_models, linear_fit, load_run, measure, relative_spread
 from warpsph.cli import main
-from warpsph.study import study_cases, time_matched_cases
+from warpsph.study import study_cases
 
 
 @pytest.fixture(scope="module")
@@ -107,20 +107,25 @@ def test_width_grows_with_h(studies):
 
 def test_models_differ_in_damage_at_model_1s_moment(studies):
     """Both models' stresses are equal by construction (one E(D(eps))), so the test is of what the
-    solver and the recorder decide: model 2's run records its profile at the time model 1's centre
-    reached 0.28, and there model 2's centre D is the closed form's D2 for the strain at which
-    D1 = 0.28, with model 2 below model 1 wherever 0 < D1 < 1."""
+    solver and the recorder decide: model 2's run, on its own, records its profile when its centre
+    reaches the D of model 1's stiffness at 0.28 (the closed form's D2 for the strain at which
+    D1 = 0.28), and that is model 1's moment; model 2 lies below model 1 wherever 0 < D1 < 1."""
     eps_t0, eps_tu = 0.022, 0.060
     eps = 1.0 / (1.0 / eps_t0 + PAPER_PEAK_DAMAGE * (1.0 / eps_tu - 1.0 / eps_t0))  # eq. (12a) solved for eps
     d2_expected = (eps - eps_t0) / (eps_tu - eps_t0)  # eq. (12b) at that strain: 0.1248
     directory = studies / "models"
     for case in study_cases("models", "short"):
+        if case.labels["model"] != "2":
+            continue
+        assert case.labels["matched_damage"] == pytest.approx(d2_expected, rel=1e-12)
         n = case.labels["N"]
         one, two = load_run(directory / f"N{n}_model1"), load_run(directory / f"N{n}_model2")
-        at1, at2 = one.moments["at_0.28"], two.moments["at_time"]
-        assert at2["time"] == pytest.approx(at1["time"], rel=1e-6)  # --profile-at of model 1's crossing time
+        at1, at2 = one.moments["at_0.28"], two.moments["at_damage"]
+        # each run interpolates its own D(t) linearly between two steps, and D2(D1) is not linear:
+        # the moments agree to a fraction of a step
+        assert abs(at2["time"] - at1["time"]) < 0.5 * one.derived["time_step"]
         centre = np.argmin(np.abs(at2["x"]))
-        # the centre's D grows by ~0.03 a step near 0.28: interpolation between steps of a curved D(t)
+        # the centre's D grows by ~0.03 a step near 0.28: the stations' D about the group's mean
         assert at2["damage"][centre] == pytest.approx(d2_expected, abs=0.01)
         at = compare_models(replace(one, profile=at1), replace(two, profile=at2))
         assert at["partially_damaged_stations"] > 3 and at["stations_where_model2_not_lower"] == 0
@@ -128,7 +133,6 @@ def test_models_differ_in_damage_at_model_1s_moment(studies):
         # equal by construction; the softening branch amplifies the float32 round-off of the two closed forms
         assert end["centre_stress_gap"] < 1e-3
         assert end["width_above_half_model2"] < end["width_above_half_model1"]
-    assert [c.name for c in time_matched_cases(directory, "short")] == [f"N{n}_model2" for n in (67, 101, 134)]
 
 
 def test_ablation_local_damage_is_regularised_by_the_stencil(studies):

@@ -49,8 +49,8 @@ class BarRun:
     """run.json's derived values (wave_speed, support_radius, spacing, ...)."""
     moments: dict = field(default_factory=dict)
     """Profiles (profile.csv's columns) recorded during the run, by name: 'at_0.28', the moment
-    the centre's D first reached 0.28, and 'at_time', a --profile-at time; with their times [s]
-    under 'time'."""
+    the centre's D first reached 0.28, 'at_time', a --profile-at time, and 'at_damage', the
+    moment of --profile-at-damage; with their times [s] under 'time'."""
 
     @property
     def half_length(self) -> float:
@@ -79,7 +79,7 @@ def load_run(run_dir: Path) -> BarRun:
     run_dir = Path(run_dir)
     record = json.loads((run_dir / "run.json").read_text())
     moments = {}
-    for name in ("at_0.28", "at_time"):
+    for name in ("at_0.28", "at_time", "at_damage"):
         if record.get(name) and (run_dir / f"profile_{name}.csv").is_file():
             moments[name] = {**_read_csv(run_dir / f"profile_{name}.csv"), "time": record[name]["time"]}
     return BarRun(profile=_read_csv(run_dir / "profile.csv"), centre=_read_csv(run_dir / "centre.csv"),
@@ -302,6 +302,16 @@ def linear_fit(h, widths) -> tuple[float, float]:
     """Least-squares width = a + b h: returns (a [m], b [-])."""
     b, a = np.polyfit(np.asarray(h, dtype=np.float64), np.asarray(widths, dtype=np.float64), 1)
     return float(a), float(b)
+
+
+def equal_stiffness_damage(damage_model1: float, eps_t0: float, eps_tu: float) -> float:
+    """Model 2's D at which its E(D)/E0 of eq. (9) equals model 1's at D1 [-]: with alpha = 1,
+    1 - D1 = (1 - D2) / (1 + beta D2), beta = eps_tu / eps_t0 - 1. Both models give one E(D(eps)),
+    so in a run with the strain average the two reach it at one moment: model 2's profile at
+    this level is model 1's moment of D1 without a run of model 1 (0.1248 for 0.28 at 0.022, 0.060)."""
+    stiffness = 1.0 - damage_model1
+    beta = eps_tu / eps_t0 - 1.0
+    return (1.0 - stiffness) / (1.0 + beta * stiffness)
 
 
 def compare_models(model1: BarRun, model2: BarRun) -> dict:

@@ -18,7 +18,7 @@ from warpsph.analysis import (PAPER_PEAK_DAMAGE, WIDTH_FRACTION, compare_models,
                               measure, relative_spread)
 from warpsph.report_ablation import ablation_section, peak_flag, peaks_cell
 from warpsph.report_spheres import has_sphere_studies, spheres_section
-from warpsph.study import BAR_STUDIES, study_cases, time_matched_cases
+from warpsph.study import BAR_STUDIES, study_cases
 
 MESH_TOLERANCE = 0.15
 """The issue's bound: widths at fixed h within 15% of their mean."""
@@ -209,13 +209,19 @@ def _h_section(studies: Path, figdir: str, target: Path) -> list[str]:
     return lines
 
 
+def _model2_moment(run) -> str:
+    """The moment model 2's run recorded for model 1's D = 0.28: 'at_damage' (the D of equal
+    stiffness, warpsph.study), or 'at_time' in studies written before it (model 1's time)."""
+    return "at_damage" if "at_damage" in run.moments else "at_time"
+
+
 def _models_section(studies: Path, figdir: str, target: Path) -> list[str]:
     """Fig. 6. Both models' stresses are equal by construction (their E(D(eps)) is one function,
     BAR.md 3.5), so what the comparison can test is what differs: model 2's damage, read at the
-    moment model 1's centre reaches 0.28 (model 2's run records its profile then, --profile-at)."""
-    directory = studies / "models"
+    moment model 1's centre reaches 0.28 (model 2's run records its profile at the D of equal
+    stiffness, --profile-at-damage)."""
     size = _size(studies, "models")
-    cases = study_cases("models", size) + time_matched_cases(directory, size)
+    cases = study_cases("models", size)
     measured = _measured(studies, "models", cases)
     runs = {case.name: run for case, run, _ in measured}
     bars = sorted({c.labels["N"] for c in cases})
@@ -235,13 +241,14 @@ def _models_section(studies: Path, figdir: str, target: Path) -> list[str]:
         one, two = runs[f"N{n}_model1"], runs[f"N{n}_model2"]
         end = compare_models(one, two)
         at = None
-        if "at_0.28" in one.moments and "at_time" in two.moments:
-            at = compare_models(replace(one, profile=one.moments["at_0.28"]), replace(two, profile=two.moments["at_time"]))
+        moment = _model2_moment(two)
+        if "at_0.28" in one.moments and moment in two.moments:
+            at = compare_models(replace(one, profile=one.moments["at_0.28"]), replace(two, profile=two.moments[moment]))
             peaks2.append(at["peak_model2"])
         widths_at = "n/a"
         if at is not None:
             w1 = damage_summary(one.moments["at_0.28"]["x"], one.moments["at_0.28"]["damage"])["width_half_peak"]
-            w2 = damage_summary(two.moments["at_time"]["x"], two.moments["at_time"]["damage"])["width_half_peak"]
+            w2 = damage_summary(two.moments[moment]["x"], two.moments[moment]["damage"])["width_half_peak"]
             widths_at = f"{_mm(w1)} / {_mm(w2)}"
         rows.append([str(n), _num(end["centre_stress_gap"], 2), _num(end["outside_stress_gap"], 2),
                      "n/a" if at is None else f"{at['peak_model1']:.4f} / {at['peak_model2']:.4f}",

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from warpsph.analysis import PAPER_PEAK_DAMAGE, crossing_time, load_run, measure
+from warpsph.analysis import PAPER_PEAK_DAMAGE, equal_stiffness_damage, load_run, measure
 from warpsph.output import write_json
+from warpsph.params import Material
 
 PAPER_BARS = (101, 151, 201)
 H_STUDY_VALUES = (1.25e-3, 2.25e-3, 3.25e-3)
@@ -76,7 +77,7 @@ SIZES["cpu"] = SIZES["gpu"] = SIZES["paper"]
 
 
 def study_cases(name: str, size: str = "paper", formulation: str = "ulsph") -> list[Case]:
-    """The cases of one study (the models study adds its time-matched runs in a second phase)."""
+    """The cases of one study; none depends on another's results."""
     z = SIZES[size]
     extra = list(z.extra) + (["--formulation", formulation] if formulation != "ulsph" else [])
 
@@ -100,10 +101,17 @@ def study_cases(name: str, size: str = "paper", formulation: str = "ulsph") -> l
                      ["--particles", str(z.h_bar), "--h", f"{h:.9g}", "--kernel-support", convention],
                      N=z.h_bar, convention=convention, h=h, model="1", group=f"N = {z.h_bar}, support {convention}")
                 for convention in ("h", "2h") for h in z.h_values]
-    if name == "models":  # model 2's cases come in a second phase (time_matched_cases)
-        return [case(f"N{n}_model1", ["--particles", str(n), "--h", f"{z.fixed_h:.9g}", "--damage-model", "1"],
-                     N=n, convention="h", h=z.fixed_h, model="1", group="model 1")
-                for n in z.bars]
+    if name == "models":
+        # model 2 records its profile at the D of model 1's stiffness at 0.28: the paper's moment,
+        # which model 1's run would otherwise have to tell it
+        matched = equal_stiffness_damage(PAPER_PEAK_DAMAGE, Material().initial_failure_strain,
+                                         Material().critical_failure_strain)
+        bars = [["--particles", str(n), "--h", f"{z.fixed_h:.9g}"] for n in z.bars]
+        return ([case(f"N{n}_model1", [*flags, "--damage-model", "1"], N=n, convention="h", h=z.fixed_h, model="1",
+                      group="model 1") for n, flags in zip(z.bars, bars)]
+                + [case(f"N{n}_model2", [*flags, "--damage-model", "2", "--profile-at-damage", f"{matched:.9g}"],
+                        N=n, convention="h", h=z.fixed_h, model="2", group="model 2", matched_damage=matched)
+                   for n, flags in zip(z.bars, bars)])
     if name == "ablation":
         cases = []
         for convention in ("h", "2h"):
@@ -290,24 +298,6 @@ def study_directory(out: Path, name: str, formulation: str = "ulsph") -> Path:
     return Path(out) / (name if formulation == "ulsph" else f"{name}-{formulation}")
 
 
-def time_matched_cases(directory: Path, size: str = "paper", formulation: str = "ulsph") -> list[Case]:
-    """Models study, phase 2: model 2 on each bar, its profile also recorded (--profile-at) at the
-    time model 1's centre first reached the paper's D = 0.28, so that the two compare at the
-    paper's moment without a second run of either."""
-    cases = []
-    for base in study_cases("models", size, formulation):
-        run = load_run(directory / base.name)
-        t = crossing_time(run.centre["t"], run.centre["damage"], PAPER_PEAK_DAMAGE)
-        flags = list(base.args)
-        flags[flags.index("--damage-model") + 1] = "2"
-        if t is not None:
-            flags += ["--profile-at", f"{t:.9g}"]
-        n = base.labels["N"]
-        cases.append(Case(f"N{n}_model2", flags, {**base.labels, "model": "2", "group": "model 2",
-                                                  "model1_time_to_0.28": t}))
-    return cases
-
-
 def run_study(name: str, out: Path, device: str, rerun: bool = False, jobs: int | None = None, log=print,
               size: str = "paper", formulation: str = "ulsph") -> dict:
     """Run (or reuse) a study's cases, then write its summary.csv and figures; returns the rows."""
@@ -317,11 +307,6 @@ def run_study(name: str, out: Path, device: str, rerun: bool = False, jobs: int 
     cases = study_cases(name, size, formulation)
     log(f"study {name}: {len(cases)} cases on {device} -> {directory}")
     failures = run_cases(cases, directory, device, rerun, jobs, log)
-    if name == "models" and not failures:
-        extra = time_matched_cases(directory, size, formulation)
-        log(f"study {name}: {len(extra)} model-2 cases, their profiles recorded when model 1's centre reached 0.28")
-        failures += run_cases(extra, directory, device, rerun, jobs, log)
-        cases = cases + extra
     return finish_study(name, cases, directory, failures, summarise, study_figures,
                         {"size": size, "device": device, "formulation": formulation}, log)
 

@@ -177,10 +177,11 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
                         continue
                     run = runs[key][1]
                     if tag == "at-0.28":  # model 2's run recorded its profile at model 1's moment
-                        run = at_moment(run, "at_0.28" if model == "1" else "at_time")
+                        moment = "at_0.28" if model == "1" else "at_damage"
+                        run = at_moment(run, moment)
                         if run is None:
                             continue
-                        times.append(run.moments["at_0.28" if model == "1" else "at_time"]["time"])
+                        times.append(run.moments[moment]["time"])
                     lines.append((f"N = {n}, model {model}", run,
                                   {"color": _colour({"N": n}, k, sizes), "lw": 1.3, "ls": ls}))
             if lines:

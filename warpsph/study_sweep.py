@@ -9,8 +9,7 @@ from warpsph.sweep import sweep_toml
 
 def study_sweep_file(name: str, size: str, formulation: str, device: str) -> str:
     """The study's cases as a sweep file of explicit [[case]] tables, with the flags each case
-    runs with on this device. The models study's second phase, which needs the first's results,
-    is left out (it runs with `warpsph study models`)."""
+    runs with on this device."""
     cases = sphere_cases(name, size) if name in SPECIMEN_STUDIES else study_cases(name, size, formulation)
     scenario = cases[0].scenario
     flags = [(c.name, c.args + ["--device", device, "--frames", str(c.frames)]) for c in cases]
