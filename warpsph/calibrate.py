@@ -299,6 +299,7 @@ def calibrate(prepared: Prepared, out_dir: Path, log=print) -> dict:
     header = ["evaluation", "misfit", *names, *(f"d_misfit_d_{n}" for n in names), "wall_s"]
     history: list[list[float]] = []
     started = wallclock.perf_counter()
+    about = provenance(run.model.device)  # the source as the fit starts (a checkout may change meanwhile)
 
     def objective(scaled):
         values = scaled * start
@@ -328,7 +329,7 @@ def calibrate(prepared: Prepared, out_dir: Path, log=print) -> dict:
         "message": str(result.message), "target": str(calibration.target_file),
         "target_columns": calibration.columns, "steps": steps, "time_step": sim.dt,
         "gradient_cost": run.stats, "wall_time_s": wallclock.perf_counter() - started,
-        **provenance(run.model.device),
+        **about,
     }
     _plot(out_dir / "calibration.png", target, columns, sim.dt, start_means, run.means, calibration)
     write_json(out_dir / "calibration.json", record)

@@ -26,7 +26,7 @@ def twin_table(results: Path = RESULTS) -> str:
                     f"{errors[0]:.1e}, {errors[1]:.1e} | {record['iterations']} ({record['evaluations']}) | "
                     f"{record['misfit_start']:.2e} → {record['misfit_fitted']:.1e} | "
                     f"{cost['gradient_s']:.2f} s / {cost['forward_s']:.2f} s | {record['wall_time_s']:.0f} s | "
-                    f"{record['source_commit']} |")
+                    f"{record['source_commit'][:7]}{'+dirty' if record['source_commit'].endswith('+dirty') else ''} |")
     return "\n".join(rows)
 
 
