@@ -36,14 +36,13 @@ import csv
 import dataclasses
 import math
 import time as wallclock
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from warpsph.adjoint import FITTABLE, AdjointRun, Parameter, Target, column_weights
-from warpsph.params import ParameterError
+from warpsph.params import ParameterError, read_toml
 
 SECTIONS = {"scenario", "fixed", "fit", "target", "optimiser", "adjoint"}
 FIT_KEYS = {"start", "bounds", "material"}
@@ -126,12 +125,7 @@ def load_calibration(path: Path) -> Calibration:
     from warpsph.scenario import available
 
     path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text())
-    except OSError as error:
-        raise ParameterError("calibration file", str(path), f"a readable TOML file ({error.strerror})")
-    except tomllib.TOMLDecodeError as error:
-        raise ParameterError("calibration file", str(path), f"valid TOML ({error})")
+    doc = read_toml(path, "calibration file")
     unknown = set(doc) - SECTIONS
     if unknown:
         raise ParameterError("calibration file", ", ".join(sorted(unknown)), f"only the sections {sorted(SECTIONS)}")

@@ -206,3 +206,17 @@ class Numerics:
     def support_radius(self) -> float:
         """Radius of the kernel support [m]: h or 2h by the chosen convention."""
         return self.smoothing_length * (2.0 if self.kernel_support == "2h" else 1.0)
+
+
+def read_toml(path, name: str) -> dict:
+    """A TOML file's contents; ParameterError named ``name`` if it cannot be read or parsed."""
+    import tomllib
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as error:
+        raise ParameterError(name, str(path), f"a readable TOML file ({error.strerror or error})")
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise ParameterError(name, str(path), f"valid TOML ({error})")

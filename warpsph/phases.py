@@ -46,7 +46,7 @@ import numpy as np
 
 from warpsph.flags import options
 from warpsph.images import dense_codes
-from warpsph.params import Material, ParameterError
+from warpsph.params import Material, ParameterError, read_toml
 
 # TOML key (the flag without "--") -> option of a Material field, shared with the command line
 _OPTIONS = {o.key: o for o in options(Material)}
@@ -136,15 +136,8 @@ COX_PHASES = PhaseTable(labels={1: "clay", 2: "quartz", 3: "calcite"},
 
 def load_phases(path) -> PhaseTable:
     """The phase table of a TOML file (format in the module docstring)."""
-    import tomllib
-
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise ParameterError("phases", str(path), f"a readable TOML file ({error.strerror or error})")
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise ParameterError("phases", str(path), f"valid TOML ({error})")
+    data = read_toml(path, "phases")
     for key in data:
         if key not in ("phases", "materials"):
             raise ParameterError(f"phases.{key}", data[key], "absent: a phase file has only [phases] and "

@@ -40,12 +40,11 @@ import signal
 import subprocess
 import sys
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from warpsph.flags import EXIT_OK, EXIT_UNSTABLE, EXIT_USAGE
-from warpsph.params import ParameterError
+from warpsph.params import ParameterError, read_toml
 
 RESULT_CODES = {EXIT_OK: "completed", EXIT_USAGE: "bad input", EXIT_UNSTABLE: "unstable"}
 """Exit codes that are a case's result, never retried."""
@@ -106,12 +105,7 @@ def load_sweep(path: Path) -> Sweep:
     """The sweep file at path; ParameterError naming what is wrong with it."""
     from warpsph.scenario import available
 
-    try:
-        doc = tomllib.loads(Path(path).read_text())
-    except OSError as error:
-        raise ParameterError("sweep file", str(path), f"a readable TOML file ({error.strerror})")
-    except tomllib.TOMLDecodeError as error:
-        raise ParameterError("sweep file", str(path), f"valid TOML ({error})")
+    doc = read_toml(path, "sweep file")
     unknown = set(doc) - SECTIONS
     if unknown:
         raise ParameterError("sweep file", ", ".join(sorted(unknown)), f"only the sections {sorted(SECTIONS)}")
