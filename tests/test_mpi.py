@@ -1,9 +1,10 @@
 """A bar decomposed over 2 and 4 real MPI ranks (mpich, localhost, shared memory only) against
 the same bar in one domain (warpsph.distributed, warpsph.halo; DISTRIBUTED.md section 5).
 
-The ranks hold their particles in ascending global order and refill their tables at the same
-steps, so each neighbourhood is summed in one domain's order: the profile and the centre history
-agree to the digits the CSV files keep (9 significant), not merely to float32 round-off.
+The ranks hold their particles in ascending global order and cut the body again, and refill
+their tables, at the steps one domain refills its table, so each neighbourhood is summed in one
+domain's order: the profile and the centre history agree to the digits the CSV files keep (9
+significant), not merely to float32 round-off.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("mpi4py")
+from warpsph.neighbours import TABLE_SKIN  # noqa: E402
 MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install mpich)")
 SCRIPT = Path(__file__).with_name("mpi_bar.py")
@@ -28,10 +30,10 @@ AGREEMENT = 1e-7
 themselves sum in one order)."""
 
 
-def mpirun(ranks: int, out: Path, halo: float, bar: list[str], fail_at: int | None = None,
+def mpirun(ranks: int, out: Path, halo: float, bar: list[str], fail_at: int | None = None, migrate: bool = True,
            timeout: int = 300) -> subprocess.CompletedProcess:
     env = {**os.environ, "UCX_TLS": "self,sm", "PYTHONUNBUFFERED": "1",
-           "WARPSPH_MPI_FAIL_AT": "" if fail_at is None else str(fail_at)}
+           "WARPSPH_MPI_FAIL_AT": "" if fail_at is None else str(fail_at), "WARPSPH_MPI_MIGRATE": str(int(migrate))}
     command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py", str(SCRIPT),
                str(out), repr(halo), *bar]
     return subprocess.run(["timeout", str(timeout), *command], capture_output=True, text=True, env=env,
@@ -82,38 +84,35 @@ def compare(out: Path, reference) -> list[dict]:
 
 @pytest.mark.parametrize("ranks", [2, 4])
 def test_decomposed_bar_gives_the_single_domain_result(tmp_path, one_domain, ranks):
-    """The whole run to failure, with ghosts so deep that the ones next to a rank's own see all
-    of their neighbours."""
+    """The whole run to failure with ghosts one support plus the table's skin deep, the cut made
+    again wherever one domain refills its table (the particles migrate). A ghost's own sums
+    miss neighbours, so every field the passes read of a ghost must come from its owner
+    (warpsph.halo.ROUNDS) or from the migration's gather."""
+    from mpi_bar import BAR
+
+    support = 2.5e-3
+    done = mpirun(ranks, tmp_path, support * (1.0 + TABLE_SKIN), BAR)
+    assert done.returncode == 0, done.stderr[-2000:]
+    halo = compare(tmp_path, one_domain)
+    assert one_domain[0][:, 1].max() == 1.0  # the comparison covers a bar that failed at its centre
+    assert all(rank["migrations"] > 10 for rank in halo)  # the ends outrun the skin every few dozen steps
+
+
+def test_first_cut_kept_with_a_halo_that_covers_the_displacements(tmp_path, one_domain):
+    """Without migration the ghosts must reach the support beyond the largest displacement; then
+    the ghosts next to a rank's own see all of their neighbours."""
     from mpi_bar import BAR, WIDE_HALO
 
-    done = mpirun(ranks, tmp_path, WIDE_HALO, BAR)
+    done = mpirun(2, tmp_path, WIDE_HALO, BAR, migrate=False)
     assert done.returncode == 0, done.stderr[-2000:]
-    compare(tmp_path, one_domain)
-    assert one_domain[0][:, 1].max() == 1.0  # the comparison covers a bar that failed at its centre
-
-
-def test_thin_halo_rounds_carry_what_the_passes_read(tmp_path):
-    """Ghosts one support plus the skin deep: a ghost's own sums miss neighbours, so every field
-    the passes read of a ghost must come from its owner (warpsph.halo.ROUNDS). A short bar (21
-    stations, cut at its centre by 2 ranks, into quarters by 4) whose waves cross every cut
-    before the ends have moved the halo's margin."""
-    bar = ["--particles", "21", "--layers", "3", "--length", "0.04", "--velocity", "50", "--end-time", "2.4e-6",
-           "--frames", "1"]
-    reference = single_domain(bar)
-    assert np.abs(reference[0][1:-1, 4]).min() > 1e-3  # strain inside the grips: the waves crossed the cuts
-    support = 2.5e-3
-    for ranks in (2, 4):
-        out = tmp_path / str(ranks)
-        done = mpirun(ranks, out, support * 1.125, bar)
-        assert done.returncode == 0, done.stderr[-2000:]
-        compare(out, reference)
+    assert all(rank["migrations"] == 0 for rank in compare(tmp_path, one_domain))
 
 
 def test_a_failing_rank_ends_the_whole_job_within_seconds(tmp_path, one_domain):
     started = time.monotonic()
-    from mpi_bar import BAR, WIDE_HALO
+    from mpi_bar import BAR
 
-    done = mpirun(4, tmp_path, WIDE_HALO, BAR, fail_at=20, timeout=120)
+    done = mpirun(4, tmp_path, 2.5e-3 * (1.0 + TABLE_SKIN), BAR, fail_at=20, timeout=120)
     elapsed = time.monotonic() - started
     assert done.returncode not in (0, 124), done.stderr[-2000:]  # failed, and not by the outer timeout
     assert "fails at step 20" in done.stderr

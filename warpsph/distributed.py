@@ -2,12 +2,11 @@
 its ghosts appended (warpsph.decomposition), the solver exchanging the ghosts after each pass
 (warpsph.halo); the kernels are those of a single domain.
 
-Every rank builds the whole problem (the same on each) and cuts it the same way. This part keeps
-the decomposition of the start for the whole run: the halo must cover every particle that comes
-within the support of a rank's own during the run, which :func:`run_decomposed` checks every
-step (no particle may have moved more than half the halo's margin beyond the support); the
-particles' migration between ranks is the next part. Served: updated-Lagrangian runs without
-rigid bodies and without dynamic relaxation's stopping rule.
+Every rank builds the whole problem (the same on each) and cuts it the same way. The cut follows
+the particles: where one domain would refill its neighbour table the ranks cut the body again
+(MigratingHalo), so a halo of the support plus the table's skin covers every neighbour, and the
+ranks sum every neighbourhood in one domain's order. Served: updated-Lagrangian runs without
+rigid bodies, stress smoothing or dynamic relaxation's stopping rule.
 """
 
 from __future__ import annotations
@@ -19,8 +18,8 @@ import numpy as np
 
 from warpsph.decomposition import RankLayout, decompose
 from warpsph.halo import HaloExchange
-from warpsph.model import Model
-from warpsph.neighbours import TABLE_SKIN
+from warpsph.model import Fields, Model
+from warpsph.neighbours import TABLE_SKIN, NeighbourSearch
 from warpsph.params import ParameterError, plan_steps
 from warpsph.solver import Solver
 
@@ -59,11 +58,84 @@ def check_decomposable(problem) -> None:
         raise ParameterError("phases", "rigid bodies", "a body without rigid phases in a decomposed run")
     if problem.relaxation is not None:
         raise ParameterError("relax", "on", "off in a decomposed run")
+    if problem.numerics.smooth_stress:
+        raise ParameterError("smooth-stress", "on", "off in a decomposed run")
 
 
-def run_decomposed(problem, comm, device="cpu", halo: float | None = None, on_step=None) -> RankRun:
-    """Run the problem on comm's ranks (each calls this); ``halo`` [m]: the ghosts' width (default
-    the support plus the table's skin). ``on_step(step, state, fields, run)`` after each step."""
+class MigratingHalo(HaloExchange):
+    """The ghost exchange of a run whose cut follows the particles: at each step where one
+    domain would refill its neighbour table (some particle has moved half the skin since the last
+    fill), the ranks gather their own particles, cut the body again at its current positions and
+    take their new blocks and ghosts (the particles migrate); then every rank's fresh table is
+    filled at that step's positions, as one domain's is. Between cuts no particle moves more
+    than half the skin, so the halo of the support plus the skin covers every neighbour.
+
+    The gather brings every particle to every rank (simple, and O(particles) per rank): a
+    migration that sends each particle only to its new owner and neighbours is the scalable
+    form, for later."""
+
+    def __init__(self, comm, layout, problem, solver, device, halo: float):
+        super().__init__(comm, layout)
+        self.problem, self.solver, self.device, self.halo = problem, solver, device, halo
+        self.migrations = 0
+        """Cuts after the first."""
+
+    def exchange(self, name: str, state, fields, previous=None) -> None:
+        if name == "integration" and previous is not None:
+            moved = self.solver.search.moved_half_skin(state.positions)
+            if self.comm.allreduce(int(moved), op=_max_op()):
+                self.migrate(state, previous)
+                return  # the new layout's ghosts came with the gather
+        super().exchange(name, state, fields)
+
+    def migrate(self, state, previous) -> None:
+        """A new cut at state's positions, mid-step: state's x, u, v and the starting state's
+        densities, damage and dissipation (what the step's evaluation reads), and the volumes of
+        the starting densities, re-laid out for the new blocks."""
+        slots = self.layout.owned_slots
+        mine = {"positions": state.positions, "displacements": state.displacements, "velocities": state.velocities,
+                "densities": previous.densities, "damage": previous.damage, "dissipation": previous.dissipation,
+                "volumes": self.solver.fields.volumes}
+        parts = self.comm.allgather((self.layout.owned, {k: a.numpy()[slots] for k, a in mine.items()}))
+        whole = {}
+        for key, values in parts[0][1].items():
+            whole[key] = np.zeros((self.problem.particle_count,) + values.shape[1:], values.dtype)
+            for owned, theirs in parts:
+                whole[key][owned] = theirs[key]
+        layout = decompose(whole["positions"], self.size, self.halo)[self.comm.Get_rank()]
+        local = layout.local
+        model = Model.from_problem(subset_problem(self.problem, local), self.device)
+        fresh, spare = model.state(), model.state()
+        for key in ("positions", "displacements", "velocities"):
+            setattr(state, key, wp_array(whole[key][local], getattr(fresh, key)))
+            setattr(previous, key, getattr(spare, key))  # written by the next step
+        for key in ("densities", "damage", "dissipation"):
+            setattr(previous, key, wp_array(whole[key][local], getattr(fresh, key)))
+            setattr(state, key, getattr(fresh, key))  # this step's evaluation writes them
+        old = self.solver.search
+        search = NeighbourSearch(model.reference_positions, old.support_radius, True, skin=old.skin)
+        search.agree = old.agree
+        fields = Fields(model.particle_count, model.device)
+        fields.volumes.assign(whole["volumes"][local])
+        self.solver.rebind(model, fields, search)
+        self.layout = layout
+        self.migrations += 1
+
+
+def wp_array(values: np.ndarray, like):
+    """values as a device array of like's dtype and device."""
+    import warp as wp
+
+    return wp.array(values, dtype=like.dtype, device=like.device)
+
+
+def run_decomposed(problem, comm, device="cpu", halo: float | None = None, on_step=None,
+                   migrate: bool = True) -> RankRun:
+    """Run the problem on comm's ranks (each calls this). ``halo`` [m]: the ghosts' width
+    (default the support plus the table's skin). ``migrate``: cut again where one domain would
+    refill its table (MigratingHalo); else keep the first cut, which needs a halo that covers
+    the run's displacements (checked every step). ``on_step(step, state, fields, run)`` after
+    each step; run.layout and run.model are the rank's current ones."""
     check_decomposable(problem)
     support = problem.numerics.support_radius
     halo = support * (1.0 + TABLE_SKIN) if halo is None else float(halo)
@@ -71,8 +143,9 @@ def run_decomposed(problem, comm, device="cpu", halo: float | None = None, on_st
         raise ParameterError("halo", halo, f"a width beyond the support ({support:.6g} m)")
     layout = decompose(problem.positions, comm.Get_size(), halo)[comm.Get_rank()]
     model = Model.from_problem(subset_problem(problem, layout.local), device)
-    solver = Solver(model)
-    exchange = solver.halo = HaloExchange(comm, layout)
+    solver = Solver(model, table_skin=(halo - support) / support if migrate else TABLE_SKIN)
+    exchange = solver.halo = (MigratingHalo(comm, layout, problem, solver, device, halo) if migrate
+                              else HaloExchange(comm, layout))
     # one domain refills its table when any particle has moved half the skin: so do all ranks at once,
     # which keeps each neighbourhood's order, and the sums, those of one domain
     solver.search.agree = lambda stale: comm.allreduce(stale, op=_max_op())
@@ -81,15 +154,16 @@ def run_decomposed(problem, comm, device="cpu", halo: float | None = None, on_st
     steps, dt = plan_steps(problem.end_time, problem.time_step_cfl)
     run = RankRun(layout, model, state, solver.fields, steps, dt, exchange)
     margin = 0.5 * (halo - support)
-    owned = layout.owned_slots
     for step in range(steps):
         solver.step(state, spare, dt)
         state, spare = spare, state
-        run.state = state
-        moved = float(np.sqrt((state.displacements.numpy()[owned] ** 2).sum(axis=1)).max()) if owned.size else 0.0
-        if comm.allreduce(moved, op=_max_op()) > margin:
-            raise ParameterError("halo", halo, f"a halo wider than the support by twice the largest displacement "
-                                 f"(a particle moved {moved:.4g} m by step {step + 1}; migration is not served yet)")
+        run.state, run.fields, run.model, run.layout = state, solver.fields, solver.model, exchange.layout
+        if not migrate:
+            owned = exchange.layout.owned_slots
+            moved = float(np.sqrt((state.displacements.numpy()[owned] ** 2).sum(axis=1)).max()) if owned.size else 0.0
+            if comm.allreduce(moved, op=_max_op()) > margin:
+                raise ParameterError("halo", halo, f"a halo wider than the support by twice the largest "
+                                     f"displacement (a particle moved {moved:.4g} m by step {step + 1}), or migrate")
         if step % 50 == 49:
             solver.check(state, step + 1, problem.resolved_speed_limit)
         if on_step is not None:

@@ -38,8 +38,9 @@ class HaloExchange:
         self.bytes_sent = 0
         """Bytes this rank has sent so far."""
 
-    def exchange(self, name: str, state, fields) -> None:
-        """Round ``name`` of ROUNDS for one evaluated state."""
+    def exchange(self, name: str, state, fields, previous=None) -> None:
+        """Round ``name`` of ROUNDS for one evaluated state (``previous``: the step's starting
+        state, which a migrating exchange re-cuts too)."""
         arrays = [getattr(state if where == "state" else fields, field) for where, field in ROUNDS[name]]
         views = [array.numpy() if array.device.is_cpu else array.numpy().copy() for array in arrays]
         outgoing = [None] * self.size

@@ -159,6 +159,16 @@ class NeighbourSearch:
         # a fill the device decided may not have taken place: then nothing is known of the rows
         self.overflowing = self._read(self._overflow) != 0 if on_host else True
 
+    def moved_half_skin(self, positions: wp.array) -> bool:
+        """Whether some particle is more than half the skin from where the table was filled (what
+        :meth:`build` refills on), without filling: a decomposed run decides its migration on it."""
+        if self.capacity == 0 or self.skin <= 0.0:
+            return True
+        flag = wp.zeros(1, dtype=wp.int32, device=self.device)
+        wp.launch(neighbours_kernels.mark_stale_table, dim=self.particle_count, device=self.device,
+                  inputs=[positions, self._filled_positions, 0.5 * self.skin], outputs=[flag])
+        return self._read(flag) != 0 or self.fills == 0
+
     def _read(self, flag: wp.array) -> int:
         """A one-int device array's value on the host (a copy through pinned memory and a sync)."""
         wp.copy(self._stale_on_host, flag)

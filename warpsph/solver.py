@@ -145,6 +145,12 @@ class Solver:
         self._guard_status = wp.zeros(1, dtype=wp.int32, device=model.device)
         self._guard_offender = wp.zeros(1, dtype=wp.int32, device=model.device)
 
+    def rebind(self, model: Model, fields: Fields, search: NeighbourSearch) -> None:
+        """Run on another model of the same numerics from now on (a decomposed run's new cut,
+        warpsph.distributed): its fields and neighbour search replace this solver's."""
+        self.model, self.fields, self.search = model, fields, search
+        self.reference_densities = model.reference_densities
+
     # ---- the passes ---------------------------------------------------------------------
     def _serves(self, name: str) -> bool:
         """Whether a pass's kernel has particles to serve: a grid kernel (name ``*_grid``) only
@@ -256,8 +262,9 @@ class Solver:
                               model.ramp_time, state_in.time + dt, dt, model.damping,
                               *model.bodies.integration_inputs(state_out)],
                       outputs=[state_out.positions, state_out.displacements, state_out.velocities])
-            if self.halo is not None:  # the ghosts where their owners moved them
-                self.halo.exchange("integration", state_out, fields)
+            if self.halo is not None:  # the ghosts where their owners moved them (or a new cut)
+                self.halo.exchange("integration", state_out, fields, previous=state_in)
+                model, fields, n = self.model, self.fields, self.model.particle_count  # a new cut: new arrays
         state_out.time = state_in.time + dt
         self.evaluate(state_out, state_in.densities, state_in.damage, volumes_current=True)
         if model.track_dissipation:
