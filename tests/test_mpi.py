@@ -118,3 +118,52 @@ def test_a_failing_rank_ends_the_whole_job_within_seconds(tmp_path, one_domain):
     assert "fails at step 20" in done.stderr
     assert elapsed < 60  # start-up of 4 ranks on 2 cores and 20 steps; a hang would wait for the timeout
     assert not (tmp_path / "profile.csv").exists()
+
+
+def mpiexec_warpsph(ranks: int, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
+    env = {**os.environ, "UCX_TLS": "self,sm", "PYTHONUNBUFFERED": "1"}
+    command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py", "-m", "warpsph",
+               *args]
+    return subprocess.run(["timeout", str(timeout), *command], capture_output=True, text=True, env=env)
+
+
+SPECIMEN = ["scenario", "specimen", "--generate", "inclusion", "--edge-voxels", "12", "--inclusion-kind", "elastic",
+            "--inclusion-youngs-modulus", "94.5e9", "--inclusion-poisson-ratio", "0.074", "--inclusion-density",
+            "2650", "--device", "cpu", "--frames", "2", "--quiet"]
+
+
+@pytest.mark.parametrize("case", ["bar", "specimen"])
+def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
+    """`mpiexec -n 2 python -m mpi4py -m warpsph scenario ...`: rank 0 records the gathered body
+    with the scenario's own recorders, so every CSV file is byte for byte one domain's, the VTU
+    frames array for array, and run.json names the ranks."""
+    import meshio
+
+    from warpsph.cli import main
+
+    args = (["scenario", "bar", "--particles", "101", "--layers", "3", "--velocity", "100", "--device", "cpu",
+             "--frames", "4", "--quiet"] if case == "bar" else SPECIMEN)
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert main([*args, "--out", str(one)]) == 0  # also fills the kernel cache for the ranks
+    done = mpiexec_warpsph(2, *args, "--out", str(two))
+    assert done.returncode == 0, done.stderr[-2000:]
+    files = sorted(p.name for p in one.glob("*.csv"))
+    assert files and files == sorted(p.name for p in two.glob("*.csv"))
+    for name in files:
+        assert (one / name).read_bytes() == (two / name).read_bytes(), name
+    last = sorted(one.glob("*.vtu"))[-1].name
+    first_mesh, second_mesh = meshio.read(one / last), meshio.read(two / last)
+    for key, values in first_mesh.point_data.items():
+        np.testing.assert_array_equal(values, second_mesh.point_data[key])
+    record = json.loads((two / "run.json").read_text())
+    assert record["ranks"] == 2 and record["status"] == "completed"
+
+
+def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
+    out = tmp_path / "run"
+    done = mpiexec_warpsph(2, "scenario", "bar", "--particles", "101", "--layers", "3", "--device", "cpu",
+                           "--checkpoint-every", "10", "--out", str(out))
+    assert done.returncode != 0
+    lines = [line for line in done.stderr.splitlines() if line.startswith("warpsph: error:")]
+    assert len(lines) == 1 and "--checkpoint-every" in lines[0], done.stderr[-2000:]
+    assert not out.exists()

@@ -345,20 +345,27 @@ class _StopOnSignal:
 
 
 def _execute(scenario, params, out: Path, device: str, quiet: bool, checkpoint_every: int, restart=None,
-             problem=None) -> int:
+             problem=None, comm=None) -> int:
     from warpsph.driver import run_scenario
     from warpsph.solver import InstabilityError
 
+    root = comm is None or comm.Get_rank() == 0
+    quiet = quiet or not root  # one rank speaks for the job
     log = (lambda *a, **k: None) if quiet else (lambda msg: print(msg, file=sys.stderr))
     try:
         with _StopOnSignal() as stop:
             record = run_scenario(scenario, params, out, device, progress=not quiet, log=log,
                                   checkpoint_every=checkpoint_every, restart=restart, stop_requested=stop,
-                                  problem=problem)
+                                  problem=problem, comm=comm)
     except InstabilityError as error:
-        print(f"warpsph: error: {error}; frames written so far are in {out / (scenario.name + '.pvd')}",
-              file=sys.stderr)
+        if root:
+            print(f"warpsph: error: {error}; frames written so far are in {out / (scenario.name + '.pvd')}",
+                  file=sys.stderr)
         return EXIT_UNSTABLE
+    except ParameterError as error:  # what a decomposed run does not serve, found as it starts
+        raise UsageError(str(error))
+    if not root:
+        return EXIT_OK
     if record["status"] == "interrupted":
         print(f"warpsph: interrupted at step {record['derived']['steps']}: checkpoint written; continue with "
               f"'warpsph resume {out}'", file=sys.stderr)
@@ -409,12 +416,24 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
         parser.set_defaults(**from_config)
         args = parser.parse_args(argv)  # flags on the command line override the file
     params = scenario_parameters(parser, args, argv, from_config)
+    from warpsph.decomposed_simulation import rank_device, world
+
+    comm = world()  # under mpiexec or srun: the ranks of the job, else None
     device = resolve_device(args.device)
+    if comm is not None:
+        device = rank_device(device, comm)
+        if args.checkpoint_every:
+            raise UsageError("--checkpoint-every: checkpoints of a decomposed run (per rank) are not served yet; "
+                             "leave it out under mpiexec")
     problem = scenario_problem(parser, params, device, argv, from_config)
-    prepare_output_dir(args.out, args.overwrite, parser.scenario)
-    for note in parser.scenario.notes(params):
-        print(f"warpsph: note: {note}", file=sys.stderr)
-    return _execute(parser.scenario, params, args.out, device, args.quiet, args.checkpoint_every, problem=problem)
+    if comm is None or comm.Get_rank() == 0:
+        prepare_output_dir(args.out, args.overwrite, parser.scenario)
+        for note in parser.scenario.notes(params):
+            print(f"warpsph: note: {note}", file=sys.stderr)
+    if comm is not None:
+        comm.Barrier()  # the directory stands before any rank starts
+    return _execute(parser.scenario, params, args.out, device, args.quiet, args.checkpoint_every, problem=problem,
+                    comm=comm)
 
 
 def _calibrate(args) -> int:
@@ -613,7 +632,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     except UsageError as error:
-        print(f"warpsph: error: {error}", file=sys.stderr)
+        from warpsph.decomposed_simulation import world
+
+        comm = world()
+        if comm is None or comm.Get_rank() == 0:  # every rank of an MPI job finds it: one says it
+            print(f"warpsph: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("warpsph: interrupted", file=sys.stderr)

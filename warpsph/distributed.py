@@ -12,7 +12,6 @@ rigid bodies, stress smoothing or dynamic relaxation's stopping rule.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,7 +20,7 @@ from warpsph.halo import HaloExchange
 from warpsph.model import Fields, Model
 from warpsph.neighbours import TABLE_SKIN, NeighbourSearch
 from warpsph.params import ParameterError, plan_steps
-from warpsph.solver import Solver
+from warpsph.solver import InstabilityError, Solver
 
 
 def subset_problem(problem, local: np.ndarray):
@@ -35,19 +34,6 @@ def subset_problem(problem, local: np.ndarray):
                                material_id=np.asarray(problem.material_id)[local], groups=groups,
                                speed_limit=problem.resolved_speed_limit, context=None,
                                body_id=None if problem.body_id is None else np.asarray(problem.body_id)[local])
-
-
-@dataclass
-class RankRun:
-    """What a rank holds at the end of a decomposed run."""
-
-    layout: RankLayout
-    model: Model
-    state: object
-    fields: object
-    steps: int
-    dt: float
-    exchange: HaloExchange
 
 
 def check_decomposable(problem) -> None:
@@ -89,13 +75,15 @@ class MigratingHalo(HaloExchange):
         super().exchange(name, state, fields)
 
     def migrate(self, state, previous) -> None:
-        """A new cut at state's positions, mid-step: state's x, u, v and the starting state's
-        densities, damage and dissipation (what the step's evaluation reads), and the volumes of
-        the starting densities, re-laid out for the new blocks."""
+        """A new cut at state's positions, mid-step: state's x, u, v, the starting state's
+        densities, damage and dissipation (what the step's evaluation reads), the volumes of the
+        starting densities and the step's accelerations and XSPH velocities (what the recorders
+        read after the step), re-laid out for the new blocks."""
         slots = self.layout.owned_slots
         mine = {"positions": state.positions, "displacements": state.displacements, "velocities": state.velocities,
                 "densities": previous.densities, "damage": previous.damage, "dissipation": previous.dissipation,
-                "volumes": self.solver.fields.volumes}
+                "volumes": self.solver.fields.volumes, "acceleration": self.solver.fields.acceleration,
+                "xsph_velocity": self.solver.fields.xsph_velocity}
         parts = self.comm.allgather((self.layout.owned, {k: a.numpy()[slots] for k, a in mine.items()}))
         whole = {}
         for key, values in parts[0][1].items():
@@ -116,7 +104,8 @@ class MigratingHalo(HaloExchange):
         search = NeighbourSearch(model.reference_positions, old.support_radius, True, skin=old.skin)
         search.agree = old.agree
         fields = Fields(model.particle_count, model.device)
-        fields.volumes.assign(whole["volumes"][local])
+        for key in ("volumes", "acceleration", "xsph_velocity"):  # the step's, which recorders read after it
+            getattr(fields, key).assign(whole[key][local])
         self.solver.rebind(model, fields, search)
         self.layout = layout
         self.migrations += 1
@@ -129,45 +118,82 @@ def wp_array(values: np.ndarray, like):
     return wp.array(values, dtype=like.dtype, device=like.device)
 
 
+class RankRun:
+    """One rank's part of a decomposed run: its block of the problem, advanced a step at a time
+    in step with the other ranks (every call is collective)."""
+
+    def __init__(self, problem, comm, device="cpu", halo: float | None = None, migrate: bool = True):
+        """``halo`` [m]: the ghosts' width (default the support plus the table's skin).
+        ``migrate``: cut again where one domain would refill its table (MigratingHalo); else keep
+        the first cut, which needs a halo that covers the run's displacements (checked every step)."""
+        check_decomposable(problem)
+        support = problem.numerics.support_radius
+        halo = support * (1.0 + TABLE_SKIN) if halo is None else float(halo)
+        if halo <= support:
+            raise ParameterError("halo", halo, f"a width beyond the support ({support:.6g} m)")
+        self.problem, self.comm, self.migrate, self.margin = problem, comm, migrate, 0.5 * (halo - support)
+        layout = decompose(problem.positions, comm.Get_size(), halo)[comm.Get_rank()]
+        model = Model.from_problem(subset_problem(problem, layout.local), device)
+        self.solver = Solver(model, table_skin=(halo - support) / support if migrate else TABLE_SKIN)
+        self.exchange = self.solver.halo = (MigratingHalo(comm, layout, problem, self.solver, device, halo)
+                                            if migrate else HaloExchange(comm, layout))
+        # one domain refills its table when any particle has moved half the skin: so do all ranks
+        # at once, which keeps each neighbourhood's order, and the sums, those of one domain
+        self.solver.search.agree = lambda stale: comm.allreduce(stale, op=_max_op())
+        self.state, self.spare = model.state(), model.state()
+        self.solver.initialise(self.state)
+        self.steps, self.dt = plan_steps(problem.end_time, problem.time_step_cfl)
+        self.step = 0
+
+    @property
+    def layout(self) -> RankLayout:
+        return self.exchange.layout
+
+    @property
+    def model(self) -> Model:
+        return self.solver.model
+
+    @property
+    def fields(self):
+        return self.solver.fields
+
+    def advance(self) -> None:
+        """One step on every rank."""
+        self.solver.step(self.state, self.spare, self.dt)
+        self.state, self.spare = self.spare, self.state
+        self.step += 1
+        if not self.migrate:
+            owned = self.layout.owned_slots
+            moved = float(np.sqrt((self.state.displacements.numpy()[owned] ** 2).sum(axis=1)).max())
+            moved = self.comm.allreduce(moved, op=_max_op())
+            if moved > self.margin:
+                raise ParameterError("halo", 2 * self.margin, f"a halo wider than the support by twice the largest "
+                                     f"displacement (a particle moved {moved:.4g} m by step {self.step}), or migrate")
+
+    def check(self, speed_limit: float) -> None:
+        """The instability guard on every rank at once: one rank's failure is every rank's (none
+        is left waiting in an exchange), reported with the particle's global index."""
+        failure = None
+        try:
+            self.solver.check(self.state, self.step, speed_limit)
+        except InstabilityError as error:
+            failure = (error.step, error.time, int(self.layout.local[error.particle]), error.quantity)
+        failures = [f for f in self.comm.allgather(failure) if f is not None]
+        if failures:
+            raise InstabilityError(*failures[0])
+
+
 def run_decomposed(problem, comm, device="cpu", halo: float | None = None, on_step=None,
                    migrate: bool = True) -> RankRun:
-    """Run the problem on comm's ranks (each calls this). ``halo`` [m]: the ghosts' width
-    (default the support plus the table's skin). ``migrate``: cut again where one domain would
-    refill its table (MigratingHalo); else keep the first cut, which needs a halo that covers
-    the run's displacements (checked every step). ``on_step(step, state, fields, run)`` after
-    each step; run.layout and run.model are the rank's current ones."""
-    check_decomposable(problem)
-    support = problem.numerics.support_radius
-    halo = support * (1.0 + TABLE_SKIN) if halo is None else float(halo)
-    if halo <= support:
-        raise ParameterError("halo", halo, f"a width beyond the support ({support:.6g} m)")
-    layout = decompose(problem.positions, comm.Get_size(), halo)[comm.Get_rank()]
-    model = Model.from_problem(subset_problem(problem, layout.local), device)
-    solver = Solver(model, table_skin=(halo - support) / support if migrate else TABLE_SKIN)
-    exchange = solver.halo = (MigratingHalo(comm, layout, problem, solver, device, halo) if migrate
-                              else HaloExchange(comm, layout))
-    # one domain refills its table when any particle has moved half the skin: so do all ranks at once,
-    # which keeps each neighbourhood's order, and the sums, those of one domain
-    solver.search.agree = lambda stale: comm.allreduce(stale, op=_max_op())
-    state, spare = model.state(), model.state()
-    solver.initialise(state)
-    steps, dt = plan_steps(problem.end_time, problem.time_step_cfl)
-    run = RankRun(layout, model, state, solver.fields, steps, dt, exchange)
-    margin = 0.5 * (halo - support)
-    for step in range(steps):
-        solver.step(state, spare, dt)
-        state, spare = spare, state
-        run.state, run.fields, run.model, run.layout = state, solver.fields, solver.model, exchange.layout
-        if not migrate:
-            owned = exchange.layout.owned_slots
-            moved = float(np.sqrt((state.displacements.numpy()[owned] ** 2).sum(axis=1)).max()) if owned.size else 0.0
-            if comm.allreduce(moved, op=_max_op()) > margin:
-                raise ParameterError("halo", halo, f"a halo wider than the support by twice the largest "
-                                     f"displacement (a particle moved {moved:.4g} m by step {step + 1}), or migrate")
-        if step % 50 == 49:
-            solver.check(state, step + 1, problem.resolved_speed_limit)
+    """Run the problem to its end on comm's ranks (each calls this), the guard every 50 steps;
+    ``on_step(step, state, fields, run)`` after each step (RankRun for the rest)."""
+    run = RankRun(problem, comm, device, halo, migrate)
+    while run.step < run.steps:
+        run.advance()
+        if run.step % 50 == 0:
+            run.check(problem.resolved_speed_limit)
         if on_step is not None:
-            on_step(step + 1, state, solver.fields, run)
+            on_step(run.step, run.state, run.fields, run)
     return run
 
 

@@ -138,31 +138,46 @@ def finish_record(record: dict, problem, sim: Simulation, outcome: Outcome) -> N
 
 
 def run_scenario(scenario, params, out_dir: Path, device, progress: bool = False, log=print,
-                 checkpoint_every: int = 0, restart: dict | None = None, stop_requested=None, problem=None) -> dict:
+                 checkpoint_every: int = 0, restart: dict | None = None, stop_requested=None, problem=None,
+                 comm=None) -> dict:
     """Run a scenario into out_dir (an existing, writable directory); returns the run record.
-    problem: the scenario's problem if already built (None: built here)."""
+    problem: the scenario's problem if already built (None: built here). comm: the ranks of an
+    MPI job to decompose the run over (warpsph.decomposed_simulation); rank 0 records and writes,
+    the others only compute."""
     started = wallclock.perf_counter()
     out_dir = Path(out_dir)
     problem = scenario.build(params) if problem is None else problem
     model = Model.from_problem(problem, device)
-    sim = Simulation(model, problem.end_time, problem.frames, problem.resolved_speed_limit, restart)
-    log(headline(scenario, params, problem, model))
+    root = comm is None or comm.Get_rank() == 0
+    if comm is None:
+        sim = Simulation(model, problem.end_time, problem.frames, problem.resolved_speed_limit, restart)
+    else:
+        from warpsph.decomposed_simulation import DecomposedSimulation
+
+        sim = DecomposedSimulation(problem, model, comm, problem.frames, problem.resolved_speed_limit)
     record = start_record(scenario, params, problem, model, sim, checkpoint_every, restart)
-    write_json(out_dir / "run.json", record)
-    recorders = standard_recorders(model, sim, PvdSeries(out_dir, scenario.name))
-    recorders += scenario.recorders(params, problem, model, sim)
+    recorders = []
+    if root:
+        log(headline(scenario, params, problem, model) + (f", {comm.Get_size()} ranks" if comm else ""))
+        if comm is not None:
+            record["ranks"] = comm.Get_size()
+        write_json(out_dir / "run.json", record)
+        recorders = standard_recorders(model, sim, PvdSeries(out_dir, scenario.name))
+        recorders += scenario.recorders(params, problem, model, sim)
     for recorder in recorders:
         if isinstance(recorder, GroupHistory):
             recorder.out_dir = out_dir
         if restart is not None:
             recorder.restore(restart)
-    outcome = run(sim, recorders, progress=progress, checkpoint_path=out_dir / CHECKPOINT_NAME,
-                  checkpoint_every=checkpoint_every, stop_requested=stop_requested)
-    finish_record(record, problem, sim, outcome)
-    for recorder in recorders:
-        recorder.finish(sim, outcome, record, out_dir)
-    record["total_wall_time_s"] = wallclock.perf_counter() - started
-    write_json(out_dir / "run.json", record)
+    outcome = run(sim, recorders, progress=progress and root, checkpoint_path=out_dir / CHECKPOINT_NAME,
+                  checkpoint_every=checkpoint_every if comm is None else 0,
+                  stop_requested=stop_requested if comm is None else None)
+    if root:
+        finish_record(record, problem, sim, outcome)
+        for recorder in recorders:
+            recorder.finish(sim, outcome, record, out_dir)
+        record["total_wall_time_s"] = wallclock.perf_counter() - started
+        write_json(out_dir / "run.json", record)
     if outcome.failure is not None:
         raise outcome.failure
     return record

@@ -1,0 +1,107 @@
+"""A decomposed run behind the interface of warpsph.runner.Simulation, so that ``mpiexec -n P
+warpsph scenario NAME ...`` runs through the normal driver, time loop and recorders (issue 17).
+
+Every rank advances its block (warpsph.distributed.RankRun). After each step rank 0 gathers every
+rank's own particles into one global state and set of fields, and the scenario's recorders (the
+VTU series, the energy balance, its own histories and profiles) read those on rank 0 as they
+read a single domain's; the other ranks record nothing and write nothing. The gather is every
+particle to rank 0 every step: right for the sizes one node's CPUs or a few cards run, and the
+place where recorders that reduce across ranks will come in for the large specimens.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+
+import numpy as np
+import warp as wp
+
+from warpsph.distributed import RankRun
+from warpsph.model import Fields, Model
+from warpsph.params import plan_steps
+
+_FIELD_NAMES = [name for name, value in vars(Fields(1, "cpu")).items() if isinstance(value, wp.array)]
+_STATE_NAMES = ("positions", "displacements", "velocities", "densities", "damage", "dissipation")
+
+
+@functools.cache
+def world():
+    """MPI's world communicator when this process is one of several ranks of an MPI job, else
+    None: mpi4py is imported only under a launcher (its variables set), so one-domain runs never
+    load MPI."""
+    launched = any(os.environ.get(name) for name in ("PMI_SIZE", "PMI_RANK", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK",
+                                                     "MPI_LOCALNRANKS"))
+    if not launched:
+        return None
+    from mpi4py import MPI
+
+    return MPI.COMM_WORLD if MPI.COMM_WORLD.Get_size() > 1 else None
+
+
+def rank_device(device: str, comm) -> str:
+    """One card a rank: ``cuda`` becomes cuda:<the rank's index on its node>; others stay."""
+    if device != "cuda":
+        return device
+    local = comm.Split_type(_shared_type()).Get_rank()
+    return f"cuda:{local % max(wp.get_cuda_device_count(), 1)}"
+
+
+def _shared_type():
+    from mpi4py import MPI
+
+    return MPI.COMM_TYPE_SHARED
+
+
+class DecomposedSimulation:
+    """Simulation's interface over the ranks of comm: on rank 0, ``state``, ``spare`` (the step
+    before) and ``fields`` are the whole body's (gathered), ``model`` the whole problem's."""
+
+    def __init__(self, problem, model: Model, comm, frames: int, speed_limit: float, halo: float | None = None):
+        self.comm, self.root = comm, comm.Get_rank() == 0
+        self.rank_run = RankRun(problem, comm, str(model.device), halo)
+        self.model = model
+        self.state, self.spare = model.state(), model.state()
+        self.fields = Fields(model.particle_count, model.device)
+        self.steps, self.dt = plan_steps(problem.end_time, problem.time_step_cfl)
+        self.frame_steps = {round(k * self.steps / frames) for k in range(frames + 1)}
+        self.speed_limit = speed_limit
+        self.step = 0
+        self.converged_at = None
+        self._gather()
+        self.initial_neighbour_count = self.fields.neighbour_count.numpy().copy() if self.root else None
+
+    @property
+    def time(self) -> float:
+        return self.rank_run.state.time
+
+    def _gather(self) -> None:
+        """The whole body's state and fields on rank 0, from every rank's own particles."""
+        run = self.rank_run
+        slots = run.layout.owned_slots
+        mine = {f"state.{n}": getattr(run.state, n).numpy()[slots] for n in _STATE_NAMES}
+        mine.update({f"fields.{n}": getattr(run.fields, n).numpy()[slots] for n in _FIELD_NAMES
+                     if getattr(run.fields, n) is not None})
+        parts = self.comm.gather((run.layout.owned, mine), root=0)
+        self.state.time = run.state.time
+        if not self.root:
+            return
+        for key in mine:
+            where, name = key.split(".")
+            target = getattr(self.state if where == "state" else self.fields, name)
+            whole = np.empty_like(target.numpy())
+            for owned, theirs in parts:
+                whole[owned] = theirs[key]
+            target.assign(whole)
+
+    def advance(self) -> None:
+        self.rank_run.advance()
+        self.step = self.rank_run.step
+        self.state, self.spare = self.spare, self.state  # the previous state, as a Simulation keeps it
+        self._gather()
+
+    def check(self) -> None:
+        self.rank_run.check(self.speed_limit)
+
+    def snapshot(self) -> dict:
+        raise NotImplementedError("checkpoints of a decomposed run (per rank) are not served yet")
