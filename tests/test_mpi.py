@@ -167,3 +167,43 @@ def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
     lines = [line for line in done.stderr.splitlines() if line.startswith("warpsph: error:")]
     assert len(lines) == 1 and "--checkpoint-every" in lines[0], done.stderr[-2000:]
     assert not out.exists()
+
+
+def test_free_bar_keeps_its_momentum_and_its_particles_across_new_cuts(tmp_path):
+    """tests/test_conservation.py's free bar (stretched to damage, bent, drifting) on 2 and 4
+    ranks: after every new cut the ranks' own particles are the body, once each; the end
+    velocities are one domain's, so its momentum is conserved as one domain's is (the variational
+    form: to round-off of the exchanged momentum)."""
+    sys.path.insert(0, str(SCRIPT.parent))
+    from mpi_free import STEPS, free_bar
+
+    from warpsph.model import Model
+    from warpsph.params import plan_steps
+    from warpsph.solver import Solver
+
+    problem, v0 = free_bar()
+    model = Model.from_problem(problem, "cpu")
+    state, spare = model.state(), model.state()
+    state.velocities.assign(v0.astype(np.float32))
+    solver = Solver(model)
+    solver.initialise(state)
+    steps, dt = plan_steps(problem.end_time, problem.time_step_cfl)
+    assert steps == STEPS
+    for _ in range(steps):
+        solver.step(state, spare, dt)
+        state, spare = spare, state
+    masses = model.masses.numpy().astype(np.float64)[:, None]
+    one = state.velocities.numpy()
+    exchanged = float((masses[:, 0] * np.linalg.norm(one - v0, axis=1)).sum())
+    env = {**os.environ, "UCX_TLS": "self,sm"}
+    for ranks in (2, 4):
+        out = tmp_path / f"free{ranks}.npz"
+        command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py",
+                   str(SCRIPT.with_name("mpi_free.py")), str(out)]
+        done = subprocess.run(["timeout", "300", *command], capture_output=True, text=True, env=env)
+        assert done.returncode == 0, done.stderr[-2000:]
+        result = np.load(out)
+        assert bool(result["partitioned"]) and int(result["cuts"]) > 5 and int(result["steps"]) == STEPS
+        np.testing.assert_array_equal(result["velocities"], one)  # the same sums in the same order
+        drift = np.linalg.norm((masses * (result["velocities"].astype(np.float64) - v0)).sum(axis=0))
+        assert drift < 1e-5 * exchanged  # as tests/test_conservation.py asks of one domain

@@ -122,10 +122,12 @@ class RankRun:
     """One rank's part of a decomposed run: its block of the problem, advanced a step at a time
     in step with the other ranks (every call is collective)."""
 
-    def __init__(self, problem, comm, device="cpu", halo: float | None = None, migrate: bool = True):
+    def __init__(self, problem, comm, device="cpu", halo: float | None = None, migrate: bool = True,
+                 velocities: np.ndarray | None = None):
         """``halo`` [m]: the ghosts' width (default the support plus the table's skin).
         ``migrate``: cut again where one domain would refill its table (MigratingHalo); else keep
-        the first cut, which needs a halo that covers the run's displacements (checked every step)."""
+        the first cut, which needs a halo that covers the run's displacements (checked every step).
+        ``velocities``: every particle's initial velocity [m/s] (default: at rest)."""
         check_decomposable(problem)
         support = problem.numerics.support_radius
         halo = support * (1.0 + TABLE_SKIN) if halo is None else float(halo)
@@ -141,6 +143,8 @@ class RankRun:
         # at once, which keeps each neighbourhood's order, and the sums, those of one domain
         self.solver.search.agree = lambda stale: comm.allreduce(stale, op=_max_op())
         self.state, self.spare = model.state(), model.state()
+        if velocities is not None:
+            self.state.velocities.assign(np.asarray(velocities, np.float32)[layout.local])
         self.solver.initialise(self.state)
         self.steps, self.dt = plan_steps(problem.end_time, problem.time_step_cfl)
         self.step = 0
