@@ -25,6 +25,9 @@ from warpsph.neighbours import TABLE_SKIN  # noqa: E402
 MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install mpich)")
 SCRIPT = Path(__file__).with_name("mpi_bar.py")
+ROUND_OFF = 1e-4
+"""The issue's bar for a decomposition that sums in another order: float32 round-off of a damaging
+bar, as a column's largest difference over its largest magnitude."""
 AGREEMENT = 1e-7
 """Largest difference per column over its largest magnitude: the CSV files' 9 digits (the runs
 themselves sum in one order)."""
@@ -207,3 +210,44 @@ def test_free_bar_keeps_its_momentum_and_its_particles_across_new_cuts(tmp_path)
         np.testing.assert_array_equal(result["velocities"], one)  # the same sums in the same order
         drift = np.linalg.norm((masses * (result["velocities"].astype(np.float64) - v0)).sum(axis=0))
         assert drift < 1e-5 * exchanged  # as tests/test_conservation.py asks of one domain
+
+
+def test_killed_decomposed_run_resumes_to_the_uninterrupted_result(tmp_path):
+    """The 151 bar on 2 ranks with --checkpoint-every 100, killed (SIGKILL) once a checkpoint
+    stands, resumed under mpiexec on 2 ranks: the checkpoint is the whole body's with the table's
+    fill positions, so the resumed run cuts where the killed one had cut, refills the same rows and
+    writes every CSV byte for byte as one domain does. From a copy on 4 ranks it resumes too, to
+    round-off: the 151 bar on 4 ranks sums some neighbourhood in another order from step 324 on,
+    fresh or resumed (2.7e-5 of the profile's largest strain), which is not yet understood."""
+    import signal
+
+    from warpsph.cli import main
+
+    bar = ["scenario", "bar", "--particles", "151", "--velocity", "100", "--device", "cpu", "--frames", "4",
+           "--quiet"]
+    assert main([*bar, "--out", str(tmp_path / "one")]) == 0
+    killed = tmp_path / "killed"
+    env = {**os.environ, "UCX_TLS": "self,sm"}
+    command = [MPIEXEC, "-hosts", "localhost", "-n", "2", sys.executable, "-m", "mpi4py", "-m", "warpsph", *bar,
+               "--checkpoint-every", "100", "--out", str(killed)]
+    job = subprocess.Popen(command, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not (killed / "checkpoint.npz").exists() and job.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(job.pid, signal.SIGKILL)
+    job.wait()
+    assert json.loads((killed / "run.json").read_text())["status"] == "running"  # killed, not finished
+    again = tmp_path / "again"
+    shutil.copytree(killed, again)
+    for directory, ranks in ((killed, 2), (again, 4)):
+        done = mpiexec_warpsph(ranks, "resume", str(directory), "--quiet")
+        assert done.returncode == 0, done.stderr[-2000:]
+        record = json.loads((directory / "run.json").read_text())
+        assert record["status"] == "completed" and record["resumed_from_step"] >= 100 and record["ranks"] == ranks
+        for name in ("profile.csv", "centre.csv", "energy.csv", "profile_at_0.28.csv"):
+            if ranks == 2:
+                assert (directory / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), name
+            else:
+                new, old = (np.loadtxt(d / name, delimiter=",", skiprows=1) for d in (directory, tmp_path / "one"))
+                assert worst(new, old).max() < ROUND_OFF, name

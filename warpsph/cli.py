@@ -402,9 +402,15 @@ def _resume(args) -> int:
     except (TypeError, KeyError, ParameterError) as error:
         raise UsageError(f"DIR {str(out)!r}: run.json's parameters do not describe a {scenario.name} run of this "
                          f"warpsph ({error})")
+    from warpsph.decomposed_simulation import rank_device, world
+
+    comm = world()  # under mpiexec: a decomposed run resumes on any rank count (its checkpoint is the body's)
     device = resolve_device(args.device or record["device"])
+    if comm is not None:  # one card a rank, whichever the run.json names
+        device = rank_device(device.split(":")[0], comm)
     restart = load_checkpoint(out)
-    return _execute(scenario, params, out, device, args.quiet, int(record.get("checkpoint_every", 0)), restart)
+    return _execute(scenario, params, out, device, args.quiet, int(record.get("checkpoint_every", 0)), restart,
+                    comm=comm)
 
 
 def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
@@ -422,9 +428,6 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
     device = resolve_device(args.device)
     if comm is not None:
         device = rank_device(device, comm)
-        if args.checkpoint_every:
-            raise UsageError("--checkpoint-every: checkpoints of a decomposed run (per rank) are not served yet; "
-                             "leave it out under mpiexec")
     problem = scenario_problem(parser, params, device, argv, from_config)
     if comm is None or comm.Get_rank() == 0:
         prepare_output_dir(args.out, args.overwrite, parser.scenario)

@@ -57,19 +57,27 @@ class DecomposedSimulation:
     """Simulation's interface over the ranks of comm: on rank 0, ``state``, ``spare`` (the step
     before) and ``fields`` are the whole body's (gathered), ``model`` the whole problem's."""
 
-    def __init__(self, problem, model: Model, comm, frames: int, speed_limit: float, halo: float | None = None):
+    def __init__(self, problem, model: Model, comm, frames: int, speed_limit: float, halo: float | None = None,
+                 restart: dict | None = None):
         self.comm, self.root = comm, comm.Get_rank() == 0
-        self.rank_run = RankRun(problem, comm, str(model.device), halo)
+        self.rank_run = RankRun(problem, comm, str(model.device), halo, restart=restart)
         self.model = model
         self.state, self.spare = model.state(), model.state()
         self.fields = Fields(model.particle_count, model.device)
         self.steps, self.dt = plan_steps(problem.end_time, problem.time_step_cfl)
         self.frame_steps = {round(k * self.steps / frames) for k in range(frames + 1)}
         self.speed_limit = speed_limit
-        self.step = 0
+        self.step = self.rank_run.step
         self.converged_at = None
         self._gather()
-        self.initial_neighbour_count = self.fields.neighbour_count.numpy().copy() if self.root else None
+        if restart is not None:
+            self.spare.densities.assign(restart["previous_densities"])
+            self.spare.damage.assign(restart["previous_damage"])
+            self.initial_neighbour_count = np.asarray(restart["initial_neighbour_count"])
+        elif self.root:
+            self.initial_neighbour_count = self.fields.neighbour_count.numpy().copy()
+        else:
+            self.initial_neighbour_count = None
 
     @property
     def time(self) -> float:
@@ -103,5 +111,21 @@ class DecomposedSimulation:
     def check(self) -> None:
         self.rank_run.check(self.speed_limit)
 
-    def snapshot(self) -> dict:
-        raise NotImplementedError("checkpoints of a decomposed run (per rank) are not served yet")
+    def snapshot(self) -> dict | None:
+        """The whole body's checkpoint, on rank 0 (None elsewhere; every rank calls it): the
+        state, the step before's densities and damage, and where the tables were filled, from
+        which any rank count resumes where this run was (RankRun)."""
+        run = self.rank_run
+        slots = run.layout.owned_slots
+        filled = self.comm.gather((run.layout.owned, run.solver.search.filled_at().numpy()[slots]), root=0)
+        if not self.root:
+            return None
+        filled_at = np.zeros((self.model.particle_count, 3), np.float32)
+        for owned, theirs in filled:
+            filled_at[owned] = theirs
+        arrays = {name: getattr(self.state, name).numpy() for name in _STATE_NAMES}
+        arrays.update(previous_densities=self.spare.densities.numpy(), previous_damage=self.spare.damage.numpy(),
+                      time=np.float64(self.state.time), step=np.int64(self.step),
+                      initial_neighbour_count=self.initial_neighbour_count, neighbour_table_filled_at=filled_at,
+                      ranks=np.int64(self.comm.Get_size()))
+        return arrays

@@ -123,18 +123,22 @@ class RankRun:
     in step with the other ranks (every call is collective)."""
 
     def __init__(self, problem, comm, device="cpu", halo: float | None = None, migrate: bool = True,
-                 velocities: np.ndarray | None = None):
+                 velocities: np.ndarray | None = None, restart: dict | None = None):
         """``halo`` [m]: the ghosts' width (default the support plus the table's skin).
         ``migrate``: cut again where one domain would refill its table (MigratingHalo); else keep
         the first cut, which needs a halo that covers the run's displacements (checked every step).
-        ``velocities``: every particle's initial velocity [m/s] (default: at rest)."""
+        ``velocities``: every particle's initial velocity [m/s] (default: at rest). ``restart``: a
+        checkpoint's arrays (DecomposedSimulation.snapshot): the run cuts the body where its last
+        cut was, at the table's fill positions, refills the tables there and takes the state, so
+        that it goes on as the uninterrupted run does."""
         check_decomposable(problem)
         support = problem.numerics.support_radius
         halo = support * (1.0 + TABLE_SKIN) if halo is None else float(halo)
         if halo <= support:
             raise ParameterError("halo", halo, f"a width beyond the support ({support:.6g} m)")
         self.problem, self.comm, self.migrate, self.margin = problem, comm, migrate, 0.5 * (halo - support)
-        layout = decompose(problem.positions, comm.Get_size(), halo)[comm.Get_rank()]
+        cut_at = problem.positions if restart is None else restart["neighbour_table_filled_at"]
+        layout = decompose(cut_at, comm.Get_size(), halo)[comm.Get_rank()]
         model = Model.from_problem(subset_problem(problem, layout.local), device)
         self.solver = Solver(model, table_skin=(halo - support) / support if migrate else TABLE_SKIN)
         self.exchange = self.solver.halo = (MigratingHalo(comm, layout, problem, self.solver, device, halo)
@@ -143,11 +147,27 @@ class RankRun:
         # at once, which keeps each neighbourhood's order, and the sums, those of one domain
         self.solver.search.agree = lambda stale: comm.allreduce(stale, op=_max_op())
         self.state, self.spare = model.state(), model.state()
+        self.steps, self.dt = plan_steps(problem.end_time, problem.time_step_cfl)
+        self.step = 0
+        if restart is not None:
+            self._restore(restart, layout.local)
+            return
         if velocities is not None:
             self.state.velocities.assign(np.asarray(velocities, np.float32)[layout.local])
         self.solver.initialise(self.state)
-        self.steps, self.dt = plan_steps(problem.end_time, problem.time_step_cfl)
-        self.step = 0
+
+    def _restore(self, restart: dict, local: np.ndarray) -> None:
+        import warp as wp
+
+        for name in ("positions", "displacements", "velocities", "densities", "damage", "dissipation"):
+            getattr(self.state, name).assign(np.asarray(restart[name])[local])
+        self.spare.densities.assign(np.asarray(restart["previous_densities"])[local])
+        self.spare.damage.assign(np.asarray(restart["previous_damage"])[local])
+        self.state.time, self.step = float(restart["time"]), int(restart["step"])
+        search = self.solver.search
+        search.refill(wp.array(np.asarray(restart["neighbour_table_filled_at"], np.float32)[local], dtype=wp.vec3,
+                               device=search.device))
+        self.solver.evaluate(self.state, self.spare.densities, self.spare.damage)
 
     @property
     def layout(self) -> RankLayout:

@@ -154,7 +154,13 @@ def run_scenario(scenario, params, out_dir: Path, device, progress: bool = False
     else:
         from warpsph.decomposed_simulation import DecomposedSimulation
 
-        sim = DecomposedSimulation(problem, model, comm, problem.frames, problem.resolved_speed_limit)
+        sim = DecomposedSimulation(problem, model, comm, problem.frames, problem.resolved_speed_limit,
+                                   restart=restart)
+        if stop_requested is not None:  # a signal reaches the ranks at different steps: all stop at one
+            from mpi4py import MPI
+
+            asked = stop_requested
+            stop_requested = lambda: bool(comm.allreduce(int(bool(asked())), op=MPI.MAX))  # noqa: E731
     record = start_record(scenario, params, problem, model, sim, checkpoint_every, restart)
     recorders = []
     if root:
@@ -170,8 +176,7 @@ def run_scenario(scenario, params, out_dir: Path, device, progress: bool = False
         if restart is not None:
             recorder.restore(restart)
     outcome = run(sim, recorders, progress=progress and root, checkpoint_path=out_dir / CHECKPOINT_NAME,
-                  checkpoint_every=checkpoint_every if comm is None else 0,
-                  stop_requested=stop_requested if comm is None else None)
+                  checkpoint_every=checkpoint_every, stop_requested=stop_requested)
     if root:
         finish_record(record, problem, sim, outcome)
         for recorder in recorders:

@@ -159,6 +159,19 @@ class NeighbourSearch:
         # a fill the device decided may not have taken place: then nothing is known of the rows
         self.overflowing = self._read(self._overflow) != 0 if on_host else True
 
+    def refill(self, positions: wp.array) -> None:
+        """Fill the table (and the grid it is filled from) at positions now, whatever moved: a
+        resumed decomposed run refills at its checkpoint's fill positions, the rows it had."""
+        self.grid.build(positions, self.support_radius)
+        self._stale.fill_(1)
+        self._overflow.zero_()
+        self._fill(positions)
+        self.overflowing = self._read(self._overflow) != 0
+
+    def filled_at(self) -> wp.array:
+        """The positions the table was last filled at [m]."""
+        return self._filled_positions
+
     def moved_half_skin(self, positions: wp.array) -> bool:
         """Whether some particle is more than half the skin from where the table was filled (what
         :meth:`build` refills on), without filling: a decomposed run decides its migration on it."""

@@ -105,6 +105,8 @@ class Outcome:
 
 def save_checkpoint(path, simulation: Simulation, recorders) -> None:
     arrays = simulation.snapshot()
+    if arrays is None:  # a decomposed run's rank other than 0: rank 0 writes the whole body's
+        return
     for recorder in recorders:
         arrays.update(recorder.snapshot())
 
