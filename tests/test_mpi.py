@@ -25,9 +25,6 @@ from warpsph.neighbours import TABLE_SKIN  # noqa: E402
 MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install mpich)")
 SCRIPT = Path(__file__).with_name("mpi_bar.py")
-ROUND_OFF = 1e-4
-"""The issue's bar for a decomposition that sums in another order: float32 round-off of a damaging
-bar, as a column's largest difference over its largest magnitude."""
 AGREEMENT = 1e-7
 """Largest difference per column over its largest magnitude: the CSV files' 9 digits (the runs
 themselves sum in one order)."""
@@ -164,12 +161,12 @@ def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
 
 def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
     out = tmp_path / "run"
-    done = mpiexec_warpsph(2, "scenario", "bar", "--particles", "101", "--layers", "3", "--device", "cpu",
-                           "--checkpoint-every", "10", "--out", str(out))
-    assert done.returncode != 0
-    lines = [line for line in done.stderr.splitlines() if line.startswith("warpsph: error:")]
-    assert len(lines) == 1 and "--checkpoint-every" in lines[0], done.stderr[-2000:]
-    assert not out.exists()
+    for bad, named in ((["--particles", "5"], "particles"), (["--formulation", "tlsph"], "formulation")):
+        done = mpiexec_warpsph(2, "scenario", "bar", "--layers", "3", "--device", "cpu", *bad, "--out", str(out))
+        assert done.returncode == 2
+        lines = [line for line in done.stderr.splitlines() if line.startswith("warpsph: error:")]
+        assert len(lines) == 1 and named in lines[0], done.stderr[-2000:]
+        assert not out.exists()
 
 
 def test_free_bar_keeps_its_momentum_and_its_particles_across_new_cuts(tmp_path):
@@ -216,9 +213,8 @@ def test_killed_decomposed_run_resumes_to_the_uninterrupted_result(tmp_path):
     """The 151 bar on 2 ranks with --checkpoint-every 100, killed (SIGKILL) once a checkpoint
     stands, resumed under mpiexec on 2 ranks: the checkpoint is the whole body's with the table's
     fill positions, so the resumed run cuts where the killed one had cut, refills the same rows and
-    writes every CSV byte for byte as one domain does. From a copy on 4 ranks it resumes too, to
-    round-off: the 151 bar on 4 ranks sums some neighbourhood in another order from step 324 on,
-    fresh or resumed (2.7e-5 of the profile's largest strain), which is not yet understood."""
+    writes every CSV byte for byte as one domain does; and from a copy on 4 ranks, since any cut
+    sums in one domain's order."""
     import signal
 
     from warpsph.cli import main
@@ -246,8 +242,4 @@ def test_killed_decomposed_run_resumes_to_the_uninterrupted_result(tmp_path):
         record = json.loads((directory / "run.json").read_text())
         assert record["status"] == "completed" and record["resumed_from_step"] >= 100 and record["ranks"] == ranks
         for name in ("profile.csv", "centre.csv", "energy.csv", "profile_at_0.28.csv"):
-            if ranks == 2:
-                assert (directory / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), name
-            else:
-                new, old = (np.loadtxt(d / name, delimiter=",", skiprows=1) for d in (directory, tmp_path / "one"))
-                assert worst(new, old).max() < ROUND_OFF, name
+            assert (directory / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), (ranks, name)

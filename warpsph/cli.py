@@ -429,6 +429,13 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
     if comm is not None:
         device = rank_device(device, comm)
     problem = scenario_problem(parser, params, device, argv, from_config)
+    if comm is not None:
+        from warpsph.distributed import check_decomposable
+
+        try:
+            check_decomposable(problem)
+        except ParameterError as error:
+            raise UsageError(str(error))
     if comm is None or comm.Get_rank() == 0:
         prepare_output_dir(args.out, args.overwrite, parser.scenario)
         for note in parser.scenario.notes(params):

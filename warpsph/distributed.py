@@ -67,12 +67,13 @@ class MigratingHalo(HaloExchange):
         """Cuts after the first."""
 
     def exchange(self, name: str, state, fields, previous=None) -> None:
+        # the ghosts first: until their owners' positions arrive they stand where their own
+        # (incomplete) sums moved them, and would vote for a cut one domain would not make
+        super().exchange(name, state, fields)
         if name == "integration" and previous is not None:
             moved = self.solver.search.moved_half_skin(state.positions)
             if self.comm.allreduce(int(moved), op=_max_op()):
                 self.migrate(state, previous)
-                return  # the new layout's ghosts came with the gather
-        super().exchange(name, state, fields)
 
     def migrate(self, state, previous) -> None:
         """A new cut at state's positions, mid-step: state's x, u, v, the starting state's
