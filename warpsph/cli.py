@@ -406,8 +406,8 @@ def _resume(args) -> int:
 
     comm = world()  # under mpiexec: a decomposed run resumes on any rank count (its checkpoint is the body's)
     device = resolve_device(args.device or record["device"])
-    if comm is not None:  # one card a rank, whichever the run.json names
-        device = rank_device(device.split(":")[0], comm)
+    if comm is not None and args.device is None and device.startswith("cuda"):  # one card a rank
+        device = rank_device("cuda", comm)
     restart = load_checkpoint(out)
     return _execute(scenario, params, out, device, args.quiet, int(record.get("checkpoint_every", 0)), restart,
                     comm=comm)
@@ -426,8 +426,8 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
 
     comm = world()  # under mpiexec or srun: the ranks of the job, else None
     device = resolve_device(args.device)
-    if comm is not None:
-        device = rank_device(device, comm)
+    if comm is not None and args.device in (None, "cuda") and device.startswith("cuda"):
+        device = rank_device("cuda", comm)  # one card a rank: the rank's index on its node
     problem = scenario_problem(parser, params, device, argv, from_config)
     if comm is not None:
         from warpsph.distributed import check_decomposable
