@@ -21,7 +21,6 @@ from warpsph.distributed import RankRun
 from warpsph.model import Fields, Model
 from warpsph.params import plan_steps
 
-_FIELD_NAMES = [name for name, value in vars(Fields(1, "cpu")).items() if isinstance(value, wp.array)]
 _STATE_NAMES = ("positions", "displacements", "velocities", "densities", "damage", "dissipation")
 
 
@@ -88,8 +87,8 @@ class DecomposedSimulation:
         run = self.rank_run
         slots = run.layout.owned_slots
         mine = {f"state.{n}": getattr(run.state, n).numpy()[slots] for n in _STATE_NAMES}
-        mine.update({f"fields.{n}": getattr(run.fields, n).numpy()[slots] for n in _FIELD_NAMES
-                     if getattr(run.fields, n) is not None})
+        mine.update({f"fields.{n}": array.numpy()[slots] for n, array in vars(run.fields).items()
+                     if isinstance(array, wp.array)})
         parts = self.comm.gather((run.layout.owned, mine), root=0)
         self.state.time = run.state.time
         if not self.root:
