@@ -15,7 +15,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from mpi4py import MPI
 
 from warpsph import flags
 from warpsph import scenario as scenarios
@@ -31,6 +30,8 @@ largest displacement (2.2 mm) and a margin."""
 
 
 def main() -> None:
+    from mpi4py import MPI  # here, not at import: the tests import this module's constants in-process
+
     comm = MPI.COMM_WORLD
     me, out, halo_width = comm.Get_rank(), Path(sys.argv[1]), float(sys.argv[2])
     fail_at = int(os.environ["WARPSPH_MPI_FAIL_AT"]) if os.environ.get("WARPSPH_MPI_FAIL_AT") else None

@@ -9,7 +9,6 @@ whether the ranks' own particles partitioned the body after every cut (none lost
 import sys
 
 import numpy as np
-from mpi4py import MPI
 
 from warpsph.distributed import RankRun
 
@@ -36,6 +35,8 @@ def free_bar():
 
 
 def main() -> None:
+    from mpi4py import MPI  # here, not at import: the tests import this module's constants in-process
+
     comm = MPI.COMM_WORLD
     problem, v0 = free_bar()
     run = RankRun(problem, comm, "cpu", velocities=v0)

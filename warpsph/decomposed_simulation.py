@@ -24,14 +24,24 @@ from warpsph.params import plan_steps
 _STATE_NAMES = ("positions", "displacements", "velocities", "densities", "damage", "dissipation")
 
 
+LAUNCHER_SIZES = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "SLURM_NTASKS", "MPI_LOCALNRANKS")
+"""Variables in which mpiexec (MPICH's Hydra: PMI_SIZE; Open MPI), srun and others give the
+job's size."""
+
+
 @functools.cache
 def world():
     """MPI's world communicator when this process is one of several ranks of an MPI job, else
-    None: mpi4py is imported only under a launcher (its variables set), so one-domain runs never
-    load MPI."""
-    launched = any(os.environ.get(name) for name in ("PMI_SIZE", "PMI_RANK", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK",
-                                                     "MPI_LOCALNRANKS"))
-    if not launched:
+    None. mpi4py is imported only where a launcher says the job has several ranks: a one-domain
+    run never starts MPI (an MPI started in one process leaves variables that its children
+    inherit, and a child that started MPI on them would be a job of one)."""
+    sizes = []
+    for name in LAUNCHER_SIZES:
+        try:
+            sizes.append(int(os.environ.get(name, "")))
+        except ValueError:
+            pass
+    if not sizes or max(sizes) <= 1:
         return None
     from mpi4py import MPI
 
