@@ -166,8 +166,13 @@ def test_sigint_mid_sweep_keeps_finished_cases_and_the_rerun_finishes_the_rest(t
     path = sweep_file(tmp_path, text)
     out = tmp_path / "interrupted"
     command = [sys.executable, "-m", "warpsph", "sweep", str(path), "--out", str(out), "--workers", "2"]
+    # SIGINT as a terminal's foreground job has it: a suite started in the background inherits it
+    # ignored, and Python keeps an ignored SIGINT ignored
+    def foreground():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
+                               start_new_session=True, preexec_fn=foreground)
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline:  # until one case has finished and others are still to run
         if (out / "sweep.csv").exists() and 0 < sum(r["status"] == "completed" for r in table(out)) < 12:
