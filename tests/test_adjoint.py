@@ -145,9 +145,10 @@ def test_damage_adjoint(run, strained):
 
     host = dict(strained)
     host["damage"] = np.zeros_like(host["damage"])  # no earlier damage: D grows, off the max's kink
-    kin = {k: run._zeros(DTYPES[k], False) for k in ("deformation_gradient", "strain", "densities",
-                                                                       "xsph_velocity", "volumes", "neighbour_share")}
-    kin.update({k: wp.array(host[k], dtype=wp.vec3, device="cpu") for k in ("positions", "displacements", "velocities")})
+    kin = {k: run._zeros(DTYPES[k], False)
+           for k in ("deformation_gradient", "strain", "densities", "xsph_velocity", "volumes", "neighbour_share")}
+    kin.update({k: wp.array(host[k], dtype=wp.vec3, device="cpu")
+                for k in ("positions", "displacements", "velocities")})
     computed = run.kinematics_pass(arrays(host), kin, False)
     for k in kinematic_names:
         host[k] = computed[k].numpy()
