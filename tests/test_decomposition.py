@@ -75,3 +75,23 @@ def test_exchange_lists_pair_each_ghost_with_its_owner():
 def test_bad_decomposition_is_a_parameter_error(ranks, halo):
     with pytest.raises(ParameterError):
         decompose(lattice(4, 4, 4), ranks, halo)
+
+
+def test_one_domain_never_starts_mpi(monkeypatch):
+    """world() starts MPI only where a launcher names a job of several ranks: an MPI singleton
+    started in one process leaves variables its children inherit (this suite's sweep tests once
+    failed that way after tests/test_mpi.py imported its scripts). Also that nothing so far in
+    this process has started MPI."""
+    import sys
+
+    from warpsph import decomposed_simulation
+
+    for name in decomposed_simulation.LAUNCHER_SIZES:
+        monkeypatch.delenv(name, raising=False)
+    decomposed_simulation.world.cache_clear()
+    try:
+        monkeypatch.setenv("PMI_SIZE", "1")  # a singleton's
+        assert decomposed_simulation.world() is None
+        assert "mpi4py.MPI" not in sys.modules
+    finally:
+        decomposed_simulation.world.cache_clear()
