@@ -278,7 +278,7 @@ class AdjointRun:
         checkpoints = []
         self.search = NeighbourSearch(self.model.reference_positions, self.search.support_radius, True,
                                       skin=self.search.skin)
-        self.means[0] = self._means_at_rest()
+        self.means[0] = 0.0  # at rest: no strain, no stress, no damage
         total += self.target.misfit_and_seeds(0, self.means[0])[0]
         for step in range(self.steps):
             refilled = self._fill(s["positions"], step)
@@ -291,9 +291,6 @@ class AdjointRun:
             total += self.target.misfit_and_seeds(step + 1, self.means[step + 1])[0]
             s = {name: out[name] for name in CARRIED}
         return total, checkpoints
-
-    def _means_at_rest(self) -> np.ndarray:
-        return np.zeros(3)  # at rest: no strain, no stress, no damage
 
     def gradient(self, values) -> tuple[float, np.ndarray]:
         """The misfit and its gradient by the parameters (self.stats says what it cost)."""

@@ -405,9 +405,7 @@ def _resume(args) -> int:
     from warpsph.decomposed_simulation import rank_device, world
 
     comm = world()  # under mpiexec: a decomposed run resumes on any rank count (its checkpoint is the body's)
-    device = resolve_device(args.device or record["device"])
-    if comm is not None and args.device is None and device.startswith("cuda"):  # one card a rank
-        device = rank_device("cuda", comm)
+    device = rank_device(args.device, resolve_device(args.device or record["device"]), comm)
     restart = load_checkpoint(out)
     return _execute(scenario, params, out, device, args.quiet, int(record.get("checkpoint_every", 0)), restart,
                     comm=comm)
@@ -425,9 +423,7 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
     from warpsph.decomposed_simulation import rank_device, world
 
     comm = world()  # under mpiexec or srun: the ranks of the job, else None
-    device = resolve_device(args.device)
-    if comm is not None and args.device in (None, "cuda") and device.startswith("cuda"):
-        device = rank_device("cuda", comm)  # one card a rank: the rank's index on its node
+    device = rank_device(args.device, resolve_device(args.device), comm)
     problem = scenario_problem(parser, params, device, argv, from_config)
     if comm is not None:
         from warpsph.distributed import check_decomposable

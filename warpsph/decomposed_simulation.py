@@ -48,18 +48,16 @@ def world():
     return MPI.COMM_WORLD if MPI.COMM_WORLD.Get_size() > 1 else None
 
 
-def rank_device(device: str, comm) -> str:
-    """One card a rank: ``cuda`` becomes cuda:<the rank's index on its node>; others stay."""
-    if device != "cuda":
-        return device
-    local = comm.Split_type(_shared_type()).Get_rank()
-    return f"cuda:{local % max(wp.get_cuda_device_count(), 1)}"
-
-
-def _shared_type():
+def rank_device(requested: str | None, resolved: str, comm) -> str:
+    """A rank's device: one card a rank, the rank's index on its node, where the job asked for
+    CUDA without naming a card (``requested`` None or ``cuda``, ``resolved`` a CUDA device);
+    otherwise ``resolved`` as it is (an explicit cuda:K, or the CPU)."""
+    if comm is None or requested not in (None, "cuda") or not resolved.startswith("cuda"):
+        return resolved
     from mpi4py import MPI
 
-    return MPI.COMM_TYPE_SHARED
+    local = comm.Split_type(MPI.COMM_TYPE_SHARED).Get_rank()
+    return f"cuda:{local % max(wp.get_cuda_device_count(), 1)}"
 
 
 class DecomposedSimulation:

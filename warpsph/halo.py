@@ -57,13 +57,6 @@ class HaloExchange:
         self.rounds += 1
 
 
-def ghost_bytes(names=tuple(ROUNDS)) -> int:
-    """Bytes one ghost carries per step over the given rounds (vec3 12, mat33 36, scalars 4)."""
-    sizes = {"positions": 12, "displacements": 12, "velocities": 12, "deformation_gradient": 36,
-             "stress_correction": 36}
-    return int(sum(sizes.get(field, 4) for name in names for _, field in ROUNDS[name]))
-
-
 def gather_to_root(comm, layout, arrays: dict, total: int) -> dict | None:
     """The owned rows of each named array, by global index, on rank 0 (None elsewhere)."""
     slots = layout.owned_slots
