@@ -208,10 +208,13 @@ def test_a_case_interrupted_mid_run_resumes_from_its_checkpoint(tmp_path):
 
     # the case started as the sweep starts it, then stopped part of the way
     (case_dir / "case.json").write_text(json.dumps({"name": case.name, "command": ["bar", *case.flags]}))
+    # the signal goes once a periodic checkpoint exists, so steps have run: frame 0 alone comes
+    # before the first step, whose kernel loads can outlast the signal on a cold cache
     process = subprocess.Popen([sys.executable, "-m", "warpsph", "scenario", "bar", *case.flags, "--out",
-                                str(case_dir), "--quiet", "--overwrite"], stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not (case_dir / "bar_0000.vtu").exists() and time.monotonic() < deadline:
+                                str(case_dir), "--quiet", "--overwrite", "--checkpoint-every", "5"],
+                               stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (case_dir / "checkpoint.npz").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
