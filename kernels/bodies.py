@@ -16,7 +16,7 @@ in the hot loop.
 The reduction is gather-style and in a fixed order, so reruns are identical: each chunk of at
 most BODY_CHUNK consecutive entries of the body-sorted particle list is summed by one thread
 (:func:`sum_body_chunks`), then one thread per body sums its chunks in order
-(:func:`advance_bodies`), in float64.
+(:func:`sum_bodies`), in float64.
 
 The motion (:func:`advance_bodies`), symplectic Euler like the particles: ``V += F dt / M``,
 ``L = R I0 R^T w + T dt`` (angular momentum), ``w = R I0^-1 R^T L`` with R of the step's start,
@@ -80,28 +80,17 @@ def sum_body_chunks(
 
 
 @wp.kernel
-def advance_bodies(
+def sum_bodies(
     body_chunk_start: wp.array(dtype=wp.int32),
     chunk_force: wp.array(dtype=wp.vec3d),
     chunk_torque: wp.array(dtype=wp.vec3d),
-    body_mass: wp.array(dtype=wp.float64),
-    body_inertia: wp.array(dtype=wp.mat33d),
-    translation: wp.array(dtype=wp.vec3),
-    velocity: wp.array(dtype=wp.vec3),
-    rotation: wp.array(dtype=wp.quat),
-    angular_velocity: wp.array(dtype=wp.vec3),
-    dt: wp.float32,
-    damping: wp.float32,
     # outputs
     body_force: wp.array(dtype=wp.vec3d),
     body_torque: wp.array(dtype=wp.vec3d),
-    new_translation: wp.array(dtype=wp.vec3),
-    new_velocity: wp.array(dtype=wp.vec3),
-    new_rotation: wp.array(dtype=wp.quat),
-    new_angular_velocity: wp.array(dtype=wp.vec3),
 ):
-    """One body's force [N] and torque [N m] (its chunks summed in order) and its motion over dt
-    [s] (module docstring); ``damping`` [1/s] as for the particles (0: none)."""
+    """One body's force [N] and torque [N m]: its chunks summed in order. A rank of a decomposed
+    run sums the chunks of its own particles; the ranks' sums are then added in rank order
+    (warpsph.bodies.RigidBodies.reduce) before the motion."""
     b = wp.tid()
     force = wp.vec3d(0.0, 0.0, 0.0)
     torque = wp.vec3d(0.0, 0.0, 0.0)
@@ -111,6 +100,30 @@ def advance_bodies(
     body_force[b] = force
     body_torque[b] = torque
 
+
+@wp.kernel
+def advance_bodies(
+    body_force: wp.array(dtype=wp.vec3d),
+    body_torque: wp.array(dtype=wp.vec3d),
+    body_mass: wp.array(dtype=wp.float64),
+    body_inertia: wp.array(dtype=wp.mat33d),
+    translation: wp.array(dtype=wp.vec3),
+    velocity: wp.array(dtype=wp.vec3),
+    rotation: wp.array(dtype=wp.quat),
+    angular_velocity: wp.array(dtype=wp.vec3),
+    dt: wp.float32,
+    damping: wp.float32,
+    # outputs
+    new_translation: wp.array(dtype=wp.vec3),
+    new_velocity: wp.array(dtype=wp.vec3),
+    new_rotation: wp.array(dtype=wp.quat),
+    new_angular_velocity: wp.array(dtype=wp.vec3),
+):
+    """One body's motion over dt [s] under its force [N] and torque [N m] (module docstring);
+    ``damping`` [1/s] as for the particles (0: none)."""
+    b = wp.tid()
+    force = body_force[b]
+    torque = body_torque[b]
     step = wp.float64(dt)
     keep = wp.float64(1.0)
     scale = wp.float64(1.0)

@@ -47,14 +47,25 @@ def body_constants(body_id: np.ndarray, masses: np.ndarray, positions: np.ndarra
 class RigidBodies:
     """The rigid bodies of a model: their constants and work arrays on the device."""
 
-    def __init__(self, body_id: np.ndarray, masses: np.ndarray, positions: np.ndarray, spacing: float, device):
+    def __init__(self, body_id: np.ndarray, masses: np.ndarray, positions: np.ndarray, spacing: float, device,
+                 constants: dict | None = None, contributing: np.ndarray | None = None):
+        """``constants``: :func:`body_constants` of the whole body where these particles are one
+        rank's block of it (default: these particles' own); ``contributing``: the particles whose
+        accelerations give their bodies force and torque, a rank's own and not its ghosts
+        (default: all)."""
         body_id = np.asarray(body_id, np.int32)
-        constants = body_constants(body_id, masses, positions, spacing)
+        constants = body_constants(body_id, masses, positions, spacing) if constants is None else constants
         self.count = constants["count"]
         self.device = device
         self.host_body_id = body_id
         self.mass, self.centre, self.inertia = constants["mass"], constants["centre"], constants["inertia"]
+        self.reduce = None
+        """A decomposed run's ``reduce(force, torque)``: adds the ranks' sums of their own particles
+        (float64 device arrays, one row a body) in rank order, in place, so that every rank moves
+        every body alike; None in one domain."""
         rigid = np.flatnonzero(body_id >= 0)
+        if contributing is not None:
+            rigid = rigid[np.asarray(contributing, bool)[rigid]]
         members = rigid[np.argsort(body_id[rigid], kind="stable")]
         sizes = np.bincount(body_id[rigid], minlength=self.count)
         chunks_per_body = -(-sizes // BODY_CHUNK)
@@ -102,12 +113,17 @@ class RigidBodies:
                           state_in.displacements, model.masses, acceleration, self.reference_centre,
                           state_in.body_translation],
                   outputs=[self.chunk_force, self.chunk_torque])
+        wp.launch(body_kernels.sum_bodies, dim=self.count, device=self.device,
+                  inputs=[self.body_chunk_start, self.chunk_force, self.chunk_torque],
+                  outputs=[self.force, self.torque])
+        if self.reduce is not None:
+            self.reduce(self.force, self.torque)
         wp.launch(body_kernels.advance_bodies, dim=self.count, device=self.device,
-                  inputs=[self.body_chunk_start, self.chunk_force, self.chunk_torque, self.body_mass,
-                          self.body_inertia, state_in.body_translation, state_in.body_velocity,
-                          state_in.body_rotation, state_in.body_angular_velocity, dt, model.damping],
-                  outputs=[self.force, self.torque, state_out.body_translation, state_out.body_velocity,
-                           state_out.body_rotation, state_out.body_angular_velocity])
+                  inputs=[self.force, self.torque, self.body_mass, self.body_inertia, state_in.body_translation,
+                          state_in.body_velocity, state_in.body_rotation, state_in.body_angular_velocity, dt,
+                          model.damping],
+                  outputs=[state_out.body_translation, state_out.body_velocity, state_out.body_rotation,
+                           state_out.body_angular_velocity])
 
     def integration_inputs(self, state_out) -> list:
         """The integration kernel's body arguments: the body of each particle, the reference
