@@ -1,26 +1,33 @@
 """A free bar, stretched, bent and drifting, decomposed over the ranks of an MPI job (tests/test_mpi.py):
 
-    mpiexec -hosts localhost -n P python -m mpi4py tests/mpi_free.py OUT.npz
+    mpiexec -hosts localhost -n P python -m mpi4py tests/mpi_free.py OUT.npz [rigid]
 
-Rank 0 writes OUT.npz: the end velocities and positions by global index, the cuts made, and
-whether the ranks' own particles partitioned the body after every cut (none lost, none twice).
+Rank 0 writes OUT.npz: the end velocities and positions by global index, the cuts made,
+whether the ranks' own particles partitioned the body after every cut (none lost, none twice),
+the rigid body's motion and how many ranks owned a piece of it at the start.
 """
 
 import sys
 
 import numpy as np
 
-from warpsph.distributed import RankRun
+from warpsph.distributed import BODY_ARRAYS, RankRun
 
 STEPS = 60
 
 
-def free_bar():
-    """(problem, initial velocities) of tests/test_conservation.py's free bar (81 x 3 x 3, support 2h)."""
+RIGID_STATIONS = 7
+"""With a rigid body: the bar's stations from the centre this many towards x < 0, a block whose
+end the cut of 2 and 4 ranks runs beside (so rigid particles have deformable ghosts next to them)."""
+
+
+def free_bar(rigid: bool = False):
+    """(problem, initial velocities) of tests/test_conservation.py's free bar (81 x 3 x 3, support
+    2h); ``rigid``: its centre block a rigid body (a quartz grain), which the bend turns."""
     sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
     from conftest import stretch_and_bend
 
-    from warpsph.params import Numerics
+    from warpsph.params import Material, Numerics
     from warpsph.problem import Problem
     from warpsph.scenarios.bar import BarParameters, build_geometry
 
@@ -28,18 +35,27 @@ def free_bar():
     setup.validate()
     x = build_geometry(setup).positions
     n = len(x)
+    station = np.round(x[:, 0] / setup.spacing)
+    body = np.where((station <= 0) & (station > -RIGID_STATIONS), 0, -1) if rigid else None
+    materials = {"body": setup.material, "grain": Material(kind="rigid", density=2650.0)}
     problem = Problem(positions=np.asarray(x, np.float64), volumes=np.full(n, setup.spacing**3),
-                      material_id=np.zeros(n, np.int32), materials={"body": setup.material}, spacing=setup.spacing,
-                      numerics=setup.numerics, end_time=STEPS * setup.time_step_cfl * (1 - 1e-9), frames=1)
-    return problem, stretch_and_bend(x, setup.half_length, setup.length, setup.material)
+                      material_id=np.zeros(n, np.int32) if body is None else (body == 0).astype(np.int32),
+                      materials=materials, spacing=setup.spacing, numerics=setup.numerics,
+                      end_time=STEPS * setup.time_step_cfl * (1 - 1e-9), frames=1, body_id=body)
+    v0 = stretch_and_bend(x, setup.half_length, setup.length, setup.material)
+    if rigid:  # the grain starts at rest, as a body's motion does; the matrix around it pushes it
+        v0[body == 0] = 0.0
+    return problem, v0
 
 
 def main() -> None:
     from mpi4py import MPI  # here, not at import: the tests import this module's constants in-process
 
     comm = MPI.COMM_WORLD
-    problem, v0 = free_bar()
+    problem, v0 = free_bar(rigid=sys.argv[2:] == ["rigid"])
     run = RankRun(problem, comm, "cpu", velocities=v0)
+    rigid = problem.body_id is not None
+    body_owners = sum(comm.allgather(int(rigid and np.any(problem.body_id[run.layout.owned] == 0))))
     partitioned, cuts = True, 0
     while run.step < run.steps:
         run.advance()
@@ -55,8 +71,9 @@ def main() -> None:
         positions = np.zeros_like(velocities)
         for owned, v, x in parts:
             velocities[owned], positions[owned] = v, x
+        motion = {name: getattr(run.state, name).numpy() for name in BODY_ARRAYS}
         np.savez(sys.argv[1], velocities=velocities, positions=positions, cuts=cuts, partitioned=partitioned,
-                 steps=run.step)
+                 steps=run.step, body_owners=body_owners, **motion)
 
 
 if __name__ == "__main__":

@@ -132,17 +132,23 @@ SPECIMEN = ["scenario", "specimen", "--generate", "inclusion", "--edge-voxels", 
             "2650", "--device", "cpu", "--frames", "2", "--quiet"]
 
 
-@pytest.mark.parametrize("case", ["bar", "specimen"])
+RIGID_SPECIMEN = ["scenario", "specimen", "--generate", "inclusion", "--edge-voxels", "12", "--inclusion-kind", "rigid",
+                  "--inclusion-density", "2650", "--device", "cpu", "--frames", "2", "--quiet"]
+"""The specimen's sphere a rigid body, which the cut of 2 ranks splits."""
+
+
+@pytest.mark.parametrize("case", ["bar", "specimen", "rigid"])
 def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
     """`mpiexec -n 2 python -m mpi4py -m warpsph scenario ...`: rank 0 records the gathered body
     with the scenario's own recorders, so every CSV file is byte for byte one domain's, the VTU
-    frames array for array, and run.json names the ranks."""
+    frames array for array, and run.json names the ranks. With a rigid sphere, whose force and
+    torque the ranks add in rank order (float64), the float32 motion came out the same too."""
     import meshio
 
     from warpsph.cli import main
 
-    args = (["scenario", "bar", "--particles", "101", "--layers", "3", "--velocity", "100", "--device", "cpu",
-             "--frames", "4", "--quiet"] if case == "bar" else SPECIMEN)
+    args = {"bar": ["scenario", "bar", "--particles", "101", "--layers", "3", "--velocity", "100", "--device", "cpu",
+                    "--frames", "4", "--quiet"], "specimen": SPECIMEN, "rigid": RIGID_SPECIMEN}[case]
     one, two = tmp_path / "one", tmp_path / "two"
     assert main([*args, "--out", str(one)]) == 0  # also fills the kernel cache for the ranks
     done = mpiexec_warpsph(2, *args, "--out", str(two))
@@ -161,7 +167,8 @@ def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
 
 def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
     out = tmp_path / "run"
-    for bad, named in ((["--particles", "5"], "particles"), (["--formulation", "tlsph"], "formulation")):
+    for bad, named in ((["--particles", "5"], "particles"), (["--formulation", "tlsph"], "formulation"),
+                       (["--momentum-form", "difference"], "momentum-form")):
         done = mpiexec_warpsph(2, "scenario", "bar", "--layers", "3", "--device", "cpu", *bad, "--out", str(out))
         assert done.returncode == 2
         lines = [line for line in done.stderr.splitlines() if line.startswith("warpsph: error:")]
@@ -205,6 +212,50 @@ def test_free_bar_keeps_its_momentum_and_its_particles_across_new_cuts(tmp_path)
         result = np.load(out)
         assert bool(result["partitioned"]) and int(result["cuts"]) > 5 and int(result["steps"]) == STEPS
         np.testing.assert_array_equal(result["velocities"], one)  # the same sums in the same order
+        drift = np.linalg.norm((masses * (result["velocities"].astype(np.float64) - v0)).sum(axis=0))
+        assert drift < 1e-5 * exchanged  # as tests/test_conservation.py asks of one domain
+
+
+def test_a_rigid_body_cut_by_the_ranks_moves_as_in_one_domain(tmp_path):
+    """The free bar with a rigid grain at its centre, which the cuts of 2 and 4 ranks split:
+    each rank sums its own particles' pushes on the grain and the ranks' sums are added in rank
+    order, so the grain turns and drifts as in one domain and the momentum is conserved as one
+    domain conserves it, the grain's included."""
+    sys.path.insert(0, str(SCRIPT.parent))
+    from mpi_free import free_bar
+
+    from warpsph.model import Model
+    from warpsph.params import plan_steps
+    from warpsph.solver import Solver
+
+    problem, v0 = free_bar(rigid=True)
+    model = Model.from_problem(problem, "cpu")
+    state, spare = model.state(), model.state()
+    state.velocities.assign(v0.astype(np.float32))
+    solver = Solver(model)
+    solver.initialise(state)
+    steps, dt = plan_steps(problem.end_time, problem.time_step_cfl)
+    for _ in range(steps):
+        solver.step(state, spare, dt)
+        state, spare = spare, state
+    masses = model.masses.numpy().astype(np.float64)[:, None]
+    one = state.velocities.numpy().astype(np.float64)
+    spin = float(np.linalg.norm(state.body_angular_velocity.numpy()))
+    assert spin > 10.0 and np.linalg.norm(state.body_velocity.numpy()) > 1.0  # the grain does move
+    exchanged = float((masses[:, 0] * np.linalg.norm(one - v0, axis=1)).sum())
+    env = {**os.environ, "UCX_TLS": "self,sm"}
+    for ranks in (2, 4):
+        out = tmp_path / f"rigid{ranks}.npz"
+        command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py",
+                   str(SCRIPT.with_name("mpi_free.py")), str(out), "rigid"]
+        done = subprocess.run(["timeout", "300", *command], capture_output=True, text=True, env=env)
+        assert done.returncode == 0, done.stderr[-2000:]
+        result = np.load(out)
+        assert int(result["body_owners"]) >= 2 and bool(result["partitioned"]) and int(result["cuts"]) > 5
+        # the grain's force is summed in another order (per rank, then over ranks) in float64, its
+        # motion rounded to float32: the issue's 1e-4 of the largest value (measured: identical)
+        assert worst(result["velocities"].astype(np.float64), one).max() < 1e-4
+        assert abs(np.linalg.norm(result["body_angular_velocity"]) - spin) < 1e-4 * spin
         drift = np.linalg.norm((masses * (result["velocities"].astype(np.float64) - v0)).sum(axis=0))
         assert drift < 1e-5 * exchanged  # as tests/test_conservation.py asks of one domain
 

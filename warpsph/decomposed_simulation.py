@@ -17,7 +17,7 @@ import os
 import numpy as np
 import warp as wp
 
-from warpsph.distributed import RankRun
+from warpsph.distributed import BODY_ARRAYS, RankRun
 from warpsph.model import Fields, Model
 from warpsph.params import plan_steps
 
@@ -101,6 +101,10 @@ class DecomposedSimulation:
         self.state.time = run.state.time
         if not self.root:
             return
+        for name in BODY_ARRAYS:  # every rank's, alike
+            getattr(self.state, name).assign(getattr(run.state, name))
+        self.model.bodies.force.assign(run.model.bodies.force)
+        self.model.bodies.torque.assign(run.model.bodies.torque)
         for key in mine:
             where, name = key.split(".")
             target = getattr(self.state if where == "state" else self.fields, name)
@@ -130,7 +134,7 @@ class DecomposedSimulation:
         filled_at = np.zeros((self.model.particle_count, 3), np.float32)
         for owned, theirs in filled:
             filled_at[owned] = theirs
-        arrays = {name: getattr(self.state, name).numpy() for name in _STATE_NAMES}
+        arrays = {name: getattr(self.state, name).numpy() for name in (*_STATE_NAMES, *BODY_ARRAYS)}
         arrays.update(previous_densities=self.spare.densities.numpy(), previous_damage=self.spare.damage.numpy(),
                       time=np.float64(self.state.time), step=np.int64(self.step),
                       initial_neighbour_count=self.initial_neighbour_count, neighbour_table_filled_at=filled_at,

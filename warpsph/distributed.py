@@ -5,8 +5,11 @@ its ghosts appended (warpsph.decomposition), the solver exchanging the ghosts af
 Every rank builds the whole problem (the same on each) and cuts it the same way. The cut follows
 the particles: where one domain would refill its neighbour table the ranks cut the body again
 (MigratingHalo), so a halo of the support plus the table's skin covers every neighbour, and the
-ranks sum every neighbourhood in one domain's order. Served: updated-Lagrangian runs without
-rigid bodies, stress smoothing or dynamic relaxation's stopping rule.
+ranks sum every neighbourhood in one domain's order. Every rank moves every rigid body: each
+sums the pushes of its own particles on each body, and the ranks' sums are added in rank order
+(RankRun.block_model), so every rank adds the same numbers in the same order. Served:
+updated-Lagrangian runs in the variational momentum form, without stress smoothing or dynamic
+relaxation's stopping rule.
 """
 
 from __future__ import annotations
@@ -17,10 +20,14 @@ import numpy as np
 
 from warpsph.decomposition import RankLayout, decompose
 from warpsph.halo import HaloExchange
-from warpsph.model import Fields, Model
+from warpsph.bodies import body_constants
+from warpsph.model import Fields, Model, RankBlock, particle_masses
 from warpsph.neighbours import TABLE_SKIN, NeighbourSearch
 from warpsph.params import ParameterError, plan_steps
 from warpsph.solver import InstabilityError, Solver
+
+BODY_ARRAYS = ("body_translation", "body_velocity", "body_rotation", "body_angular_velocity")
+"""The rigid bodies' motion in a State: every rank's, the same on all."""
 
 
 def subset_problem(problem, local: np.ndarray):
@@ -40,8 +47,8 @@ def check_decomposable(problem) -> None:
     """ParameterError for what a decomposed run does not serve yet (module docstring)."""
     if problem.numerics.formulation != "ulsph":
         raise ParameterError("formulation", problem.numerics.formulation, "ulsph in a decomposed run")
-    if problem.body_id is not None and np.any(np.asarray(problem.body_id) >= 0):
-        raise ParameterError("phases", "rigid bodies", "a body without rigid phases in a decomposed run")
+    if problem.numerics.momentum_form != "variational":  # the others read sigma_j, which no round sends
+        raise ParameterError("momentum-form", problem.numerics.momentum_form, "variational in a decomposed run")
     if problem.relaxation is not None:
         raise ParameterError("relax", "on", "off in a decomposed run")
     if problem.numerics.smooth_stress:
@@ -60,9 +67,10 @@ class MigratingHalo(HaloExchange):
     migration that sends each particle only to its new owner and neighbours is the scalable
     form, for later."""
 
-    def __init__(self, comm, layout, problem, solver, device, halo: float):
+    def __init__(self, comm, layout, problem, solver, halo: float, block_model):
+        """``block_model(layout)``: the Model of a rank's block (RankRun.block_model)."""
         super().__init__(comm, layout)
-        self.problem, self.solver, self.device, self.halo = problem, solver, device, halo
+        self.problem, self.solver, self.halo, self.block_model = problem, solver, halo, block_model
         self.migrations = 0
         """Cuts after the first."""
 
@@ -93,8 +101,9 @@ class MigratingHalo(HaloExchange):
                 whole[key][owned] = theirs[key]
         layout = decompose(whole["positions"], self.size, self.halo)[self.comm.Get_rank()]
         local = layout.local
-        model = Model.from_problem(subset_problem(self.problem, local), self.device)
+        model = self.block_model(layout)
         fresh, spare = model.state(), model.state()
+        # the bodies' motion is every rank's and stays; the particles' arrays take the new block
         for key in ("positions", "displacements", "velocities"):
             setattr(state, key, wp_array(whole[key][local], getattr(fresh, key)))
             setattr(previous, key, getattr(spare, key))  # written by the next step
@@ -138,11 +147,15 @@ class RankRun:
         if halo <= support:
             raise ParameterError("halo", halo, f"a width beyond the support ({support:.6g} m)")
         self.problem, self.comm, self.migrate, self.margin = problem, comm, migrate, 0.5 * (halo - support)
+        problem.validate()  # the whole; a block may hold pieces of bodies, or rigid particles only
+        self.device = device
+        self.whole_bodies = body_constants(problem.resolved_body_id, particle_masses(problem), problem.positions,
+                                           problem.spacing)
         cut_at = problem.positions if restart is None else restart["neighbour_table_filled_at"]
         layout = decompose(cut_at, comm.Get_size(), halo)[comm.Get_rank()]
-        model = Model.from_problem(subset_problem(problem, layout.local), device)
+        model = self.block_model(layout)
         self.solver = Solver(model, table_skin=(halo - support) / support if migrate else TABLE_SKIN)
-        self.exchange = self.solver.halo = (MigratingHalo(comm, layout, problem, self.solver, device, halo)
+        self.exchange = self.solver.halo = (MigratingHalo(comm, layout, problem, self.solver, halo, self.block_model)
                                             if migrate else HaloExchange(comm, layout))
         # one domain refills its table when any particle has moved half the skin: so do all ranks
         # at once, which keeps each neighbourhood's order, and the sums, those of one domain
@@ -157,11 +170,32 @@ class RankRun:
             self.state.velocities.assign(np.asarray(velocities, np.float32)[layout.local])
         self.solver.initialise(self.state)
 
+    def block_model(self, layout: RankLayout) -> Model:
+        """The Model of the rank's block of ``layout``: the whole body's rigid-body constants, its
+        own particles' accelerations alone pushing the bodies, the ranks' sums added in rank order."""
+        own = np.isin(layout.local, layout.owned, assume_unique=True)
+        block = RankBlock(self.problem.p_wave_speed, self.whole_bodies, own)
+        model = Model.from_problem(subset_problem(self.problem, layout.local), self.device, block)
+        model.bodies.reduce = self._sum_over_ranks
+        return model
+
+    def _sum_over_ranks(self, force, torque) -> None:
+        """The bodies' force and torque: every rank's sums of its own particles' pushes, added in
+        rank order (each rank adds the same float64 numbers in the same order)."""
+        parts = self.comm.allgather(np.stack([force.numpy(), torque.numpy()]))
+        total = parts[0].copy()
+        for part in parts[1:]:
+            total += part
+        force.assign(total[0])
+        torque.assign(total[1])
+
     def _restore(self, restart: dict, local: np.ndarray) -> None:
         import warp as wp
 
         for name in ("positions", "displacements", "velocities", "densities", "damage", "dissipation"):
             getattr(self.state, name).assign(np.asarray(restart[name])[local])
+        for name in BODY_ARRAYS:  # every rank moves every body
+            getattr(self.state, name).assign(np.asarray(restart[name]))
         self.spare.densities.assign(np.asarray(restart["previous_densities"])[local])
         self.spare.damage.assign(np.asarray(restart["previous_damage"])[local])
         self.state.time, self.step = float(restart["time"]), int(restart["step"])

@@ -19,6 +19,9 @@ ROUNDS = {
     # the new densities and Shepard sums give the ghosts' volumes and neighbour shares
     # (kinematics.compute_volumes runs over all particles); the damage pass reads eps_eq
     "kinematics": (("state", "densities"), ("fields", "shepard_sum"), ("fields", "equivalent_strain")),
+    # with rigid bodies: the deformable ghosts' stresses, which a rigid particle's extrapolation
+    # averages (kernels.bodies.extrapolate_rigid_stress) before the damage round sends its sigma L
+    "stresses": (("fields", "stress_cauchy"), ("fields", "stress_pk1")),
     # the next step's damage (its old damage), momentum (F, sigma L, E(D)/E0) passes
     "damage": (("state", "damage"), ("fields", "remaining_stiffness"), ("fields", "stress_correction"),
                ("fields", "deformation_gradient")),

@@ -184,15 +184,22 @@ class Model:
         return list(self.material_table.values())
 
     @classmethod
-    def from_problem(cls, problem, device) -> "Model":
-        """Put a :class:`warpsph.problem.Problem` on a device."""
-        problem.validate()
+    def from_problem(cls, problem, device, block: "RankBlock | None" = None) -> "Model":
+        """Put a :class:`warpsph.problem.Problem` on a device; ``block`` where the problem is one
+        rank's block of a decomposed body (warpsph.distributed), whose whole was validated."""
+        if block is None:
+            problem.validate()
         device = wp.get_device(device)
         check_fits(problem.particle_count, problem.numerics.support_radius / problem.spacing, device)
         table = list(problem.materials.values())
         ids = np.asarray(problem.material_id, np.int32)
         rho0 = np.array([m.density for m in table], dtype=np.float64)[ids]
-        masses = rho0 * np.asarray(problem.volumes, dtype=np.float64)
+        masses = particle_masses(problem)
+        if block is None:
+            bodies = RigidBodies(problem.resolved_body_id, masses, problem.positions, problem.spacing, device)
+        else:
+            bodies = RigidBodies(problem.resolved_body_id, masses, problem.positions, problem.spacing, device,
+                                 constants=block.body_constants, contributing=block.own)
         constraints = compile_conditions(problem.conditions, problem.groups, np.asarray(problem.positions, np.float64))
         held_rigid = np.flatnonzero((constraints.constraint != 0) & (problem.resolved_body_id >= 0))
         if held_rigid.size:
@@ -222,8 +229,8 @@ class Model:
             momentum_constants=momentum_params(problem.numerics, table[0]),
             rest_volumes=np.asarray(problem.volumes, dtype=np.float64),
             groups={name: np.asarray(members, np.int64) for name, members in problem.groups.items()},
-            p_wave_speed=problem.p_wave_speed,
-            bodies=RigidBodies(problem.resolved_body_id, masses, problem.positions, problem.spacing, device),
+            p_wave_speed=problem.p_wave_speed if block is None else block.p_wave_speed,
+            bodies=bodies,
             rest_volume_array=wp.array(np.asarray(problem.volumes, np.float64), dtype=wp.float64, device=device),
             track_dissipation=problem.track_dissipation,
             damping=problem.damping,
@@ -242,6 +249,26 @@ class Model:
             **self.bodies.motion_arrays(),
         )
         return state
+
+
+def particle_masses(problem) -> np.ndarray:
+    """m = rho0 V0 of each particle [kg], float64."""
+    densities = np.array([m.density for m in problem.materials.values()], dtype=np.float64)
+    return densities[np.asarray(problem.material_id)] * np.asarray(problem.volumes, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class RankBlock:
+    """What one rank's block of a decomposed body takes from the whole (warpsph.distributed):
+    a block may hold pieces of bodies, or rigid particles only, so the rules a whole body obeys
+    are checked on the whole, and its bodies' constants are the whole's."""
+
+    p_wave_speed: float
+    """The whole body's fastest P-wave speed [m/s]."""
+    body_constants: dict
+    """warpsph.bodies.body_constants of the whole body."""
+    own: np.ndarray
+    """Per particle of the block: true for the rank's own, false for a ghost (bool)."""
 
 
 @dataclass

@@ -215,6 +215,8 @@ class Solver:
                                    fields.local_stress_cauchy if smooth else fields.stress_cauchy,
                                    fields.stress_correction])
             if model.bodies.count:
+                if self.halo is not None:  # the deformable ghosts' stresses, which the extrapolation averages
+                    self.halo.exchange("stresses", state, fields)
                 wp.launch(bodies.extrapolate_rigid_stress, dim=model.bodies.members.shape[0], device=dev,
                           inputs=[self.search.neighbours, where, model.masses, densities, model.bodies.body_id,
                                   model.bodies.members, fields.correction, model.kernel, int(tl)],
