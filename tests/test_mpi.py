@@ -260,31 +260,51 @@ def test_a_rigid_body_cut_by_the_ranks_moves_as_in_one_domain(tmp_path):
         assert drift < 1e-5 * exchanged  # as tests/test_conservation.py asks of one domain
 
 
+def kill_at_first_checkpoint(args: list[str], every: int, out: Path) -> None:
+    """`mpiexec -n 2 warpsph ARGS --checkpoint-every EVERY`, killed (SIGKILL, every rank) once its
+    first checkpoint stands."""
+    import signal
+
+    env = {**os.environ, "UCX_TLS": "self,sm"}
+    command = [MPIEXEC, "-hosts", "localhost", "-n", "2", sys.executable, "-m", "mpi4py", "-m", "warpsph", *args,
+               "--checkpoint-every", str(every), "--out", str(out)]
+    job = subprocess.Popen(command, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not (out / "checkpoint.npz").exists() and job.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(job.pid, signal.SIGKILL)
+    job.wait()
+    assert json.loads((out / "run.json").read_text())["status"] == "running"  # killed, not finished
+
+
+def test_killed_run_with_a_rigid_body_resumes_to_the_uninterrupted_result(tmp_path):
+    """The checkpoint holds the bodies' motion, which every rank takes back."""
+    from warpsph.cli import main
+
+    assert main([*RIGID_SPECIMEN, "--out", str(tmp_path / "one")]) == 0
+    killed = tmp_path / "killed"
+    kill_at_first_checkpoint(RIGID_SPECIMEN, 300, killed)
+    done = mpiexec_warpsph(2, "resume", str(killed), "--quiet")
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert json.loads((killed / "run.json").read_text())["resumed_from_step"] == 300
+    for name in ("response.csv", "energy.csv"):
+        assert (killed / name).read_bytes() == (tmp_path / "one" / name).read_bytes(), name
+
+
 def test_killed_decomposed_run_resumes_to_the_uninterrupted_result(tmp_path):
     """The 151 bar on 2 ranks with --checkpoint-every 100, killed (SIGKILL) once a checkpoint
     stands, resumed under mpiexec on 2 ranks: the checkpoint is the whole body's with the table's
     fill positions, so the resumed run cuts where the killed one had cut, refills the same rows and
     writes every CSV byte for byte as one domain does; and from a copy on 4 ranks, since any cut
     sums in one domain's order."""
-    import signal
-
     from warpsph.cli import main
 
     bar = ["scenario", "bar", "--particles", "151", "--velocity", "100", "--device", "cpu", "--frames", "4",
            "--quiet"]
     assert main([*bar, "--out", str(tmp_path / "one")]) == 0
     killed = tmp_path / "killed"
-    env = {**os.environ, "UCX_TLS": "self,sm"}
-    command = [MPIEXEC, "-hosts", "localhost", "-n", "2", sys.executable, "-m", "mpi4py", "-m", "warpsph", *bar,
-               "--checkpoint-every", "100", "--out", str(killed)]
-    job = subprocess.Popen(command, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while not (killed / "checkpoint.npz").exists() and job.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    os.killpg(job.pid, signal.SIGKILL)
-    job.wait()
-    assert json.loads((killed / "run.json").read_text())["status"] == "running"  # killed, not finished
+    kill_at_first_checkpoint(bar, 100, killed)
     again = tmp_path / "again"
     shutil.copytree(killed, again)
     for directory, ranks in ((killed, 2), (again, 4)):
