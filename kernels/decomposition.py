@@ -1,4 +1,7 @@
-"""Domain decomposition's device code: which particles a rank must hold as ghosts (warpsph.decomposition)."""
+"""Domain decomposition's device code: which particles a rank must hold as ghosts
+(warpsph.decomposition), and the packing of the rows a ghost exchange sends (warpsph.halo)."""
+
+from typing import Any
 
 import warp as wp
 
@@ -29,3 +32,19 @@ def mark_ghosts(
         if owner[i] == rank and wp.length(x_j - positions[i]) < halo:
             found = 1
     ghost[j] = found
+
+
+@wp.kernel
+def pack_rows(values: wp.array(dtype=Any), slots: wp.array(dtype=wp.int32), packed: wp.array(dtype=Any)):
+    """packed[k] = values[slots[k]]: the rows a rank sends, contiguous, so that only they cross
+    to the host or the network (any element type: float32, vec3, mat33, ...)."""
+    k = wp.tid()
+    packed[k] = values[slots[k]]
+
+
+@wp.kernel
+def unpack_rows(packed: wp.array(dtype=Any), slots: wp.array(dtype=wp.int32), values: wp.array(dtype=Any)):
+    """values[slots[k]] = packed[k]: the ghosts' rows as their owner sent them (each slot listed
+    once, so no two threads write one row)."""
+    k = wp.tid()
+    values[slots[k]] = packed[k]

@@ -4,14 +4,18 @@ owners send. The passes only gather, so the halo flows one way and nothing is su
 
 Every pass runs over a rank's own particles and its ghosts alike: a ghost's own sums miss the
 neighbours beyond the halo, so what it computes is wrong, and each round overwrites exactly what
-the next passes read of the ghosts before they read it (ROUNDS). Host-staged: on the CPU device a
-Warp array's numpy view is its memory, so packing and unpacking are numpy gathers and scatters
-and the transport is MPI's (mpi4py); a CUDA device would pack on the card and send over NCCL.
+the next passes read of the ghosts before they read it (ROUNDS). The rows a rank sends are packed
+on its device into one contiguous buffer per field and destination (kernels.decomposition), and
+the ghosts' rows unpacked from what arrives, so only the halo's bytes move. The transport moves
+the buffers: through the host and MPI (HostStaged, mpi4py; the CPU device's arrays are host
+memory already), or between GPUs over NCCL (warpsph.nccl_transport).
 """
-
 from __future__ import annotations
 
 import numpy as np
+import warp as wp
+
+import warpsph.kernels.decomposition as decomposition
 
 ROUNDS = {
     # the momentum pass's and the next kinematics pass's x, u, v of the ghosts
@@ -29,34 +33,86 @@ ROUNDS = {
 """Each round's fields: what the passes after it read of a neighbour j, and nothing more."""
 
 
+class HostStaged:
+    """Buffers through the host, exchanged by MPI (mpi4py's pickled alltoall, whose numpy
+    buffers travel out of band): the transport of the CPU device, and of CUDA devices where
+    no NCCL is at hand (MPI wheels are not CUDA-aware, so device pointers never reach MPI)."""
+
+    name = "mpi"
+
+    def __init__(self, comm):
+        self.comm = comm
+
+    def exchange(self, outgoing: dict, incoming: dict) -> None:
+        """``outgoing``: rank -> the buffers (device arrays) to send it; ``incoming``: rank -> the
+        buffers to fill from it, in the same order on both sides."""
+        parcels = [None] * self.comm.Get_size()
+        for rank, buffers in outgoing.items():
+            parcels[rank] = [buffer.numpy() for buffer in buffers]
+        arrived = self.comm.alltoall(parcels)
+        for rank, buffers in incoming.items():
+            for buffer, values in zip(buffers, arrived[rank]):
+                buffer.assign(values)
+
+
 class HaloExchange:
     """One rank's rounds over a communicator with ``alltoall(list) -> list`` (mpi4py's, or any
-    object with the same call), for a layout of warpsph.decomposition."""
+    object with the same call), for a layout of warpsph.decomposition; ``transport``: what
+    moves the packed buffers (default HostStaged over comm)."""
 
-    def __init__(self, comm, layout):
-        self.comm, self.layout = comm, layout
+    def __init__(self, comm, layout, transport=None):
+        self.comm = comm
         self.size = comm.Get_size()
+        self.transport = HostStaged(comm) if transport is None else transport
+        self.layout = layout
         self.rounds = 0
         """Rounds exchanged so far."""
         self.bytes_sent = 0
         """Bytes this rank has sent so far."""
 
+    @property
+    def layout(self):
+        return self._layout
+
+    @layout.setter
+    def layout(self, layout) -> None:  # a new cut: new slots, new buffers
+        self._layout = layout
+        self._slots = self._buffers = None
+
+    def _device_slots(self, device):
+        """The layout's send and receive slots as int32 arrays on ``device`` (made once a cut)."""
+        if self._slots is None:
+            def on_device(slots):
+                return {rank: wp.array(np.asarray(s, np.int32), dtype=wp.int32, device=device)
+                        for rank, s in slots.items()}
+
+            self._slots = on_device(self.layout.send), on_device(self.layout.receive)
+            self._buffers = {}
+        return self._slots
+
     def exchange(self, name: str, state, fields, previous=None) -> None:
         """Round ``name`` of ROUNDS for one evaluated state (``previous``: the step's starting
         state, which a migrating exchange re-cuts too)."""
         arrays = [getattr(state if where == "state" else fields, field) for where, field in ROUNDS[name]]
-        views = [array.numpy() if array.device.is_cpu else array.numpy().copy() for array in arrays]
-        outgoing = [None] * self.size
-        for rank, local in self.layout.send.items():
-            outgoing[rank] = [view[local] for view in views]
-            self.bytes_sent += sum(part.nbytes for part in outgoing[rank])
-        incoming = self.comm.alltoall(outgoing)
-        for source, slots in self.layout.receive.items():
-            for view, values in zip(views, incoming[source]):
-                view[slots] = values
-        for array, view in zip(arrays, views):
-            if not array.device.is_cpu:
-                array.assign(view)
+        device = arrays[0].device
+        send, receive = self._device_slots(device)
+        if name not in self._buffers:
+            self._buffers[name] = (
+                {rank: [wp.empty(slots.shape[0], dtype=a.dtype, device=device) for a in arrays]
+                 for rank, slots in send.items()},
+                {rank: [wp.empty(slots.shape[0], dtype=a.dtype, device=device) for a in arrays]
+                 for rank, slots in receive.items()})
+        outgoing, incoming = self._buffers[name]
+        for rank, slots in send.items():
+            for array, buffer in zip(arrays, outgoing[rank]):
+                wp.launch(decomposition.pack_rows, dim=slots.shape[0], device=device, inputs=[array, slots],
+                          outputs=[buffer])
+                self.bytes_sent += buffer.capacity
+        self.transport.exchange(outgoing, incoming)
+        for rank, slots in receive.items():
+            for array, buffer in zip(arrays, incoming[rank]):
+                wp.launch(decomposition.unpack_rows, dim=slots.shape[0], device=device, inputs=[buffer, slots],
+                          outputs=[array])
         self.rounds += 1
 
 
