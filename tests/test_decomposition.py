@@ -95,3 +95,27 @@ def test_one_domain_never_starts_mpi(monkeypatch):
         assert "mpi4py.MPI" not in sys.modules
     finally:
         decomposed_simulation.world.cache_clear()
+
+
+@pytest.mark.parametrize("dtype, shape", [("float32", ()), ("vec3", (3,)), ("mat33", (3, 3))])
+def test_halo_rows_pack_and_unpack_as_numpy_indexes_them(device, rng, dtype, shape):
+    """kernels.decomposition.pack_rows gathers the rows a rank sends (values[slots]) and
+    unpack_rows writes the ghosts' rows (values[slots] = packed), other rows untouched, for every
+    element type a round sends."""
+    import warp as wp
+
+    from warpsph.kernels.decomposition import pack_rows, unpack_rows
+
+    kind = {"float32": wp.float32, "vec3": wp.vec3, "mat33": wp.mat33}[dtype]
+    values = rng.standard_normal((50, *shape)).astype(np.float32)
+    slots = np.array([7, 3, 41, 0, 19], np.int32)  # not sorted, as a layout's need not be
+    source = wp.array(values, dtype=kind, device=device)
+    packed = wp.empty(slots.size, dtype=kind, device=device)
+    on_device = wp.array(slots, dtype=wp.int32, device=device)
+    wp.launch(pack_rows, dim=slots.size, device=device, inputs=[source, on_device], outputs=[packed])
+    np.testing.assert_array_equal(packed.numpy(), values[slots])
+    target = wp.zeros(50, dtype=kind, device=device)
+    wp.launch(unpack_rows, dim=slots.size, device=device, inputs=[packed, on_device], outputs=[target])
+    expected = np.zeros_like(values)
+    expected[slots] = values[slots]
+    np.testing.assert_array_equal(target.numpy(), expected)

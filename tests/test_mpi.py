@@ -120,8 +120,8 @@ def test_a_failing_rank_ends_the_whole_job_within_seconds(tmp_path, one_domain):
     assert not (tmp_path / "profile.csv").exists()
 
 
-def mpiexec_warpsph(ranks: int, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
-    env = {**os.environ, "UCX_TLS": "self,sm", "PYTHONUNBUFFERED": "1"}
+def mpiexec_warpsph(ranks: int, *args: str, timeout: int = 300, **variables: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "UCX_TLS": "self,sm", "PYTHONUNBUFFERED": "1", **variables}
     command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py", "-m", "warpsph",
                *args]
     return subprocess.run(["timeout", str(timeout), *command], capture_output=True, text=True, env=env)
@@ -173,6 +173,13 @@ def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
         assert done.returncode == 2
         lines = [line for line in done.stderr.splitlines() if line.startswith("warpsph: error:")]
         assert len(lines) == 1 and named in lines[0], done.stderr[-2000:]
+        assert not out.exists()
+    # the halo's transport: a name it does not know, and NCCL on the CPU device
+    for transport in ("carrier-pigeon", "nccl"):
+        done = mpiexec_warpsph(2, "scenario", "bar", "--layers", "3", "--device", "cpu", "--out", str(out),
+                               WARPSPH_HALO_TRANSPORT=transport)
+        lines = [line for line in done.stderr.splitlines() if line.startswith("warpsph: error:")]
+        assert done.returncode == 2 and len(lines) == 1 and "WARPSPH_HALO_TRANSPORT" in lines[0], done.stderr[-2000:]
         assert not out.exists()
 
 

@@ -406,6 +406,13 @@ def _resume(args) -> int:
 
     comm = world()  # under mpiexec: a decomposed run resumes on any rank count (its checkpoint is the body's)
     device = rank_device(args.device, resolve_device(args.device or record["device"]), comm)
+    if comm is not None:
+        from warpsph.nccl_transport import transport_name
+
+        try:
+            transport_name(device)
+        except ParameterError as error:
+            raise UsageError(str(error))
     restart = load_checkpoint(out)
     return _execute(scenario, params, out, device, args.quiet, int(record.get("checkpoint_every", 0)), restart,
                     comm=comm)
@@ -427,9 +434,11 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
     problem = scenario_problem(parser, params, device, argv, from_config)
     if comm is not None:
         from warpsph.distributed import check_decomposable
+        from warpsph.nccl_transport import transport_name
 
         try:
             check_decomposable(problem)
+            transport_name(device)
         except ParameterError as error:
             raise UsageError(str(error))
     if comm is None or comm.Get_rank() == 0:

@@ -19,6 +19,7 @@ import warp as wp
 
 from warpsph.distributed import BODY_ARRAYS, RankRun
 from warpsph.model import Fields, Model
+from warpsph.nccl_transport import transport_for
 from warpsph.params import plan_steps
 
 _STATE_NAMES = ("positions", "displacements", "velocities", "densities", "damage", "dissipation")
@@ -67,7 +68,8 @@ class DecomposedSimulation:
     def __init__(self, problem, model: Model, comm, frames: int, speed_limit: float, halo: float | None = None,
                  restart: dict | None = None):
         self.comm, self.root = comm, comm.Get_rank() == 0
-        self.rank_run = RankRun(problem, comm, str(model.device), halo, restart=restart)
+        self.rank_run = RankRun(problem, comm, str(model.device), halo, restart=restart,
+                                transport=transport_for(comm, str(model.device)))
         self.model = model
         self.state, self.spare = model.state(), model.state()
         self.fields = Fields(model.particle_count, model.device)

@@ -67,9 +67,9 @@ class MigratingHalo(HaloExchange):
     migration that sends each particle only to its new owner and neighbours is the scalable
     form, for later."""
 
-    def __init__(self, comm, layout, problem, solver, halo: float, block_model):
+    def __init__(self, comm, layout, problem, solver, halo: float, block_model, transport=None):
         """``block_model(layout)``: the Model of a rank's block (RankRun.block_model)."""
-        super().__init__(comm, layout)
+        super().__init__(comm, layout, transport)
         self.problem, self.solver, self.halo, self.block_model = problem, solver, halo, block_model
         self.migrations = 0
         """Cuts after the first."""
@@ -133,14 +133,15 @@ class RankRun:
     in step with the other ranks (every call is collective)."""
 
     def __init__(self, problem, comm, device="cpu", halo: float | None = None, migrate: bool = True,
-                 velocities: np.ndarray | None = None, restart: dict | None = None):
+                 velocities: np.ndarray | None = None, restart: dict | None = None, transport=None):
         """``halo`` [m]: the ghosts' width (default the support plus the table's skin).
         ``migrate``: cut again where one domain would refill its table (MigratingHalo); else keep
         the first cut, which needs a halo that covers the run's displacements (checked every step).
         ``velocities``: every particle's initial velocity [m/s] (default: at rest). ``restart``: a
         checkpoint's arrays (DecomposedSimulation.snapshot): the run cuts the body where its last
         cut was, at the table's fill positions, refills the tables there and takes the state, so
-        that it goes on as the uninterrupted run does."""
+        that it goes on as the uninterrupted run does. ``transport``: what moves the halo's
+        buffers (warpsph.halo; default MPI through the host)."""
         check_decomposable(problem)
         support = problem.numerics.support_radius
         halo = support * (1.0 + TABLE_SKIN) if halo is None else float(halo)
@@ -155,8 +156,9 @@ class RankRun:
         layout = decompose(cut_at, comm.Get_size(), halo)[comm.Get_rank()]
         model = self.block_model(layout)
         self.solver = Solver(model, table_skin=(halo - support) / support if migrate else TABLE_SKIN)
-        self.exchange = self.solver.halo = (MigratingHalo(comm, layout, problem, self.solver, halo, self.block_model)
-                                            if migrate else HaloExchange(comm, layout))
+        self.exchange = self.solver.halo = (
+            MigratingHalo(comm, layout, problem, self.solver, halo, self.block_model, transport) if migrate
+            else HaloExchange(comm, layout, transport))
         # one domain refills its table when any particle has moved half the skin: so do all ranks
         # at once, which keeps each neighbourhood's order, and the sums, those of one domain
         self.solver.search.agree = lambda stale: comm.allreduce(stale, op=_max_op())
