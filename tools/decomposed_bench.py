@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -131,7 +132,8 @@ def main() -> None:
               "device_name": wp.get_device(device).name, "rank_table": table}
     from warpsph.provenance import host_cpu, source_commit
 
-    result.update(source_commit=source_commit(), host_cpu=host_cpu(), warp_version=wp.config.version)
+    result.update(source_commit=source_commit(), host_cpu=host_cpu(), host_cores=os.cpu_count(),
+                  warp_version=wp.config.version)
     text = json.dumps(result, indent=1)
     print(text)
     if args.json:

@@ -454,7 +454,12 @@ def benchmark_markdown(results: Path) -> str:
              "analysis comes first; the tables of every result file follow it.", ""]
     notes = results.parent / "benchmarks_notes.md"  # the analysis first, then every file's table
     if notes.is_file():
-        lines += [notes.read_text().strip(), "", "# Every result file", ""]
+        lines += [notes.read_text().strip(), ""]
+    from warpsph.report_decomposition import decomposition_markdown
+
+    lines += decomposition_markdown(results)
+    if notes.is_file():
+        lines += ["# Every result file", ""]
     for path in sorted(results.glob("bench_*.json")):
         doc = json.loads(path.read_text())
         limits = doc.get("limits")
