@@ -80,3 +80,14 @@ def test_bench_refuses_a_specimen_edge_in_one_line(tmp_path, capsys, edge, reaso
     (line,) = captured.err.splitlines()
     assert line.startswith("warpsph: error: --specimen-voxels must be") and reason in line
     assert line.endswith(f"(got {edge})")
+
+
+def test_committed_benchmarks_md_is_what_its_result_files_give():
+    """docs/benchmarks.md is generated: its tables (the decomposed runs' included) cannot drift
+    from the committed result files."""
+    from pathlib import Path
+
+    from warpsph.bench import benchmark_markdown
+
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    assert (docs / "benchmarks.md").read_text().strip() == benchmark_markdown(docs / "results").strip()
