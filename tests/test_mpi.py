@@ -183,11 +183,8 @@ def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
         assert not out.exists()
 
 
-def test_free_bar_keeps_its_momentum_and_its_particles_across_new_cuts(tmp_path):
-    """tests/test_conservation.py's free bar (stretched to damage, bent, drifting) on 2 and 4
-    ranks: after every new cut the ranks' own particles are the body, once each; the end
-    velocities are one domain's, so its momentum is conserved as one domain's is (the variational
-    form: to round-off of the exchanged momentum)."""
+def free_bar_in_one_domain(rigid: bool):
+    """(initial velocities, masses (n, 1), end state) of tests/mpi_free.py's bar in one domain."""
     sys.path.insert(0, str(SCRIPT.parent))
     from mpi_free import STEPS, free_bar
 
@@ -195,7 +192,7 @@ def test_free_bar_keeps_its_momentum_and_its_particles_across_new_cuts(tmp_path)
     from warpsph.params import plan_steps
     from warpsph.solver import Solver
 
-    problem, v0 = free_bar()
+    problem, v0 = free_bar(rigid=rigid)
     model = Model.from_problem(problem, "cpu")
     state, spare = model.state(), model.state()
     state.velocities.assign(v0.astype(np.float32))
@@ -206,59 +203,52 @@ def test_free_bar_keeps_its_momentum_and_its_particles_across_new_cuts(tmp_path)
     for _ in range(steps):
         solver.step(state, spare, dt)
         state, spare = spare, state
-    masses = model.masses.numpy().astype(np.float64)[:, None]
+    return v0, model.masses.numpy().astype(np.float64)[:, None], state
+
+
+def free_bar_on_ranks(tmp_path: Path, ranks: int, rigid: bool):
+    """tests/mpi_free.py's record of the bar on ``ranks`` mpich ranks."""
+    from mpi_free import STEPS
+
+    out = tmp_path / f"free{ranks}{'_rigid' if rigid else ''}.npz"
+    command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py",
+               str(SCRIPT.with_name("mpi_free.py")), str(out), *(["rigid"] if rigid else [])]
+    done = subprocess.run(["timeout", "300", *command], capture_output=True, text=True,
+                          env={**os.environ, "UCX_TLS": "self,sm"})
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = np.load(out)
+    assert bool(result["partitioned"]) and int(result["cuts"]) > 5 and int(result["steps"]) == STEPS
+    return result
+
+
+def test_free_bar_keeps_its_momentum_and_its_particles_across_new_cuts(tmp_path):
+    """tests/test_conservation.py's free bar (stretched to damage, bent, drifting) on 2 and 4
+    ranks: after every new cut the ranks' own particles are the body, once each; the end
+    velocities are one domain's, so its momentum is conserved as one domain's is (the variational
+    form: to round-off of the exchanged momentum)."""
+    v0, masses, state = free_bar_in_one_domain(rigid=False)
     one = state.velocities.numpy()
     exchanged = float((masses[:, 0] * np.linalg.norm(one - v0, axis=1)).sum())
-    env = {**os.environ, "UCX_TLS": "self,sm"}
     for ranks in (2, 4):
-        out = tmp_path / f"free{ranks}.npz"
-        command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py",
-                   str(SCRIPT.with_name("mpi_free.py")), str(out)]
-        done = subprocess.run(["timeout", "300", *command], capture_output=True, text=True, env=env)
-        assert done.returncode == 0, done.stderr[-2000:]
-        result = np.load(out)
-        assert bool(result["partitioned"]) and int(result["cuts"]) > 5 and int(result["steps"]) == STEPS
+        result = free_bar_on_ranks(tmp_path, ranks, rigid=False)
         np.testing.assert_array_equal(result["velocities"], one)  # the same sums in the same order
         drift = np.linalg.norm((masses * (result["velocities"].astype(np.float64) - v0)).sum(axis=0))
         assert drift < 1e-5 * exchanged  # as tests/test_conservation.py asks of one domain
 
 
 def test_a_rigid_body_cut_by_the_ranks_moves_as_in_one_domain(tmp_path):
-    """The free bar with a rigid grain at its centre, which the cuts of 2 and 4 ranks split:
-    each rank sums its own particles' pushes on the grain and the ranks' sums are added in rank
-    order, so the grain turns and drifts as in one domain and the momentum is conserved as one
-    domain conserves it, the grain's included."""
-    sys.path.insert(0, str(SCRIPT.parent))
-    from mpi_free import free_bar
-
-    from warpsph.model import Model
-    from warpsph.params import plan_steps
-    from warpsph.solver import Solver
-
-    problem, v0 = free_bar(rigid=True)
-    model = Model.from_problem(problem, "cpu")
-    state, spare = model.state(), model.state()
-    state.velocities.assign(v0.astype(np.float32))
-    solver = Solver(model)
-    solver.initialise(state)
-    steps, dt = plan_steps(problem.end_time, problem.time_step_cfl)
-    for _ in range(steps):
-        solver.step(state, spare, dt)
-        state, spare = spare, state
-    masses = model.masses.numpy().astype(np.float64)[:, None]
+    """The free bar with a rigid grain beside its centre, whose end the cuts of 2 and 4 ranks run
+    beside: each rank sums its own particles' pushes on the grain and the ranks' sums are added
+    in rank order, so the grain turns and drifts as in one domain and the momentum is conserved
+    as one domain conserves it, the grain's included."""
+    v0, masses, state = free_bar_in_one_domain(rigid=True)
     one = state.velocities.numpy().astype(np.float64)
     spin = float(np.linalg.norm(state.body_angular_velocity.numpy()))
     assert spin > 10.0 and np.linalg.norm(state.body_velocity.numpy()) > 1.0  # the grain does move
     exchanged = float((masses[:, 0] * np.linalg.norm(one - v0, axis=1)).sum())
-    env = {**os.environ, "UCX_TLS": "self,sm"}
     for ranks in (2, 4):
-        out = tmp_path / f"rigid{ranks}.npz"
-        command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py",
-                   str(SCRIPT.with_name("mpi_free.py")), str(out), "rigid"]
-        done = subprocess.run(["timeout", "300", *command], capture_output=True, text=True, env=env)
-        assert done.returncode == 0, done.stderr[-2000:]
-        result = np.load(out)
-        assert int(result["body_owners"]) >= 2 and bool(result["partitioned"]) and int(result["cuts"]) > 5
+        result = free_bar_on_ranks(tmp_path, ranks, rigid=True)
+        assert int(result["body_owners"]) >= 2
         # the grain's force is summed in another order (per rank, then over ranks) in float64, its
         # motion rounded to float32: the issue's 1e-4 of the largest value (measured: identical)
         assert worst(result["velocities"].astype(np.float64), one).max() < 1e-4
