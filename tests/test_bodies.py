@@ -18,7 +18,6 @@ grain a little (the rotation test's tolerance).
 
 import numpy as np
 import pytest
-import warp as wp
 
 import warpsph.bodies as bodies_module
 from conftest import DEVICES

@@ -233,7 +233,7 @@ def test_stress_average_of_eq_8b_against_float64_reference(device, rng):
     """--smooth-stress: sigma_i and P_i replaced by sum_j V_j s_j W_ij / S_i, then sigma_i L_i."""
     from conftest import jittered_lattice
     from reference import pair_geometry
-    from test_correction import SPACING, SUPPORT, launch_correction, launch_volumes
+    from test_correction import SPACING, SUPPORT, launch_correction
     from warpsph.kernels.damage import smooth_stress
     from warpsph.model import kernel_params
 

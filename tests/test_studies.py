@@ -227,7 +227,6 @@ def test_cavity_study_short_form(studies, tmp_path):
     report gains the sphere section with its figures."""
     import matplotlib.image
 
-    from warpsph.report import write_report
     from warpsph.study_spheres import load_sphere_run, measure_case, sphere_cases, stress_checks
 
     assert main(["study", "cavity", "--size", "short", "--device", "cpu", "--out", str(studies)]) == 0
