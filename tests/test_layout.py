@@ -85,7 +85,10 @@ def test_kernels_are_device_code_that_imports_only_warp_and_kernels():
             if isinstance(node, ast.Import):
                 assert all(a.name == "warp" for a in node.names), (path.name, [a.name for a in node.names])
             elif isinstance(node, ast.ImportFrom):
-                assert node.module.startswith("warpsph.kernels"), (path.name, node.module)
+                # typing.Any is how Warp spells a generic kernel's argument type
+                allowed = node.module.startswith("warpsph.kernels") or (
+                    node.module == "typing" and [a.name for a in node.names] == ["Any"])
+                assert allowed, (path.name, node.module)
 
 
 def test_the_run_driver_has_no_function_over_60_lines():

@@ -27,6 +27,7 @@ from warpsph.params import Numerics
 from warpsph.provenance import host_cpu
 from warpsph.scenarios.bar import BarParameters, build_problem
 from warpsph.solver import Solver, fast_math_modules, load_kernels, set_fast_math
+from warpsph.markdown import table as _table
 
 PAPER_PARTICLES = 201 * 11 * 11
 
@@ -406,10 +407,6 @@ def _step_cells(doc: dict, row: dict) -> list[str]:
     return [f"{row['neighbours_per_particle']:.1f}", f"{row['time_per_step_s'] * 1e3:.3f}",
             f"{row['particle_steps_per_s']:.3g}", f"{row['neighbour_pairs_per_s']:.3g}", _memory_cell(doc, row),
             *(f"{row['phase_time_per_step_s'][p] * 1e3:.3f}" for p in doc["phases"])]
-
-
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(cells) + " |" for cells in [header, ["---"] * len(header), *rows]]
 
 
 def _bar_table(doc: dict, limits: dict | None) -> list[str]:

@@ -19,6 +19,7 @@ from warpsph.analysis import (PAPER_PEAK_DAMAGE, WIDTH_FRACTION, compare_models,
 from warpsph.report_ablation import ablation_section, peak_flag, peaks_cell
 from warpsph.report_spheres import has_sphere_studies, spheres_section
 from warpsph.study import BAR_STUDIES, study_cases
+from warpsph.markdown import table as _table
 
 MESH_TOLERANCE = 0.15
 """The issue's bound: widths at fixed h within 15% of their mean."""
@@ -40,11 +41,6 @@ def _us(value) -> str:
 
 def _verdict(ok: bool) -> str:
     return "**holds**" if ok else "**does not hold**"
-
-
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"] + [
-        "| " + " | ".join(row) + " |" for row in rows]
 
 
 def _size(studies: Path, name: str) -> str:

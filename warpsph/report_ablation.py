@@ -21,6 +21,7 @@ import numpy as np
 
 from warpsph.analysis import WIDTH_FRACTION, load_run, measure, relative_spread
 from warpsph.study import ABLATION_CONTROLS, ABLATION_VARIANTS, study_cases
+from warpsph.markdown import table as _table
 
 ABLATION_CHANGE = 0.20
 """The rule's bound on the mean change of the fixed-h widths (the issue's 20%)."""
@@ -139,11 +140,6 @@ def ablation_table(studies: Path) -> dict:
         entry["sets"] = {m: _any(sets_width(*widths[(m, k)], control["spread"][(m, k)]) for k, _ in MEASURES)
                          for m, _ in MOMENTS}
     return result
-
-
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"] + [
-        "| " + " | ".join(row) + " |" for row in rows]
 
 
 def _no_zone(rows: list[dict], moment: str) -> str:

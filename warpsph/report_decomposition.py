@@ -7,11 +7,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from warpsph.markdown import table as _table
+
 
 def decomposition_markdown(results: Path) -> list[str]:
     """The section's lines ([] where no file stands)."""
-    from warpsph.bench import _table  # the benchmarks' own table form (bench imports this module)
-
     files = sorted(Path(results).glob("issue17/decomposed_*.json"))
     if not files:
         return []

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from warpsph.study_spheres import EXACT_HALF_WIDTH, GRIP_END_STRAIN, equator_errors_within, measure_case, sphere_cases
+from warpsph.markdown import table as _table
 
 TOLERANCE = 0.05
 """The issue's bound: errors per unit S (cavity) and relative strain errors (inclusion) at a = 8."""
@@ -40,11 +41,6 @@ def _signed_pct(value) -> str:
 
 def _verdict(ok: bool) -> str:
     return "**holds**" if ok else "**does not hold**"
-
-
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"] + [
-        "| " + " | ".join(row) + " |" for row in rows]
 
 
 def _measured(studies: Path, name: str) -> tuple[dict, list[dict]]:
