@@ -5,7 +5,8 @@
 #              back (tools/nccl_smoke.py), and one-domain CUDA references of the decomposed cases
 #   PART=mpi   carry env.sh and .whl (mpich, mpi4py): the same cases on 2 ranks sharing the card
 #              (MPI transport through the host) against them, and tools/decomposed_bench.py on 1
-#              and 2 ranks
+#              and 2 ranks for each edge of EDGES (default 100 200)
+#   PART=all   both, in one call (carry every wheel)
 set -uo pipefail
 out=${OUT:?}
 export NCCL_NVLS_ENABLE=0 TORCH_SYMM_MEM_DISABLE_MULTICAST=1 NVSHMEM_DISABLE_NVLS=1 UCX_TLS=self,sm
@@ -14,22 +15,22 @@ bar=(scenario bar --particles 151 --velocity 100 --device cuda --frames 4 --quie
 rigid=(scenario specimen --generate inclusion --edge-voxels 24 --inclusion-kind rigid --inclusion-density 2650
        --device cuda --frames 2 --quiet)
 nvidia-smi -L > "$out/gpu.txt"
-case "${PART:?}" in
-nccl)
+nccl_part() {
   python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .whl/nccl4py-*.whl
   export PYTHONPATH=/tmp/site:$PYTHONPATH
-  python3 tools/nccl_smoke.py 1000000 > "$out/nccl_smoke.txt" 2>&1; echo "nccl smoke rc $?" >> "$out/nccl_smoke.txt"
+  timeout 120 python3 tools/nccl_smoke.py 1000000 > "$out/nccl_smoke.txt" 2>&1; echo "nccl smoke rc $?" >> "$out/nccl_smoke.txt"
   mkdir -p $ref
   python3 -m warpsph "${bar[@]}" --out $ref/bar 2> "$out/bar_one.err"
   python3 -m warpsph "${rigid[@]}" --out $ref/rigid 2> "$out/rigid_one.err"
-  ls $ref/bar $ref/rigid > "$out/ref.txt" ;;
-mpi)
+  ls $ref/bar $ref/rigid > "$out/ref.txt"
+}
+mpi_part() {
   python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .whl/mpi4py-*.whl .whl/nccl4py-*.whl
   python3 -m zipfile -e .whl/mpich-*.whl /tmp/mpich
   data=$(echo /tmp/mpich/mpich-*.data/data)
   chmod +x "$data"/bin/*
   export PYTHONPATH=/tmp/site:$PYTHONPATH PATH=$data/bin:$PATH LD_LIBRARY_PATH=$data/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
-  launch=(mpiexec -hosts localhost -n 2 python3 -m mpi4py)
+  launch=(timeout 150 mpiexec -hosts localhost -n 2 python3 -m mpi4py)
   for case in bar rigid; do
     [ $case = bar ] && args=("${bar[@]}") || args=("${rigid[@]}")
     "${launch[@]}" -m warpsph "${args[@]}" --out /tmp/$case-2 2> "$out/${case}_two.err"
@@ -37,9 +38,14 @@ mpi)
       cmp -s "$f" /tmp/$case-2/$(basename "$f") && echo "$case $(basename "$f") identical" || echo "$case $(basename "$f") DIFFERS"
     done >> "$out/compare.txt"
   done
-  for edge in 100 200; do
-    python3 -m mpi4py tools/decomposed_bench.py --device cuda --edge-voxels $edge --json "$out/bench_1rank_$edge.json" > /dev/null 2> "$out/bench_1rank_$edge.err"
+  for edge in ${EDGES:-100 200}; do
+    timeout 150 python3 -m mpi4py tools/decomposed_bench.py --device cuda --edge-voxels $edge --json "$out/bench_1rank_$edge.json" > /dev/null 2> "$out/bench_1rank_$edge.err"
     "${launch[@]}" tools/decomposed_bench.py --device cuda --edge-voxels $edge --json "$out/bench_2ranks_$edge.json" > /dev/null 2> "$out/bench_2ranks_$edge.err"
-  done ;;
+  done
+}
+case "${PART:?}" in
+nccl) nccl_part ;;
+mpi) mpi_part ;;
+all) nccl_part; mpi_part ;;
 esac
 ls "$out"
