@@ -21,13 +21,13 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from warpsph.markdown import table as _table
 from warpsph.neighbours import TABLE_SKIN
 from warpsph.model import Model
 from warpsph.params import Numerics
 from warpsph.provenance import host_cpu
 from warpsph.scenarios.bar import BarParameters, build_problem
 from warpsph.solver import Solver, fast_math_modules, load_kernels, set_fast_math
-from warpsph.markdown import table as _table
 
 PAPER_PARTICLES = 201 * 11 * 11
 

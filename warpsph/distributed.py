@@ -18,9 +18,9 @@ import dataclasses
 
 import numpy as np
 
+from warpsph.bodies import body_constants
 from warpsph.decomposition import RankLayout, decompose
 from warpsph.halo import HaloExchange
-from warpsph.bodies import body_constants
 from warpsph.model import Fields, Model, RankBlock, particle_masses
 from warpsph.neighbours import TABLE_SKIN, NeighbourSearch
 from warpsph.params import ParameterError, plan_steps

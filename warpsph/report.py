@@ -16,10 +16,10 @@ import numpy as np
 
 from warpsph.analysis import (PAPER_PEAK_DAMAGE, WIDTH_FRACTION, compare_models, damage_summary, linear_fit, load_run,
                               measure, relative_spread)
+from warpsph.markdown import table as _table
 from warpsph.report_ablation import ablation_section, peak_flag, peaks_cell
 from warpsph.report_spheres import has_sphere_studies, spheres_section
 from warpsph.study import BAR_STUDIES, study_cases
-from warpsph.markdown import table as _table
 
 MESH_TOLERANCE = 0.15
 """The issue's bound: widths at fixed h within 15% of their mean."""

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from warpsph.analysis import WIDTH_FRACTION, load_run, measure, relative_spread
-from warpsph.study import ABLATION_CONTROLS, ABLATION_VARIANTS, study_cases
 from warpsph.markdown import table as _table
+from warpsph.study import ABLATION_CONTROLS, ABLATION_VARIANTS, study_cases
 
 ABLATION_CHANGE = 0.20
 """The rule's bound on the mean change of the fixed-h widths (the issue's 20%)."""

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from warpsph.study_spheres import EXACT_HALF_WIDTH, GRIP_END_STRAIN, equator_errors_within, measure_case, sphere_cases
 from warpsph.markdown import table as _table
+from warpsph.study_spheres import EXACT_HALF_WIDTH, GRIP_END_STRAIN, equator_errors_within, measure_case, sphere_cases
 
 TOLERANCE = 0.05
 """The issue's bound: errors per unit S (cavity) and relative strain errors (inclusion) at a = 8."""
