@@ -10,6 +10,7 @@ the ghosts' rows unpacked from what arrives, so only the halo's bytes move. The 
 the buffers: through the host and MPI (HostStaged, mpi4py; the CPU device's arrays are host
 memory already), or between GPUs over NCCL (warpsph.nccl_transport).
 """
+
 from __future__ import annotations
 
 import numpy as np
