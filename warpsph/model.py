@@ -195,11 +195,9 @@ class Model:
         ids = np.asarray(problem.material_id, np.int32)
         rho0 = np.array([m.density for m in table], dtype=np.float64)[ids]
         masses = particle_masses(problem)
-        if block is None:
-            bodies = RigidBodies(problem.resolved_body_id, masses, problem.positions, problem.spacing, device)
-        else:
-            bodies = RigidBodies(problem.resolved_body_id, masses, problem.positions, problem.spacing, device,
-                                 constants=block.body_constants, contributing=block.own)
+        bodies = RigidBodies(problem.resolved_body_id, masses, problem.positions, problem.spacing, device,
+                             constants=None if block is None else block.body_constants,
+                             contributing=None if block is None else block.own)
         constraints = compile_conditions(problem.conditions, problem.groups, np.asarray(problem.positions, np.float64))
         held_rigid = np.flatnonzero((constraints.constraint != 0) & (problem.resolved_body_id >= 0))
         if held_rigid.size:
