@@ -137,18 +137,20 @@ RIGID_SPECIMEN = ["scenario", "specimen", "--generate", "inclusion", "--edge-vox
 """The specimen's sphere a rigid body, which the cut of 2 ranks splits."""
 
 
-@pytest.mark.parametrize("case", ["bar", "specimen", "rigid"])
+@pytest.mark.parametrize("case", ["bar", "tlsph", "specimen", "rigid"])
 def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
     """`mpiexec -n 2 python -m mpi4py -m warpsph scenario ...`: rank 0 records the gathered body
     with the scenario's own recorders, so every CSV file is byte for byte one domain's, the VTU
     frames array for array, and run.json names the ranks. With a rigid sphere, whose force and
-    torque the ranks add in rank order (float64), the float32 motion came out the same too."""
+    torque the ranks add in rank order (float64), the float32 motion came out the same too. A
+    total-Lagrangian bar keeps its first cut (its neighbours are the reference's)."""
     import meshio
 
     from warpsph.cli import main
 
-    args = {"bar": ["scenario", "bar", "--particles", "101", "--layers", "3", "--velocity", "100", "--device", "cpu",
-                    "--frames", "4", "--quiet"], "specimen": SPECIMEN, "rigid": RIGID_SPECIMEN}[case]
+    bar = ["scenario", "bar", "--particles", "101", "--layers", "3", "--velocity", "100", "--device", "cpu", "--frames",
+           "4", "--quiet"]
+    args = {"bar": bar, "tlsph": [*bar, "--formulation", "tlsph"], "specimen": SPECIMEN, "rigid": RIGID_SPECIMEN}[case]
     one, two = tmp_path / "one", tmp_path / "two"
     assert main([*args, "--out", str(one)]) == 0  # also fills the kernel cache for the ranks
     done = mpiexec_warpsph(2, *args, "--out", str(two))
@@ -167,7 +169,7 @@ def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
 
 def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
     out = tmp_path / "run"
-    for bad, named in ((["--particles", "5"], "particles"), (["--formulation", "tlsph"], "formulation"),
+    for bad, named in ((["--particles", "5"], "particles"), (["--smooth-stress"], "smooth-stress"),
                        (["--momentum-form", "difference"], "momentum-form")):
         done = mpiexec_warpsph(2, "scenario", "bar", "--layers", "3", "--device", "cpu", *bad, "--out", str(out))
         assert done.returncode == 2

@@ -7,9 +7,10 @@ the particles: where one domain would refill its neighbour table the ranks cut t
 (MigratingHalo), so a halo of the support plus the table's skin covers every neighbour, and the
 ranks sum every neighbourhood in one domain's order. Every rank moves every rigid body: each
 sums the pushes of its own particles on each body, and the ranks' sums are added in rank order
-(RankRun.block_model), so every rank adds the same numbers in the same order. Served:
-updated-Lagrangian runs in the variational momentum form, without stress smoothing or dynamic
-relaxation's stopping rule.
+(RankRun.block_model), so every rank adds the same numbers in the same order. A total-Lagrangian run keeps its first
+cut, its ownership and its ghosts: its neighbours are the reference configuration's. Served: both
+formulations in the variational momentum form, without stress smoothing or dynamic relaxation's
+stopping rule.
 """
 
 from __future__ import annotations
@@ -45,8 +46,6 @@ def subset_problem(problem, local: np.ndarray):
 
 def check_decomposable(problem) -> None:
     """ParameterError for what a decomposed run does not serve yet (module docstring)."""
-    if problem.numerics.formulation != "ulsph":
-        raise ParameterError("formulation", problem.numerics.formulation, "ulsph in a decomposed run")
     if problem.numerics.momentum_form != "variational":  # the others read sigma_j, which no round sends
         raise ParameterError("momentum-form", problem.numerics.momentum_form, "variational in a decomposed run")
     if problem.relaxation is not None:
@@ -137,6 +136,7 @@ class RankRun:
         """``halo`` [m]: the ghosts' width (default the support plus the table's skin).
         ``migrate``: cut again where one domain would refill its table (MigratingHalo); else keep
         the first cut, which needs a halo that covers the run's displacements (checked every step).
+        A total-Lagrangian run keeps its first cut: its neighbours are the reference's.
         ``velocities``: every particle's initial velocity [m/s] (default: at rest). ``restart``: a
         checkpoint's arrays (DecomposedSimulation.snapshot): the run cuts the body where its last
         cut was, at the table's fill positions, refills the tables there and takes the state, so
@@ -147,6 +147,10 @@ class RankRun:
         halo = support * (1.0 + TABLE_SKIN) if halo is None else float(halo)
         if halo <= support:
             raise ParameterError("halo", halo, f"a width beyond the support ({support:.6g} m)")
+        # total-Lagrangian: the neighbours are the reference configuration's, so the first cut and
+        # its ghosts serve the whole run, however far the particles move
+        self.total_lagrangian = problem.numerics.formulation == "tlsph"
+        migrate = migrate and not self.total_lagrangian
         self.problem, self.comm, self.migrate, self.margin = problem, comm, migrate, 0.5 * (halo - support)
         problem.validate()  # the whole; a block may hold pieces of bodies, or rigid particles only
         self.device = device
@@ -223,7 +227,7 @@ class RankRun:
         self.solver.step(self.state, self.spare, self.dt)
         self.state, self.spare = self.spare, self.state
         self.step += 1
-        if not self.migrate:
+        if not self.migrate and not self.total_lagrangian:
             owned = self.layout.owned_slots
             moved = float(np.sqrt((self.state.displacements.numpy()[owned] ** 2).sum(axis=1)).max())
             moved = self.comm.allreduce(moved, op=_max_op())
