@@ -141,7 +141,8 @@ RIGID_SPECIMEN = ["scenario", "specimen", "--generate", "inclusion", "--edge-vox
 def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
     """`mpiexec -n 2 python -m mpi4py -m warpsph scenario ...`: rank 0 records the gathered body
     with the scenario's own recorders, so every CSV file is byte for byte one domain's, the VTU
-    frames array for array, and run.json names the ranks. With a rigid sphere, whose force and
+    frames array for array, and run.json names the ranks. Between the specimen recorders' samples
+    rank 0 gathers only the rows they read (the grips, the damage), and still writes the same. With a rigid sphere, whose force and
     torque the ranks add in rank order (float64), the float32 motion came out the same too. A
     total-Lagrangian bar keeps its first cut (its neighbours are the reference's)."""
     import meshio
@@ -165,6 +166,9 @@ def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
         np.testing.assert_array_equal(values, second_mesh.point_data[key])
     record = json.loads((two / "run.json").read_text())
     assert record["ranks"] == 2 and record["status"] == "completed"
+    if case in ("specimen", "rigid"):  # its recorders read the whole body only at their samples and frames
+        gathers = record["rank0_gathers"]
+        assert gathers["rows_read"] > 3 * gathers["whole_body"], gathers
 
 
 def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):

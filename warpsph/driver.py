@@ -170,6 +170,8 @@ def run_scenario(scenario, params, out_dir: Path, device, progress: bool = False
         write_json(out_dir / "run.json", record)
         recorders = standard_recorders(model, sim, PvdSeries(out_dir, scenario.name))
         recorders += scenario.recorders(params, problem, model, sim)
+        if comm is not None:  # rank 0 gathers each step only what they read
+            sim.readers = recorders
     for recorder in recorders:
         if isinstance(recorder, GroupHistory):
             recorder.out_dir = out_dir
@@ -179,6 +181,8 @@ def run_scenario(scenario, params, out_dir: Path, device, progress: bool = False
                   checkpoint_every=checkpoint_every, stop_requested=stop_requested)
     if root:
         finish_record(record, problem, sim, outcome)
+        if comm is not None:
+            record["rank0_gathers"] = dict(sim.gathers)
         for recorder in recorders:
             recorder.finish(sim, outcome, record, out_dir)
         record["total_wall_time_s"] = wallclock.perf_counter() - started

@@ -15,6 +15,7 @@ Reductions run in one device thread in a fixed order (kernels.diagnostics), so r
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +60,21 @@ class GroupReduction:
         wp.launch(diagnostics.sum_reaction_force, dim=1, device=self.device, inputs=[self.force, slot], outputs=[out])
 
 
+@dataclass(frozen=True)
+class Reads:
+    """What a recorder reads of the body after a step: the rows ``members`` (global indices;
+    None: every particle) of the arrays ``arrays`` ("state.NAME" or "fields.NAME"; None: all
+    of them). ``key`` names a members set, the same from step to step. A decomposed run gathers
+    to rank 0 only what its recorders read (warpsph.decomposed_simulation)."""
+
+    arrays: tuple | None = None
+    members: np.ndarray | None = None
+    key: str = ""
+
+
+EVERYTHING = Reads()
+
+
 class Recorder:
     """The protocol, every method a no-op."""
 
@@ -69,6 +85,11 @@ class Recorder:
 
     def after_step(self, sim) -> None:
         pass
+
+    def reads(self, step: int, steps: int) -> list[Reads]:
+        """What after_step reads of the body after ``step`` of ``steps``: nothing for a recorder
+        without one, else (unless it says less) everything."""
+        return [] if type(self).after_step is Recorder.after_step else [EVERYTHING]
 
     def frame(self, sim) -> None:
         pass
@@ -160,7 +181,8 @@ class EnergyBalance(Recorder):
 
     def __init__(self, model, steps: int, file: str = "energy.csv"):
         self.model, self.file = model, file
-        self.held = GroupReduction(model.constraints.constrained_members, model.device)
+        self.held_members = np.asarray(model.constraints.constrained_members, np.int64)
+        self.held = GroupReduction(self.held_members, model.device)
         self.axis_mask = model.constraints.axis_mask
         self.work = wp.zeros(1, dtype=wp.float64, device=model.device)
         self.masses = model.masses.numpy().astype(np.float64)
@@ -183,6 +205,11 @@ class EnergyBalance(Recorder):
         self.held.add_work(self.model, sim, self.work)
         if sim.step % self.every == 0 or sim.step == sim.steps:
             self.sample(sim)
+
+    def reads(self, step: int, steps: int) -> list[Reads]:
+        if step % self.every == 0 or step == steps:
+            return [EVERYTHING]
+        return [Reads(("state.velocities", "fields.acceleration"), self.held_members, "energy: held")]
 
     def snapshot(self) -> dict:
         return {"energy": np.array(self.rows, dtype=np.float64).reshape(-1, 5), "work": self.work.numpy()[0]}
@@ -210,6 +237,7 @@ class GroupHistory(Recorder):
     def __init__(self, model, members: np.ndarray, steps: int, dt: float, name: str, file: str, axis: int = 0,
                  header: tuple = ("t", "strain_xx", "stress_xx", "damage")):
         self.model, self.name, self.file, self.axis, self.header, self.dt = model, name, file, axis, list(header), dt
+        self.host_members = np.asarray(members, np.int64)
         self.members = wp.array(np.asarray(members, np.int32), dtype=wp.int32, device=model.device)
         self.history = wp.zeros(steps + 1, dtype=wp.vec3, device=model.device)
         self.out_dir = None
@@ -225,6 +253,10 @@ class GroupHistory(Recorder):
 
     def after_step(self, sim) -> None:
         self.record(sim)
+
+    def reads(self, step: int, steps: int) -> list[Reads]:
+        return [Reads(("fields.strain", "fields.stress_pk1", "state.damage"), self.host_members,
+                      f"history: {self.name}")]
 
     def rows(self, step: int) -> np.ndarray:
         """(step + 1, 3) host rows up to and including step."""

@@ -9,7 +9,7 @@ import numpy as np
 import warp as wp
 
 from warpsph.output import write_csv
-from warpsph.recorders import GroupReduction, Recorder, energies
+from warpsph.recorders import EVERYTHING, GroupReduction, Reads, Recorder, energies
 
 RESPONSE_HEADER = ["t", "applied_strain", "axial_stress", "damaged_volume_fraction", "mean_damage", "kinetic",
                    "elastic", "damage_dissipation", "max_body_translation", "max_body_rotation"]
@@ -40,6 +40,7 @@ class UniaxialResponse(Recorder):
                  compression: bool = False):
         self.model, self.axis, self.gauge, self.area, self.sign = model, axis, gauge, area, -1.0 if compression else 1.0
         self.members = [low, high]
+        self.grips = np.concatenate([np.asarray(low, np.int64), np.asarray(high, np.int64)])
         self.groups = [GroupReduction(m, model.device) for m in self.members]
         self.reaction = wp.zeros(2, dtype=wp.vec3d, device=model.device)
         self.masses = model.masses.numpy().astype(np.float64)
@@ -70,6 +71,12 @@ class UniaxialResponse(Recorder):
     def after_step(self, sim) -> None:
         if sim.step % self.every == 0 or sim.step == sim.steps:
             self.sample(sim, moving=True)
+
+    def reads(self, step: int, steps: int) -> list[Reads]:
+        if step % self.every == 0 or step == steps:
+            return [EVERYTHING]
+        # a sample's reactions take the grips' velocities of the step before it
+        return [Reads(("state.velocities",), self.grips, "response: grips")]
 
     def snapshot(self) -> dict:
         return {"response": np.array(self.rows, dtype=np.float64).reshape(-1, len(RESPONSE_HEADER))}
@@ -147,6 +154,11 @@ class DamageOnset(Recorder):
         import json
 
         self.found = json.loads(str(arrays["first_damage"]))
+
+    def reads(self, step: int, steps: int) -> list[Reads]:
+        if self.found is not None or step % self.every:
+            return []
+        return [Reads(("state.damage", "fields.nonlocal_strain"))]
 
     def finish(self, sim, outcome, record, out_dir) -> None:
         if outcome.status != "completed":
