@@ -36,7 +36,7 @@ def mpirun(ranks: int, out: Path, halo: float, bar: list[str], fail_at: int | No
            "WARPSPH_MPI_FAIL_AT": "" if fail_at is None else str(fail_at), "WARPSPH_MPI_MIGRATE": str(int(migrate))}
     command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py", str(SCRIPT),
                str(out), repr(halo), *bar]
-    return subprocess.run(["timeout", str(timeout), *command], capture_output=True, text=True, env=env,
+    return subprocess.run(["timeout", "-k", "10", str(timeout), *command], capture_output=True, text=True, env=env,
                           cwd=SCRIPT.parents[1])
 
 
@@ -124,7 +124,7 @@ def mpiexec_warpsph(ranks: int, *args: str, timeout: int = 300, **variables: str
     env = {**os.environ, "UCX_TLS": "self,sm", "PYTHONUNBUFFERED": "1", **variables}
     command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py", "-m", "warpsph",
                *args]
-    return subprocess.run(["timeout", str(timeout), *command], capture_output=True, text=True, env=env)
+    return subprocess.run(["timeout", "-k", "10", str(timeout), *command], capture_output=True, text=True, env=env)
 
 
 SPECIMEN = ["scenario", "specimen", "--generate", "inclusion", "--edge-voxels", "12", "--inclusion-kind", "elastic",
@@ -137,21 +137,24 @@ RIGID_SPECIMEN = ["scenario", "specimen", "--generate", "inclusion", "--edge-vox
 """The specimen's sphere a rigid body, which the cut of 2 ranks splits."""
 
 
-@pytest.mark.parametrize("case", ["bar", "tlsph", "specimen", "rigid"])
+@pytest.mark.parametrize("case", ["bar", "tlsph", "specimen", "rigid", "relaxed"])
 def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
     """`mpiexec -n 2 python -m mpi4py -m warpsph scenario ...`: rank 0 records the gathered body
     with the scenario's own recorders, so every CSV file is byte for byte one domain's, the VTU
     frames array for array, and run.json names the ranks. Between the specimen recorders' samples
-    rank 0 gathers only the rows they read (the grips, the damage), and still writes the same. With a rigid sphere, whose force and
-    torque the ranks add in rank order (float64), the float32 motion came out the same too. A
-    total-Lagrangian bar keeps its first cut (its neighbours are the reference's)."""
+    rank 0 gathers only the rows they read (the grips, the damage), and still writes the same.
+    With a rigid sphere, whose force and torque the ranks add in rank order (float64), the
+    float32 motion came out the same too. A total-Lagrangian bar keeps its first cut (its
+    neighbours are the reference's). A relaxed specimen stops on every rank at the step its
+    monitor, on rank 0, finds it at rest."""
     import meshio
 
     from warpsph.cli import main
 
     bar = ["scenario", "bar", "--particles", "101", "--layers", "3", "--velocity", "100", "--device", "cpu", "--frames",
            "4", "--quiet"]
-    args = {"bar": bar, "tlsph": [*bar, "--formulation", "tlsph"], "specimen": SPECIMEN, "rigid": RIGID_SPECIMEN}[case]
+    args = {"bar": bar, "tlsph": [*bar, "--formulation", "tlsph"], "specimen": SPECIMEN, "rigid": RIGID_SPECIMEN,
+            "relaxed": [*RIGID_SPECIMEN, "--relax", "--relax-tolerance", "0.01"]}[case]
     one, two = tmp_path / "one", tmp_path / "two"
     assert main([*args, "--out", str(one)]) == 0  # also fills the kernel cache for the ranks
     done = mpiexec_warpsph(2, *args, "--out", str(two))
@@ -169,6 +172,9 @@ def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
     if case in ("specimen", "rigid"):  # its recorders read the whole body only at their samples and frames
         gathers = record["rank0_gathers"]
         assert gathers["rows_read"] > 3 * gathers["whole_body"], gathers
+    if case == "relaxed":  # rank 0's monitor stops every rank at the step where one domain stops
+        derived = record["derived"]
+        assert record["relaxation"]["converged_at_step"] == derived["steps"] < derived["steps_planned"]
 
 
 def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
@@ -219,7 +225,7 @@ def free_bar_on_ranks(tmp_path: Path, ranks: int, rigid: bool):
     out = tmp_path / f"free{ranks}{'_rigid' if rigid else ''}.npz"
     command = [MPIEXEC, "-hosts", "localhost", "-n", str(ranks), sys.executable, "-m", "mpi4py",
                str(SCRIPT.with_name("mpi_free.py")), str(out), *(["rigid"] if rigid else [])]
-    done = subprocess.run(["timeout", "300", *command], capture_output=True, text=True,
+    done = subprocess.run(["timeout", "-k", "10", "300", *command], capture_output=True, text=True,
                           env={**os.environ, "UCX_TLS": "self,sm"})
     assert done.returncode == 0, done.stderr[-2000:]
     result = np.load(out)

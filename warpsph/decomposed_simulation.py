@@ -208,6 +208,10 @@ class DecomposedSimulation:
             self._gather_rows(plan)
             self.gathers["rows_read"] += 1
 
+    def after_recorders(self) -> None:
+        """Rank 0's recorders' verdict (a relaxed run at rest: converged_at) on every rank."""
+        self.converged_at = self.comm.bcast(self.converged_at, root=0)
+
     def check(self) -> None:
         try:
             self.rank_run.check(self.speed_limit)

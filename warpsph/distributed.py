@@ -9,8 +9,7 @@ ranks sum every neighbourhood in one domain's order. Every rank moves every rigi
 sums the pushes of its own particles on each body, and the ranks' sums are added in rank order
 (RankRun.block_model), so every rank adds the same numbers in the same order. A total-Lagrangian run keeps its first
 cut, its ownership and its ghosts: its neighbours are the reference configuration's. Served: both
-formulations in the variational momentum form, without stress smoothing or dynamic relaxation's
-stopping rule.
+formulations in the variational momentum form, without stress smoothing.
 """
 
 from __future__ import annotations
@@ -48,8 +47,6 @@ def check_decomposable(problem) -> None:
     """ParameterError for what a decomposed run does not serve yet (module docstring)."""
     if problem.numerics.momentum_form != "variational":  # the others read sigma_j, which no round sends
         raise ParameterError("momentum-form", problem.numerics.momentum_form, "variational in a decomposed run")
-    if problem.relaxation is not None:
-        raise ParameterError("relax", "on", "off in a decomposed run")
     if problem.numerics.smooth_stress:
         raise ParameterError("smooth-stress", "on", "off in a decomposed run")
 

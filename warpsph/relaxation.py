@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from warpsph.output import write_csv
-from warpsph.recorders import Recorder, energies
+from warpsph.recorders import EVERYTHING, Recorder, energies
 
 RELAXATION_HEADER = ["t", "kinetic", "elastic", "kinetic_over_elastic", "force_residual"]
 
@@ -66,6 +66,9 @@ class RelaxationMonitor(Recorder):
         residual = float(np.linalg.norm(free) / held) if held > 0 else math.nan
         ratio = kinetic / elastic if elastic > 0 else math.inf
         return sim.time, kinetic, elastic, ratio, residual
+
+    def reads(self, step: int, steps: int) -> list:
+        return [EVERYTHING] if step % self.rule.check_every == 0 else []
 
     def after_step(self, sim) -> None:
         if sim.time < self.rule.start_time or sim.step % self.rule.check_every:

@@ -78,6 +78,10 @@ class Simulation:
         self.state, self.spare = self.spare, self.state
         self.step += 1
 
+    def after_recorders(self) -> None:
+        """After the recorders have seen a step (a decomposed run's ranks agree on their verdict
+        there)."""
+
     def check(self) -> None:
         self.solver.check(self.state, self.step, self.speed_limit)
 
@@ -161,6 +165,7 @@ def _one_step(sim: Simulation, recorders) -> None:
     sim.advance()
     for recorder in recorders:
         recorder.after_step(sim)
+    sim.after_recorders()
     n = sim.step
     last = n in sim.frame_steps or sim.converged_at is not None  # a relaxed run's final state is a frame
     if n % CHECK_EVERY_STEPS == 0 or last:
