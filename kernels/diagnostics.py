@@ -26,6 +26,23 @@ def matrix_is_finite(m: wp.mat33):
     return finite
 
 
+@wp.func
+def guard_code(x: wp.vec3, v: wp.vec3, s: wp.float32, correction: wp.mat33, speed_limit: wp.float32):
+    """GUARD_NON_FINITE (position or velocity), GUARD_BAD_NORMALISATION (a Shepard sum that is not
+    positive and finite, or a non-finite correction matrix: the self term alone keeps S_i > 0 for
+    any sane state), GUARD_TOO_FAST (|v| > speed_limit [m/s]) or GUARD_OK."""
+    code = GUARD_OK
+    finite = wp.isfinite(x[0]) and wp.isfinite(x[1]) and wp.isfinite(x[2])
+    finite = finite and wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])
+    if not finite:
+        code = GUARD_NON_FINITE
+    elif not (wp.isfinite(s) and s > 0.0) or not matrix_is_finite(correction):
+        code = GUARD_BAD_NORMALISATION
+    elif wp.length(v) > speed_limit:
+        code = GUARD_TOO_FAST
+    return code
+
+
 @wp.kernel
 def check_particles(
     positions: wp.array(dtype=wp.vec3),
@@ -37,22 +54,30 @@ def check_particles(
     status: wp.array(dtype=wp.int32),
     offender: wp.array(dtype=wp.int32),
 ):
-    """Raise status to GUARD_NON_FINITE (position or velocity), GUARD_BAD_NORMALISATION (a
-    Shepard sum that is not positive and finite, or a non-finite correction matrix: the
-    self term alone keeps S_i > 0 for any sane state) or GUARD_TOO_FAST (|v| > speed_limit [m/s])."""
+    """Raise status to particle i's guard_code, and offender to the largest i that has one."""
     i = wp.tid()
-    x = positions[i]
-    v = velocities[i]
-    code = GUARD_OK
-    finite = wp.isfinite(x[0]) and wp.isfinite(x[1]) and wp.isfinite(x[2])
-    finite = finite and wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])
-    s = shepard_sum[i]
-    if not finite:
-        code = GUARD_NON_FINITE
-    elif not (wp.isfinite(s) and s > 0.0) or not matrix_is_finite(correction[i]):
-        code = GUARD_BAD_NORMALISATION
-    elif wp.length(v) > speed_limit:
-        code = GUARD_TOO_FAST
+    code = guard_code(positions[i], velocities[i], shepard_sum[i], correction[i], speed_limit)
+    if code != GUARD_OK:
+        wp.atomic_max(status, 0, code)
+        wp.atomic_max(offender, 0, i)
+
+
+@wp.kernel
+def check_listed_particles(
+    particles: wp.array(dtype=wp.int32),
+    positions: wp.array(dtype=wp.vec3),
+    velocities: wp.array(dtype=wp.vec3),
+    shepard_sum: wp.array(dtype=wp.float32),
+    correction: wp.array(dtype=wp.mat33),
+    speed_limit: wp.float32,
+    # outputs
+    status: wp.array(dtype=wp.int32),
+    offender: wp.array(dtype=wp.int32),
+):
+    """check_particles over the particles listed (a decomposed rank's own: its ghosts' correction
+    matrices come from their truncated neighbourhoods and are not the run's)."""
+    i = particles[wp.tid()]
+    code = guard_code(positions[i], velocities[i], shepard_sum[i], correction[i], speed_limit)
     if code != GUARD_OK:
         wp.atomic_max(status, 0, code)
         wp.atomic_max(offender, 0, i)

@@ -137,7 +137,7 @@ RIGID_SPECIMEN = ["scenario", "specimen", "--generate", "inclusion", "--edge-vox
 """The specimen's sphere a rigid body, which the cut of 2 ranks splits."""
 
 
-@pytest.mark.parametrize("case", ["bar", "tlsph", "specimen", "rigid", "relaxed"])
+@pytest.mark.parametrize("case", ["bar", "tlsph", "smoothed", "symmetric", "specimen", "rigid", "relaxed"])
 def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
     """`mpiexec -n 2 python -m mpi4py -m warpsph scenario ...`: rank 0 records the gathered body
     with the scenario's own recorders, so every CSV file is byte for byte one domain's, the VTU
@@ -145,15 +145,17 @@ def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
     rank 0 gathers only the rows they read (the grips, the damage), and still writes the same.
     With a rigid sphere, whose force and torque the ranks add in rank order (float64), the
     float32 motion came out the same too. A total-Lagrangian bar keeps its first cut (its
-    neighbours are the reference's). A relaxed specimen stops on every rank at the step its
-    monitor, on rank 0, finds it at rest."""
+    neighbours are the reference's). Eq. (8b)'s smoothing has a round of its own, the symmetric
+    momentum form reads sigma_j, which the damage round then sends. A relaxed specimen stops on
+    every rank at the step its monitor, on rank 0, finds it at rest."""
     import meshio
 
     from warpsph.cli import main
 
     bar = ["scenario", "bar", "--particles", "101", "--layers", "3", "--velocity", "100", "--device", "cpu", "--frames",
            "4", "--quiet"]
-    args = {"bar": bar, "tlsph": [*bar, "--formulation", "tlsph"], "specimen": SPECIMEN, "rigid": RIGID_SPECIMEN,
+    args = {"bar": bar, "tlsph": [*bar, "--formulation", "tlsph"], "smoothed": [*bar, "--smooth-stress"],
+            "symmetric": [*bar, "--momentum-form", "symmetric"], "specimen": SPECIMEN, "rigid": RIGID_SPECIMEN,
             "relaxed": [*RIGID_SPECIMEN, "--relax", "--relax-tolerance", "0.01"]}[case]
     one, two = tmp_path / "one", tmp_path / "two"
     assert main([*args, "--out", str(one)]) == 0  # also fills the kernel cache for the ranks
@@ -177,10 +179,28 @@ def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
         assert record["relaxation"]["converged_at_step"] == derived["steps"] < derived["steps_planned"]
 
 
+def test_an_unstable_decomposed_run_fails_as_one_domain_fails(tmp_path, capsys):
+    """The difference momentum form goes unstable in this bar: on 2 ranks at the same step, the
+    guard (over each rank's own particles) naming the same particle and speed, with one
+    domain's files up to there."""
+    from warpsph.cli import main
+
+    args = ["scenario", "bar", "--particles", "101", "--layers", "3", "--velocity", "100", "--device", "cpu",
+            "--frames", "4", "--quiet", "--momentum-form", "difference"]
+    assert main([*args, "--out", str(tmp_path / "one")]) == 3
+    one = [line for line in capsys.readouterr().err.splitlines() if "went unstable" in line]
+    done = mpiexec_warpsph(2, *args, "--out", str(tmp_path / "two"))
+    assert done.returncode != 0
+    two = [line for line in done.stderr.splitlines() if "went unstable" in line]
+    assert len(one) == len(two) == 1, done.stderr[-2000:]
+    assert two[0].split("; frames")[0] == one[0].split("; frames")[0]  # all but the directory
+    for name in ("centre.csv", "energy.csv"):
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
+
+
 def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
     out = tmp_path / "run"
-    for bad, named in ((["--particles", "5"], "particles"), (["--smooth-stress"], "smooth-stress"),
-                       (["--momentum-form", "difference"], "momentum-form")):
+    for bad, named in ((["--particles", "5"], "particles"), (["--velocity", "-1"], "velocity")):
         done = mpiexec_warpsph(2, "scenario", "bar", "--layers", "3", "--device", "cpu", *bad, "--out", str(out))
         assert done.returncode == 2
         lines = [line for line in done.stderr.splitlines() if line.startswith("warpsph: error:")]

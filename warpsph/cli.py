@@ -433,11 +433,9 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
     device = rank_device(args.device, resolve_device(args.device), comm)
     problem = scenario_problem(parser, params, device, argv, from_config)
     if comm is not None:
-        from warpsph.distributed import check_decomposable
         from warpsph.nccl_transport import transport_name
 
         try:
-            check_decomposable(problem)
             transport_name(device)
         except ParameterError as error:
             raise UsageError(str(error))

@@ -94,6 +94,10 @@ class DecomposedSimulation:
         self.model = model
         self.state, self.spare = model.state(), model.state()
         self.fields = Fields(model.particle_count, model.device)
+        for name in _field_names(self.rank_run.fields):  # what only some runs hold (eq. 8b's own stresses)
+            if getattr(self.fields, name) is None:
+                setattr(self.fields, name, wp.zeros(model.particle_count, dtype=getattr(self.rank_run.fields, name).dtype,
+                                                    device=model.device))
         self.steps, self.dt = plan_steps(problem.end_time, problem.time_step_cfl)
         self.frame_steps = {round(k * self.steps / frames) for k in range(frames + 1)}
         self.speed_limit = speed_limit

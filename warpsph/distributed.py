@@ -8,8 +8,9 @@ the particles: where one domain would refill its neighbour table the ranks cut t
 ranks sum every neighbourhood in one domain's order. Every rank moves every rigid body: each
 sums the pushes of its own particles on each body, and the ranks' sums are added in rank order
 (RankRun.block_model), so every rank adds the same numbers in the same order. A total-Lagrangian run keeps its first
-cut, its ownership and its ghosts: its neighbours are the reference configuration's. Served: both
-formulations in the variational momentum form, without stress smoothing.
+cut, its ownership and its ghosts: its neighbours are the reference configuration's. Every
+formulation, momentum form and option of one domain is served; the rounds carry what each reads
+(warpsph.halo.rounds_for, the eq. (8b) smoothing's own round).
 """
 
 from __future__ import annotations
@@ -17,10 +18,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import warp as wp
 
 from warpsph.bodies import body_constants
 from warpsph.decomposition import RankLayout, decompose
-from warpsph.halo import HaloExchange
+from warpsph.halo import HaloExchange, rounds_for
 from warpsph.model import Fields, Model, RankBlock, particle_masses
 from warpsph.neighbours import TABLE_SKIN, NeighbourSearch
 from warpsph.params import ParameterError, plan_steps
@@ -43,14 +45,6 @@ def subset_problem(problem, local: np.ndarray):
                                body_id=None if problem.body_id is None else np.asarray(problem.body_id)[local])
 
 
-def check_decomposable(problem) -> None:
-    """ParameterError for what a decomposed run does not serve yet (module docstring)."""
-    if problem.numerics.momentum_form != "variational":  # the others read sigma_j, which no round sends
-        raise ParameterError("momentum-form", problem.numerics.momentum_form, "variational in a decomposed run")
-    if problem.numerics.smooth_stress:
-        raise ParameterError("smooth-stress", "on", "off in a decomposed run")
-
-
 class MigratingHalo(HaloExchange):
     """The ghost exchange of a run whose cut follows the particles: at each step where one
     domain would refill its neighbour table (some particle has moved half the skin since the last
@@ -63,9 +57,9 @@ class MigratingHalo(HaloExchange):
     migration that sends each particle only to its new owner and neighbours is the scalable
     form, for later."""
 
-    def __init__(self, comm, layout, problem, solver, halo: float, block_model, transport=None):
+    def __init__(self, comm, layout, problem, solver, halo: float, block_model, transport=None, rounds=None):
         """``block_model(layout)``: the Model of a rank's block (RankRun.block_model)."""
-        super().__init__(comm, layout, transport)
+        super().__init__(comm, layout, transport, rounds)
         self.problem, self.solver, self.halo, self.block_model = problem, solver, halo, block_model
         self.migrations = 0
         """Cuts after the first."""
@@ -119,8 +113,6 @@ class MigratingHalo(HaloExchange):
 
 def wp_array(values: np.ndarray, like):
     """values as a device array of like's dtype and device."""
-    import warp as wp
-
     return wp.array(values, dtype=like.dtype, device=like.device)
 
 
@@ -139,7 +131,6 @@ class RankRun:
         cut was, at the table's fill positions, refills the tables there and takes the state, so
         that it goes on as the uninterrupted run does. ``transport``: what moves the halo's
         buffers (warpsph.halo; default MPI through the host)."""
-        check_decomposable(problem)
         support = problem.numerics.support_radius
         halo = support * (1.0 + TABLE_SKIN) if halo is None else float(halo)
         if halo <= support:
@@ -157,9 +148,10 @@ class RankRun:
         layout = decompose(cut_at, comm.Get_size(), halo)[comm.Get_rank()]
         model = self.block_model(layout)
         self.solver = Solver(model, table_skin=(halo - support) / support if migrate else TABLE_SKIN)
+        rounds = rounds_for(problem.numerics)
         self.exchange = self.solver.halo = (
-            MigratingHalo(comm, layout, problem, self.solver, halo, self.block_model, transport) if migrate
-            else HaloExchange(comm, layout, transport))
+            MigratingHalo(comm, layout, problem, self.solver, halo, self.block_model, transport, rounds) if migrate
+            else HaloExchange(comm, layout, transport, rounds))
         # one domain refills its table when any particle has moved half the skin: so do all ranks
         # at once, which keeps each neighbourhood's order, and the sums, those of one domain
         self.solver.search.agree = lambda stale: comm.allreduce(stale, op=_max_op())
@@ -193,8 +185,6 @@ class RankRun:
         torque.assign(total[1])
 
     def _restore(self, restart: dict, local: np.ndarray) -> None:
-        import warp as wp
-
         for name in ("positions", "displacements", "velocities", "densities", "damage", "dissipation"):
             getattr(self.state, name).assign(np.asarray(restart[name])[local])
         for name in BODY_ARRAYS:  # every rank moves every body
@@ -233,16 +223,27 @@ class RankRun:
                                      f"displacement (a particle moved {moved:.4g} m by step {self.step}), or migrate")
 
     def check(self, speed_limit: float) -> None:
-        """The instability guard on every rank at once: one rank's failure is every rank's (none
-        is left waiting in an exchange), reported with the particle's global index."""
-        failure = None
-        try:
-            self.solver.check(self.state, self.step, speed_limit)
-        except InstabilityError as error:
-            failure = (error.step, error.time, int(self.layout.local[error.particle]), error.quantity)
-        failures = [f for f in self.comm.allgather(failure) if f is not None]
-        if failures:
-            raise InstabilityError(*failures[0])
+        """The instability guard on every rank at once, over each rank's own particles (a ghost's
+        correction matrix is its truncated neighbourhood's), reported as one domain reports it:
+        the worst guard code of any particle, at the largest global index that has one. One
+        rank's failure is every rank's, so none is left waiting in an exchange."""
+        from mpi4py import MPI
+
+        layout = self.layout
+        if getattr(self, "_guarded", (None,))[0] is not layout:
+            slots = wp.array(layout.owned_slots.astype(np.int32), dtype=wp.int32, device=self.solver.device)
+            self._guarded = (layout, slots)
+        status, local = self.solver.guard(self.state, speed_limit, self._guarded[1])
+        worst = self.comm.allreduce(status, op=MPI.MAX)
+        if not worst:
+            return
+        candidate = int(layout.local[local]) if status else -1
+        particle = self.comm.allreduce(candidate, op=MPI.MAX)
+        mine = None
+        if status and candidate == particle:
+            error = self.solver.instability(self.state, self.step, speed_limit, worst, local, reported_as=particle)
+            mine = (error.step, error.time, error.particle, error.quantity)
+        raise InstabilityError(*next(e for e in self.comm.allgather(mine) if e is not None))
 
 
 def run_decomposed(problem, comm, device="cpu", halo: float | None = None, on_step=None,

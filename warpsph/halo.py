@@ -27,11 +27,23 @@ ROUNDS = {
     # with rigid bodies: the deformable ghosts' stresses, which a rigid particle's extrapolation
     # averages (kernels.bodies.extrapolate_rigid_stress) before the damage round sends its sigma L
     "stresses": (("fields", "stress_cauchy"), ("fields", "stress_pk1")),
+    # with eq. (8b): the ghosts' own stresses, which the smoothing averages
+    "local_stresses": (("fields", "local_stress_cauchy"), ("fields", "local_stress_pk1")),
     # the next step's damage (its old damage), momentum (F, sigma L, E(D)/E0) passes
     "damage": (("state", "damage"), ("fields", "remaining_stiffness"), ("fields", "stress_correction"),
                ("fields", "deformation_gradient")),
 }
-"""Each round's fields: what the passes after it read of a neighbour j, and nothing more."""
+"""Each round's fields: what the passes after it read of a neighbour j, and nothing more (in
+the variational momentum form: rounds_for adds what the others read)."""
+
+
+def rounds_for(numerics) -> dict:
+    """ROUNDS for a run's numerics: the momentum forms other than the variational one read the
+    Cauchy stress sigma_j of each neighbour, which the damage round then sends too."""
+    rounds = dict(ROUNDS)
+    if numerics.momentum_form != "variational":
+        rounds["damage"] = (*ROUNDS["damage"], ("fields", "stress_cauchy"))
+    return rounds
 
 
 class HostStaged:
@@ -61,8 +73,10 @@ class HaloExchange:
     object with the same call), for a layout of warpsph.decomposition; ``transport``: what
     moves the packed buffers (default HostStaged over comm)."""
 
-    def __init__(self, comm, layout, transport=None):
+    def __init__(self, comm, layout, transport=None, rounds: dict | None = None):
+        """``rounds``: each round's fields (default ROUNDS; rounds_for gives a run's)."""
         self.comm = comm
+        self.round_fields = ROUNDS if rounds is None else rounds
         self.size = comm.Get_size()
         self.transport = HostStaged(comm) if transport is None else transport
         self.layout = layout
@@ -92,9 +106,9 @@ class HaloExchange:
         return self._slots
 
     def exchange(self, name: str, state, fields, previous=None) -> None:
-        """Round ``name`` of ROUNDS for one evaluated state (``previous``: the step's starting
+        """Round ``name`` for one evaluated state (``previous``: the step's starting
         state, which a migrating exchange re-cuts too)."""
-        arrays = [getattr(state if where == "state" else fields, field) for where, field in ROUNDS[name]]
+        arrays = [getattr(state if where == "state" else fields, field) for where, field in self.round_fields[name]]
         device = arrays[0].device
         send, receive = self._device_slots(device)
         if name not in self._buffers:

@@ -123,11 +123,8 @@ class Solver:
             # subnormal floats ahead of the wave fronts made the CPU step 1.4-1.7x slower (kernels/fpenv.py)
             wp.launch(fpenv.flush_subnormals_to_zero, dim=1, device=model.device)
         self.device = model.device
-        self.fields = Fields(model.particle_count, model.device)
         self.smooth_stress = model.numerics.smooth_stress
-        if self.smooth_stress:
-            self.fields.local_stress_pk1 = wp.zeros(model.particle_count, dtype=wp.mat33, device=model.device)
-            self.fields.local_stress_cauchy = wp.zeros(model.particle_count, dtype=wp.mat33, device=model.device)
+        self.fields = self._with_options(Fields(model.particle_count, model.device))
         self.total_lagrangian = model.numerics.formulation == "tlsph"
         self._reference_normalised = False
         # total-Lagrangian: neighbours, volumes and gradients of the reference configuration, found once
@@ -148,8 +145,16 @@ class Solver:
     def rebind(self, model: Model, fields: Fields, search: NeighbourSearch) -> None:
         """Run on another model of the same numerics from now on (a decomposed run's new cut,
         warpsph.distributed): its fields and neighbour search replace this solver's."""
-        self.model, self.fields, self.search = model, fields, search
+        self.model, self.fields, self.search = model, self._with_options(fields), search
         self.reference_densities = model.reference_densities
+
+    def _with_options(self, fields: Fields) -> Fields:
+        """fields with the arrays only some numerics use (eq. 8b: each particle's own stresses)."""
+        if self.smooth_stress and fields.local_stress_pk1 is None:
+            n, device = fields.volumes.shape[0], fields.volumes.device
+            fields.local_stress_pk1 = wp.zeros(n, dtype=wp.mat33, device=device)
+            fields.local_stress_cauchy = wp.zeros(n, dtype=wp.mat33, device=device)
+        return fields
 
     # ---- the passes ---------------------------------------------------------------------
     def _serves(self, name: str) -> bool:
@@ -222,6 +227,8 @@ class Solver:
                                   model.bodies.members, fields.correction, model.kernel, int(tl)],
                           outputs=[fields.stress_pk1, fields.stress_cauchy, fields.stress_correction])
             if smooth:
+                if self.halo is not None:  # the ghosts' own stresses, which eq. (8b) averages
+                    self.halo.exchange("local_stresses", state, fields)
                 wp.launch(damage.smooth_stress, dim=n, device=dev, block_dim=self.block_dim,
                           inputs=[self.search.neighbours, where, model.masses, densities, fields.shepard_sum,
                                   fields.local_stress_pk1, fields.local_stress_cauchy, fields.correction,
@@ -280,15 +287,29 @@ class Solver:
     def check(self, state: State, step: int, limit: float) -> None:
         """Raise :class:`InstabilityError` if any particle is non-finite or faster than limit
         [m/s] (one device-to-host copy of an int)."""
+        status, particle = self.guard(state, limit)
+        if status:
+            raise self.instability(state, step, limit, status, particle)
+
+    def guard(self, state: State, limit: float, particles: wp.array | None = None) -> tuple[int, int]:
+        """(the worst guard code of kernels.diagnostics, 0 for none; the largest index of a
+        particle with one) over every particle, or over those listed in ``particles``."""
         self._guard_status.zero_()
         self._guard_offender.zero_()
-        wp.launch(diagnostics.check_particles, dim=self.model.particle_count, device=self.device,
-                  inputs=[state.positions, state.velocities, self.fields.shepard_sum, self.fields.correction, limit],
-                  outputs=[self._guard_status, self._guard_offender])
+        inputs = [state.positions, state.velocities, self.fields.shepard_sum, self.fields.correction, limit]
+        if particles is None:
+            wp.launch(diagnostics.check_particles, dim=self.model.particle_count, device=self.device,
+                      inputs=inputs, outputs=[self._guard_status, self._guard_offender])
+        else:
+            wp.launch(diagnostics.check_listed_particles, dim=particles.shape[0], device=self.device,
+                      inputs=[particles, *inputs], outputs=[self._guard_status, self._guard_offender])
         status = int(self._guard_status.numpy()[0])
-        if status == 0:
-            return
-        particle = int(self._guard_offender.numpy()[0])
+        return status, int(self._guard_offender.numpy()[0]) if status else 0
+
+    def instability(self, state: State, step: int, limit: float, status: int, particle: int,
+                    reported_as: int | None = None) -> InstabilityError:
+        """The error of guard code ``status`` at ``particle`` (reported as ``reported_as``: its
+        global index in a decomposed run)."""
         if status == 1:
             quantity = "a non-finite position or velocity"
         elif status == 3:
@@ -297,4 +318,4 @@ class Solver:
         else:
             speed = float(np.linalg.norm(state.velocities.numpy()[particle]))
             quantity = f"speed {speed:.4g} m/s > the limit {limit:.4g} m/s: particles are flying apart"
-        raise InstabilityError(step, state.time, particle, quantity)
+        return InstabilityError(step, state.time, particle if reported_as is None else reported_as, quantity)
