@@ -7,6 +7,10 @@
 #              (MPI transport through the host) against them, and tools/decomposed_bench.py on 1
 #              and 2 ranks for each edge of EDGES (default 100 200)
 #   PART=all   both, in one call (carry every wheel)
+#   PART=scaling  on a machine of several GPUs (after PART=all's installs, same warm machine):
+#              weak scaling (EDGE^3 particles a GPU, default 200: 8M) and strong scaling (a STRONG^3
+#              box, default 400: 64M) on 1, 2, 4 and 8 ranks, one GPU a rank, over TRANSPORTS (default
+#              "nccl mpi"), and a box of BIG^3 particles (default 585: 200M) on every card
 set -uo pipefail
 out=${OUT:?}
 export NCCL_NVLS_ENABLE=0 TORCH_SYMM_MEM_DISABLE_MULTICAST=1 NVSHMEM_DISABLE_NVLS=1 UCX_TLS=self,sm
@@ -43,9 +47,30 @@ mpi_part() {
     "${launch[@]}" tools/decomposed_bench.py --device cuda --edge-voxels $edge --json "$out/bench_2ranks_$edge.json" > /dev/null 2> "$out/bench_2ranks_$edge.err"
   done
 }
+scaling_part() {
+  data=$(echo /tmp/mpich/mpich-*.data/data)
+  export PYTHONPATH=/tmp/site:$PYTHONPATH PATH=$data/bin:$PATH LD_LIBRARY_PATH=$data/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
+  cards=$(nvidia-smi -L | wc -l)
+  for transport in ${TRANSPORTS:-nccl mpi}; do
+    for ranks in 1 2 4 8; do
+      [ "$ranks" -gt "$cards" ] && continue
+      for run in "weak --weak --edge-voxels ${EDGE:-200}" "strong --edge-voxels ${STRONG:-400}"; do
+        set -- $run
+        name=$1; shift
+        WARPSPH_HALO_TRANSPORT=$transport timeout 500 mpiexec -hosts localhost -n $ranks python3 -m mpi4py \
+          tools/decomposed_bench.py --device cuda "$@" --json "$out/decomposed_${name}_${ranks}gpu_$transport.json" \
+          > /dev/null 2> "$out/decomposed_${name}_${ranks}gpu_$transport.err"
+      done
+    done
+  done
+  WARPSPH_HALO_TRANSPORT=nccl timeout 550 mpiexec -hosts localhost -n "$cards" python3 -m mpi4py tools/decomposed_bench.py \
+    --device cuda --edge-voxels ${BIG:-585} --steps 5 --repeats 1 --json "$out/decomposed_big_${cards}gpu_nccl.json" \
+    > /dev/null 2> "$out/decomposed_big_${cards}gpu_nccl.err"
+}
 case "${PART:?}" in
 nccl) nccl_part ;;
 mpi) mpi_part ;;
 all) nccl_part; mpi_part ;;
+scaling) scaling_part ;;
 esac
 ls "$out"
