@@ -45,25 +45,6 @@ def guard_code(x: wp.vec3, v: wp.vec3, s: wp.float32, correction: wp.mat33, spee
 
 @wp.kernel
 def check_particles(
-    positions: wp.array(dtype=wp.vec3),
-    velocities: wp.array(dtype=wp.vec3),
-    shepard_sum: wp.array(dtype=wp.float32),
-    correction: wp.array(dtype=wp.mat33),
-    speed_limit: wp.float32,
-    # outputs
-    status: wp.array(dtype=wp.int32),
-    offender: wp.array(dtype=wp.int32),
-):
-    """Raise status to particle i's guard_code, and offender to the largest i that has one."""
-    i = wp.tid()
-    code = guard_code(positions[i], velocities[i], shepard_sum[i], correction[i], speed_limit)
-    if code != GUARD_OK:
-        wp.atomic_max(status, 0, code)
-        wp.atomic_max(offender, 0, i)
-
-
-@wp.kernel
-def check_listed_particles(
     particles: wp.array(dtype=wp.int32),
     positions: wp.array(dtype=wp.vec3),
     velocities: wp.array(dtype=wp.vec3),
@@ -74,9 +55,12 @@ def check_listed_particles(
     status: wp.array(dtype=wp.int32),
     offender: wp.array(dtype=wp.int32),
 ):
-    """check_particles over the particles listed (a decomposed rank's own: its ghosts' correction
-    matrices come from their truncated neighbourhoods and are not the run's)."""
-    i = particles[wp.tid()]
+    """Raise status to particle i's guard_code, and offender to the largest i that has one: i
+    the thread, or ``particles[thread]`` where the list is not empty (a decomposed rank's own
+    particles: its ghosts' correction matrices come from truncated neighbourhoods)."""
+    i = wp.tid()
+    if particles.shape[0] > 0:
+        i = particles[i]
     code = guard_code(positions[i], velocities[i], shepard_sum[i], correction[i], speed_limit)
     if code != GUARD_OK:
         wp.atomic_max(status, 0, code)

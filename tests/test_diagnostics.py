@@ -8,11 +8,12 @@ from warpsph.kernels.diagnostics import (accumulate_boundary_work, boundary_powe
                                         reaction_partials, record_group_history, sum_reaction_force)
 
 
-def guard(device, positions, velocities, shepard, correction, limit=100.0):
+def guard(device, positions, velocities, shepard, correction, limit=100.0, listed=()):
     status = wp.zeros(1, dtype=wp.int32, device=device)
     offender = wp.zeros(1, dtype=wp.int32, device=device)
-    wp.launch(check_particles, dim=len(positions), device=device,
-              inputs=[wp.array(np.asarray(positions, np.float32), dtype=wp.vec3, device=device),
+    wp.launch(check_particles, dim=len(listed) or len(positions), device=device,
+              inputs=[wp.array(np.asarray(listed, np.int32), dtype=wp.int32, device=device),
+                      wp.array(np.asarray(positions, np.float32), dtype=wp.vec3, device=device),
                       wp.array(np.asarray(velocities, np.float32), dtype=wp.vec3, device=device),
                       wp.array(np.asarray(shepard, np.float32), dtype=wp.float32, device=device),
                       wp.array(np.asarray(correction, np.float32), dtype=wp.mat33, device=device), limit],
@@ -44,6 +45,19 @@ def test_guard_names_what_went_wrong_and_where(device, case, expected):
     assert status == expected
     if expected:
         assert offender == k
+
+
+def test_guard_over_listed_particles_sees_only_them(device):
+    """A decomposed rank checks its own particles: a broken particle left off the list is not
+    seen, one on it is, under its own index."""
+    n = 20
+    x, v = np.zeros((n, 3)), np.zeros((n, 3))
+    s, corr = np.ones(n), np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+    corr[13, 1, 1] = np.nan  # a ghost's correction from its truncated neighbourhood, say
+    v[4, 0] = 101.0
+    assert guard(device, x, v, s, corr, listed=[0, 2, 4, 19]) == (2, 4)
+    assert guard(device, x, v, s, corr, listed=[0, 2, 19]) == (0, 0)
+    assert guard(device, x, v, s, corr) == (3, 13)  # the worst code, at the largest index flagged
 
 
 def test_group_history_boundary_work_and_reaction(device, rng):

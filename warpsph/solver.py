@@ -141,6 +141,7 @@ class Solver:
         fields)`` after the integration, the kinematics and the damage passes; None: one domain."""
         self._guard_status = wp.zeros(1, dtype=wp.int32, device=model.device)
         self._guard_offender = wp.zeros(1, dtype=wp.int32, device=model.device)
+        self._every_particle = wp.zeros(0, dtype=wp.int32, device=model.device)  # an empty list: all of them
 
     def rebind(self, model: Model, fields: Fields, search: NeighbourSearch) -> None:
         """Run on another model of the same numerics from now on (a decomposed run's new cut,
@@ -296,13 +297,11 @@ class Solver:
         particle with one) over every particle, or over those listed in ``particles``."""
         self._guard_status.zero_()
         self._guard_offender.zero_()
-        inputs = [state.positions, state.velocities, self.fields.shepard_sum, self.fields.correction, limit]
-        if particles is None:
-            wp.launch(diagnostics.check_particles, dim=self.model.particle_count, device=self.device,
-                      inputs=inputs, outputs=[self._guard_status, self._guard_offender])
-        else:
-            wp.launch(diagnostics.check_listed_particles, dim=particles.shape[0], device=self.device,
-                      inputs=[particles, *inputs], outputs=[self._guard_status, self._guard_offender])
+        listed, dim = (self._every_particle, self.model.particle_count) if particles is None else \
+            (particles, particles.shape[0])
+        wp.launch(diagnostics.check_particles, dim=dim, device=self.device,
+                  inputs=[listed, state.positions, state.velocities, self.fields.shepard_sum, self.fields.correction,
+                          limit], outputs=[self._guard_status, self._guard_offender])
         status = int(self._guard_status.numpy()[0])
         return status, int(self._guard_offender.numpy()[0]) if status else 0
 
