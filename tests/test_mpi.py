@@ -207,11 +207,12 @@ def test_bad_input_under_mpiexec_is_one_line_from_one_rank(tmp_path):
         assert len(lines) == 1 and named in lines[0], done.stderr[-2000:]
         assert not out.exists()
     # the halo's transport: a name it does not know, and NCCL on the CPU device
-    for transport in ("carrier-pigeon", "nccl"):
+    for transport, allowed in (("carrier-pigeon", "mpi or nccl"), ("nccl", "mpi on the cpu device")):
         done = mpiexec_warpsph(2, "scenario", "bar", "--layers", "3", "--device", "cpu", "--out", str(out),
                                WARPSPH_HALO_TRANSPORT=transport)
         lines = [line for line in done.stderr.splitlines() if line.startswith("warpsph: error:")]
-        assert done.returncode == 2 and len(lines) == 1 and "WARPSPH_HALO_TRANSPORT" in lines[0], done.stderr[-2000:]
+        assert done.returncode == 2 and len(lines) == 1, done.stderr[-2000:]
+        assert "WARPSPH_HALO_TRANSPORT" in lines[0] and allowed in lines[0], lines[0]
         assert not out.exists()
 
 

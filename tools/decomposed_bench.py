@@ -70,7 +70,6 @@ def main() -> None:
 
     from warpsph.decomposed_simulation import rank_device
     from warpsph.distributed import RankRun
-    from warpsph.halo import ROUNDS
     from warpsph.nccl_transport import transport_for
 
     wp.config.quiet = True
@@ -113,7 +112,7 @@ def main() -> None:
     state_fields = {**vars(run.state), **vars(run.fields)}
     rounds = ["integration", "kinematics", "damage"] + (["stresses"] if run.model.bodies.count else [])
     per_ghost = sum(state_fields[field].dtype._length_ * 4 if hasattr(state_fields[field].dtype, "_length_")
-                    else 4 for name in rounds for _, field in ROUNDS[name])
+                    else 4 for name in rounds for _, field in exchange.round_fields[name])
     sent_ghosts = int(sum(len(s) for s in layout.send.values()))
     width = (problem.numerics.support_radius + run.solver.search.skin) / problem.spacing  # the skin is in metres
     mine = {"rank": me, "device": device, "own": int(layout.owned.size), "ghosts": int(layout.ghosts.size),

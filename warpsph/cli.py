@@ -407,15 +407,20 @@ def _resume(args) -> int:
     comm = world()  # under mpiexec: a decomposed run resumes on any rank count (its checkpoint is the body's)
     device = rank_device(args.device, resolve_device(args.device or record["device"]), comm)
     if comm is not None:
-        from warpsph.nccl_transport import transport_name
-
-        try:
-            transport_name(device)
-        except ParameterError as error:
-            raise UsageError(str(error))
+        check_transport(device)
     restart = load_checkpoint(out)
     return _execute(scenario, params, out, device, args.quiet, int(record.get("checkpoint_every", 0)), restart,
                     comm=comm)
+
+
+def check_transport(device: str) -> None:
+    """UsageError where WARPSPH_HALO_TRANSPORT names a halo transport this rank cannot use."""
+    from warpsph.nccl_transport import transport_name
+
+    try:
+        transport_name(device)
+    except ParameterError as error:
+        raise UsageError(str(error))
 
 
 def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
@@ -433,12 +438,7 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
     device = rank_device(args.device, resolve_device(args.device), comm)
     problem = scenario_problem(parser, params, device, argv, from_config)
     if comm is not None:
-        from warpsph.nccl_transport import transport_name
-
-        try:
-            transport_name(device)
-        except ParameterError as error:
-            raise UsageError(str(error))
+        check_transport(device)
     if comm is None or comm.Get_rank() == 0:
         prepare_output_dir(args.out, args.overwrite, parser.scenario)
         for note in parser.scenario.notes(params):

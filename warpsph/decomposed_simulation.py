@@ -69,6 +69,11 @@ def _field_names(fields) -> list[str]:
     return [name for name, array in vars(fields).items() if isinstance(array, wp.array)]
 
 
+def _all_names(fields) -> list[str]:
+    """"state.NAME" and "fields.NAME" of every particle array a gather of the whole body takes."""
+    return [f"state.{n}" for n in _STATE_NAMES] + [f"fields.{n}" for n in _field_names(fields)]
+
+
 def _named(state, fields, name: str):
     """The array "state.NAME" or "fields.NAME"."""
     where, field = name.split(".")
@@ -108,8 +113,9 @@ class DecomposedSimulation:
         (every particle at a frame); None: everything every step."""
         self._members = {}
         """Members sets of the recorders' Reads by key, on every rank (rank 0 sends each once)."""
-        self._rows = {}
-        """(layout, key) -> the slots and global indices of this rank's own members of the set."""
+        self._rows, self._rows_layout = {}, None
+        """Members key -> the slots and global indices of this rank's own members of the set,
+        for the cut ``_rows_layout``."""
         self.gathers = {"whole_body": 0, "rows_read": 0}
         """Steps (and checkpoints) that gathered the whole body, and those that gathered only the
         rows the recorders read."""
@@ -132,8 +138,7 @@ class DecomposedSimulation:
         self.gathers["whole_body"] += 1
         run = self.rank_run
         slots = run.layout.owned_slots
-        mine = {f"state.{n}": getattr(run.state, n).numpy()[slots] for n in _STATE_NAMES}
-        mine.update({f"fields.{n}": getattr(run.fields, n).numpy()[slots] for n in _field_names(run.fields)})
+        mine = {name: _named(run.state, run.fields, name).numpy()[slots] for name in _all_names(run.fields)}
         parts = self.comm.gather((run.layout.owned, mine), root=0)
         self.state.time = run.state.time
         if not self.root:
@@ -143,8 +148,7 @@ class DecomposedSimulation:
         self.model.bodies.force.assign(run.model.bodies.force)
         self.model.bodies.torque.assign(run.model.bodies.torque)
         for key in mine:
-            where, name = key.split(".")
-            target = getattr(self.state if where == "state" else self.fields, name)
+            target = _named(self.state, self.fields, key)
             whole = np.empty_like(target.numpy())
             for owned, theirs in parts:
                 whole[owned] = theirs[key]
@@ -165,15 +169,16 @@ class DecomposedSimulation:
         """(local slots, global indices) of this rank's own particles in members set ``key``
         (None: all its own), found once a cut."""
         layout = self.rank_run.layout
-        if (id(layout), key) not in self._rows:
+        if layout is not self._rows_layout:  # a new cut: the old cut's rows go
+            self._rows, self._rows_layout = {}, layout
+        if key not in self._rows:
             slots, owned = layout.owned_slots, layout.owned
             if key is not None:
                 mine = np.isin(owned, self._members[key])
                 slots, owned = slots[mine], owned[mine]
             device = self.rank_run.model.device
-            self._rows = {k: v for k, v in self._rows.items() if k[0] == id(layout)}  # the old cuts' go
-            self._rows[(id(layout), key)] = (wp.array(slots.astype(np.int32), dtype=wp.int32, device=device), owned)
-        return self._rows[(id(layout), key)]
+            self._rows[key] = (wp.array(slots.astype(np.int32), dtype=wp.int32, device=device), owned)
+        return self._rows[key]
 
     def _gather_rows(self, plan) -> None:
         """The rows of the arrays a step's recorders read, on rank 0 (the rest as they were)."""
@@ -183,8 +188,8 @@ class DecomposedSimulation:
         parts = []
         for names, key in entries:
             slots, owned = self._own_rows(key)
-            names = names or [f"state.{n}" for n in _STATE_NAMES] + [f"fields.{n}" for n in _field_names(run.fields)]
-            parts.append((owned, {name: _take(_named(run.state, run.fields, name), slots) for name in names}))
+            parts.append((owned, {name: _take(_named(run.state, run.fields, name), slots)
+                                  for name in names or _all_names(run.fields)}))
         gathered = self.comm.gather(parts, root=0)
         self.state.time = run.state.time
         if not self.root:

@@ -158,6 +158,8 @@ class RankRun:
         self.state, self.spare = model.state(), model.state()
         self.steps, self.dt = plan_steps(problem.end_time, problem.time_step_cfl)
         self.step = 0
+        self._guarded = (None, None)
+        """(the cut, its own particles' slots on the device) the guard last checked."""
         if restart is not None:
             self._restore(restart, layout.local)
             return
@@ -230,7 +232,7 @@ class RankRun:
         from mpi4py import MPI
 
         layout = self.layout
-        if getattr(self, "_guarded", (None,))[0] is not layout:
+        if self._guarded[0] is not layout:
             slots = wp.array(layout.owned_slots.astype(np.int32), dtype=wp.int32, device=self.solver.device)
             self._guarded = (layout, slots)
         status, local = self.solver.guard(self.state, speed_limit, self._guarded[1])
