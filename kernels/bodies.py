@@ -9,9 +9,10 @@ velocity. Its material has no stress (a rigid row of the table has zero moduli),
 variational momentum form, the transpose of the strain operator, it takes the stresses of its
 deformable neighbours and gives none: the pair accelerations the momentum pass leaves on the
 rigid particles are the reaction of the matrix on the body, ``f_p = m_p a_p``. Pairs of two
-particles of one body carry no stress term; their viscous and hourglass terms are central and
-antisymmetric, so they cancel in the body's force and torque (to round-off) and are not skipped
-in the hot loop.
+particles of one body keep their stress terms: they add no force to the body but the torque that
+balances the non-central pairs across its surface, so angular momentum is conserved
+(docs/theory.md, "Rigid bodies"); their viscous and hourglass terms are central and antisymmetric,
+so they would cancel in the body's force and torque, and are not formed.
 
 The reduction is gather-style and in a fixed order, so reruns are identical: each chunk of at
 most BODY_CHUNK consecutive entries of the body-sorted particle list is summed by one thread
@@ -20,7 +21,8 @@ most BODY_CHUNK consecutive entries of the body-sorted particle list is summed b
 
 The motion (:func:`advance_bodies`), symplectic Euler like the particles: ``V += F dt / M``,
 ``L = R I0 R^T w + T dt`` (angular momentum), ``w = R I0^-1 R^T L`` with R of the step's start,
-``q <- exp(w dt / 2) q``, ``d += V dt``. Mass-proportional damping (dynamic relaxation) damps V
+``q <- exp(w dt / 2) q``, ``d += V dt``, and the stored w is then ``R' I0^-1 R'^T L`` with the
+rotation R' the step ends at, so the next step's ``R' I0 R'^T w`` is L again. Mass-proportional damping (dynamic relaxation) damps V
 and L with the particles' trapezoidal rule. I0 is the inertia tensor about X_b of the particles
 as point masses plus each particle's own as a cube of side dx, ``m dx^2 / 6``, which keeps a
 body of one particle or a line of particles invertible.
@@ -143,8 +145,12 @@ def advance_bodies(
     turned = q
     if angle > 0.0:
         turned = wp.normalize(wp.quat_from_axis_angle(wp.normalize(w), angle) * q)
+    # the angular velocity of L with the rotation it ends at, so that the next step's
+    # R I0 R^T w is this L again: a torque-free body keeps its angular momentum exactly
+    turned_matrix = wp.mat33d(wp.quat_to_matrix(turned))
+    omega = wp.inverse(turned_matrix * body_inertia[b] * wp.transpose(turned_matrix)) * momentum
     new_velocity[b] = wp.vec3(v)
-    new_angular_velocity[b] = w
+    new_angular_velocity[b] = wp.vec3(omega)
     new_rotation[b] = turned
     new_translation[b] = translation[b] + wp.vec3(v) * dt
 

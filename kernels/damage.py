@@ -23,8 +23,11 @@ Mazars tensile equivalent strain:
   root-mean-square average of eps_j.
 - none: local damage, eps_bar_i = eps_i.
 
-Damage is irreversible (D never decreases) and only tension drives it. Eq. (8b), the stress as a
-kernel average, is :func:`smooth_stress` (off by default).
+Damage is irreversible (D never decreases) and only tension drives it; eps_j is the equivalent
+strain of the stretch strain V - I, so a rotation drives none. The stresses are the corotational
+form of the damaged law (:func:`corotational_stresses`, docs/theory.md, "The objective stress"):
+symmetric, objective, and the paper's in the uniaxial bar. Eq. (8b), the stress as a kernel
+average, is :func:`smooth_stress` (off by default).
 """
 
 import warp as wp
@@ -105,6 +108,36 @@ def damaged_stress(strain: wp.mat33, d: wp.float32, material: MaterialParams):
     identity = wp.identity(n=3, dtype=wp.float32)
     elastic = material.lame_lambda * wp.trace(strain) * identity + 2.0 * material.shear_modulus * strain
     return stiffness_ratio(d, material) * elastic
+
+
+@wp.func
+def symmetric_cauchy(pk1: wp.mat33, deformation_gradient: wp.mat33):
+    """sigma = P F^T / J [Pa], symmetrised: with the corotational P it is tau V / J, symmetric but for
+    rounding (:func:`corotational_stresses`)."""
+    sigma = pk1 * wp.transpose(deformation_gradient)
+    return (0.5 / wp.determinant(deformation_gradient)) * (sigma + wp.transpose(sigma))
+
+
+@wp.func
+def corotational_pk1(tau: wp.mat33, stretch_strain: wp.mat33, deformation_gradient: wp.mat33):
+    """P = tau R [Pa] with R = V^-1 F (:func:`corotational_stresses`)."""
+    v = wp.identity(n=3, dtype=wp.float32) + stretch_strain
+    return tau * (wp.inverse(v) * deformation_gradient)
+
+
+@wp.func
+def corotational_stresses(stretch_strain: wp.mat33, deformation_gradient: wp.mat33, d: wp.float32,
+                          material: MaterialParams):
+    """(P, sigma) [Pa] of the corotational law (docs/theory.md, "The objective stress"): the
+    damaged isotropic law on the stretch strain V - I gives the rotated Kirchhoff stress
+    ``tau = (E(D)/E0) (lambda tr(V - I) I + 2 mu (V - I))``, which commutes with V; then
+    ``P = tau R`` with R = V^-1 F, and ``sigma = P F^T / J = tau V / J``, symmetric by
+    construction (its rounding removed by symmetrising). It is hyperelastic, with the energy
+    ``(lambda/2) tr(V - I)^2 + mu |V - I|^2`` scaled by E(D)/E0, so a rigid rotation is
+    stress-free; where F has no rotation (the uniaxial bar) it is the paper's
+    ``P = C : (sym F - I)``, ``sigma = P F^T / J``."""
+    p = corotational_pk1(damaged_stress(stretch_strain, d, material), stretch_strain, deformation_gradient)
+    return p, symmetric_cauchy(p, deformation_gradient)
 
 
 @wp.func
@@ -221,15 +254,22 @@ def finish_damage_and_stress(
     if damage_allowed[i] != 0:
         d = wp.max(d, damage_from_strain(average, material_i))
 
-    p = damaged_stress(strain[i], d, material_i)
-    f = deformation_gradient[i]
     nonlocal_strain[i] = average
     new_damage[i] = d
     remaining_stiffness[i] = stiffness_ratio(d, material_i)
-    sigma = p * wp.transpose(f) / wp.determinant(f)
+    # corotational_stresses, each stress stored as soon as it is formed: a store ends what must
+    # stay live (registers on a GPU), since the compiler keeps the order of stores to arrays that
+    # might alias
+    e = strain[i]
+    f = deformation_gradient[i]
+    p = corotational_pk1(damaged_stress(e, d, material_i), e, f)
     stress_pk1[i] = p
+    if total_lagrangian != 0:
+        stress_correction[i] = p * correction[i]
+    sigma = symmetric_cauchy(p, f)
     stress_cauchy[i] = sigma
-    stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)
+    if total_lagrangian == 0:
+        stress_correction[i] = sigma * correction[i]
 
 
 def damage_kernel(walk: str):
@@ -266,9 +306,10 @@ def damage_kernel(walk: str):
         """Non-local strain eps_bar_i [-] by ``nonlocal_average`` (module docstring; the default
         ``sum_j V_j eps_j W_ij / S_i``), D_i = max(D_i_old, D(eps_bar_i)) with i's own material law,
         its remaining stiffness E(D_i)/E0_i of eq. (9) (what the momentum pass scales its pair terms by),
-        the first Piola-Kirchhoff stress P_i (the paper's measure), Cauchy sigma_i = P F^T / J [Pa],
-        and the per-particle factor of the variational momentum form [Pa]: sigma_i L_i
-        (updated-Lagrangian: current configuration) or P_i L_i (total-Lagrangian: reference).
+        the first Piola-Kirchhoff stress P_i (the paper's measure) and the symmetric Cauchy
+        sigma_i = P F^T / J [Pa] of the corotational law (:func:`corotational_stresses`), and the
+        per-particle factor of the variational momentum form [Pa]: sigma_i L_i (updated-Lagrangian:
+        current configuration) or P_i L_i (total-Lagrangian: reference).
 
         Across phases the average runs over the neighbours whose material can damage, and is
         normalised by their own weight sum_j V_j W_ij: a stiff inclusion's near-zero strain would

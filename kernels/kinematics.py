@@ -5,6 +5,9 @@ x with the corrected kernel gradient of :mod:`~warpsph.kernels.correction`. Tota
 reference study's): the same loop over the reference configuration X gives du/dX, F = I + du/dX. The displacement gradient
 ``H_i = sum_j V_j (u_j - u_i) (x) grad^W_ij`` is ``du/dx = I - F^-1``, so ``F = (I - H)^-1``.
 Displacements are carried as their own field (not x - X) to keep float32 digits in u_j - u_i.
+The strain is the stretch strain V - I of the polar decomposition F = V R (:func:`stretch_strain`,
+docs/theory.md, "The objective strain"): the paper's sym(F) - I where F has no rotation, and
+zero under a rigid rotation.
 """
 
 import warp as wp
@@ -21,11 +24,32 @@ MIN_JACOBIAN = wp.constant(1.0e-3)
 """det(I - H) below this means an inverted or torn neighbourhood; F is then left at I."""
 
 
+STRETCH_ITERATIONS = 6
+"""Newton iterations of :func:`stretch_strain`: from its start they reach float32 round-off for
+every principal stretch between 0.1 and 15 (docs/theory.md, "The objective strain")."""
+
+
 @wp.func
-def small_strain(deformation_gradient: wp.mat33):
-    """Strain sym(F) - I [-]: the engineering strain of the paper in the uniaxial case."""
+def stretch_strain(displacement_gradient: wp.mat33):
+    """The corotational strain V - I [-] of F = I + G (G the ``displacement_gradient`` F - I),
+    with V the left stretch of the polar decomposition F = V R: symmetric, rotation-invariant in
+    its principal values, and sym(F) - I to first order (the paper's small strain) wherever F has
+    no rotation, as in the uniaxial bar, where it is exact.
+
+    V - I = B solves (I + B)^2 = F F^T = I + C with C = G + G^T + G G^T, formed from G without the
+    cancellation of F F^T - I; Newton's iteration B <- (B^2 + C)(2 (I + B))^-1 from B = C/2 keeps
+    every iterate a function of C (so they commute, and B stays symmetric up to the rounding that
+    each step's symmetrisation removes) and converges quadratically from above to the positive root
+    of each principal value, a fixed number of steps (no data-dependent loop, so its adjoint is
+    exact)."""
     identity = wp.identity(n=3, dtype=wp.float32)
-    return 0.5 * (deformation_gradient + wp.transpose(deformation_gradient)) - identity
+    c = displacement_gradient + wp.transpose(displacement_gradient) \
+        + displacement_gradient * wp.transpose(displacement_gradient)
+    b = 0.5 * c
+    for _ in range(STRETCH_ITERATIONS):
+        b = (b * b + c) * wp.inverse(2.0 * (identity + b))
+        b = 0.5 * (b + wp.transpose(b))
+    return b
 
 
 @wp.func
@@ -225,13 +249,16 @@ def finish_deformation(
     displacement_gradient = sums.raw_gradient * wp.transpose(l_i)
     identity = wp.identity(n=3, dtype=wp.float32)
     f = identity
+    g = wp.mat33(0.0)  # F - I
     if total_lagrangian != 0:
-        f = identity + displacement_gradient
+        g = displacement_gradient
+        f = identity + g
     else:
         inverse_f = identity - displacement_gradient
         if wp.determinant(inverse_f) > MIN_JACOBIAN:
             f = wp.inverse(inverse_f)
-    e = small_strain(f)
+            g = f * displacement_gradient  # F - I = F H exactly, without the cancellation of F - I
+    e = stretch_strain(g)
 
     deformation_gradient[i] = f
     strain[i] = e

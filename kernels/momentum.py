@@ -286,7 +286,7 @@ def variational_pair_function(bond_from_pair: bool, constants_from_rows: bool = 
     ):
         """Neighbour j's terms of dv_i/dt: (V_j (sigma_i L_i + sigma_j L_j) grad W_ij [Pa/m^4 m^3],
         to be divided by rho_i; the viscous and hourglass acceleration [m/s^2]), both zero for j
-        outside the support, j = i, or j in i's rigid body.
+        outside the support or j = i, the second also for j in i's rigid body.
 
         The pair takes one square root and one reciprocal for r; everything that depends on one
         particle only (V, N, 1/rho_i, sigma L) is computed once per particle, not once per pair (the
@@ -295,30 +295,32 @@ def variational_pair_function(bond_from_pair: bool, constants_from_rows: bool = 
         stabilisation = wp.vec3(0.0)
         x_ij = p.position - positions[j]
         r = pair_distance(x_ij)
-        # a pair inside one rigid body moves nothing: its stress terms would torque the body
-        if r < kernel.support_radius and j != i and (p.body_id < 0 or body_id[j] != p.body_id):
+        if r < kernel.support_radius and j != i:
             inverse_r = 1.0 / r
             spline = cubic_spline_pair(r, inverse_r, kernel)
             grad_w = x_ij * spline[1]
             volume_j = volumes[j]
-            intact = wp.min(p.remaining_stiffness, remaining_stiffness[j])
-            constants = wp.vec2(0.0)
-            if wp.static(constants_from_rows):
-                constants = row_pair_constants(p.material_id, j, material_id, materials)
-            else:
-                constants = pair_constants(p.material_id, j, material_id, materials, momentum)
-            # sigma L stored once per particle
+            # sigma L stored once per particle; kept for a pair inside one rigid body, whose
+            # stress terms carry the torque that balances the non-central pairs across its surface
             stress_term = volume_j * ((p.stress_correction + stress_correction[j]) * grad_w)
-            ref_ji = reference_positions[j] - p.reference_position
-            x_ji = wp.vec3(0.0)
-            if wp.static(not bond_from_pair):
-                x_ji = current_positions[j] - p.current_position
-            stabilisation = pair_stabilisation(x_ij, r, inverse_r, spline[0], grad_w, p.velocity - velocities[j],
-                                               masses[j], p.density + densities[j], volume_j, p.inverse_density,
-                                               intact, constants, ref_ji, x_ji,
-                                               p.deformation_gradient + deformation_gradient[j],
-                                               p.neighbour_share + neighbour_share[j], wp.static(int(bond_from_pair)),
-                                               kernel, momentum)
+            if p.body_id < 0 or body_id[j] != p.body_id:
+                # central and antisymmetric: inside one body they cancel, so they are not formed
+                intact = wp.min(p.remaining_stiffness, remaining_stiffness[j])
+                constants = wp.vec2(0.0)
+                if wp.static(constants_from_rows):
+                    constants = row_pair_constants(p.material_id, j, material_id, materials)
+                else:
+                    constants = pair_constants(p.material_id, j, material_id, materials, momentum)
+                ref_ji = reference_positions[j] - p.reference_position
+                x_ji = wp.vec3(0.0)
+                if wp.static(not bond_from_pair):
+                    x_ji = current_positions[j] - p.current_position
+                stabilisation = pair_stabilisation(x_ij, r, inverse_r, spline[0], grad_w, p.velocity - velocities[j],
+                                                   masses[j], p.density + densities[j], volume_j, p.inverse_density,
+                                                   intact, constants, ref_ji, x_ji,
+                                                   p.deformation_gradient + deformation_gradient[j],
+                                                   p.neighbour_share + neighbour_share[j],
+                                                   wp.static(int(bond_from_pair)), kernel, momentum)
         return stress_term, stabilisation
 
     return variational_pair

@@ -43,3 +43,10 @@ def corrected_gradient(x, volumes, h, field):
     corrected = np.einsum("iab,ijb->ija", correction, grad)
     diff = field[None, :, :] - field[:, None, :]
     return np.einsum("j,ija,ijb->iab", volumes, diff, corrected)
+
+
+def stretch_strain(f):
+    """V - I of F = V R in float64 (V = sqrt(F F^T) by the eigen-decomposition), for one F or a stack."""
+    values, vectors = np.linalg.eigh(f @ np.swapaxes(f, -1, -2))
+    v = np.einsum("...ak,...k,...bk->...ab", vectors, np.sqrt(values), vectors)
+    return v - np.eye(3)

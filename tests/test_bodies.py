@@ -8,12 +8,10 @@ specimen: a 16^3 clay box with one rigid quartz grain (radius 3.5 voxels) and on
   their matrix neighbours' averaged stress), with the body's list cut into several chunks;
 - a rigid particle's stress is the kernel average of its deformable neighbours' stresses;
 - reruns are bit-identical; linear momentum of a free specimen with the body is conserved to
-  round-off; its angular momentum (the body's with its inertia tensor) drifts no more than the
-  scheme's does without the body (the corrected gradient's pair forces are not central).
-
-A rigid rotation of the whole specimen is not quite force-free: the small-strain law (the paper's)
-is not objective, sym(R) - I = -theta^2/2 on two axes, and the stress of that strain torques the
-grain a little (the rotation test's tolerance).
+  round-off, and so is its angular momentum (the body's with its inertia tensor), with and
+  without the body: the Cauchy stress is symmetric (docs/theory.md, "The objective stress") and
+  the stress terms of pairs inside the body are kept, so every particle's correction matrix is
+  the inverse of the moment over the pairs its momentum sum runs over.
 """
 
 import numpy as np
@@ -108,11 +106,10 @@ def test_a_uniform_rotation_keeps_the_grain_rigid_and_the_matrix_unstrained(devi
     assert np.abs(after - before).max() < 1e-6 * before.max()
     q = state.body_rotation.numpy()[0].astype(np.float64)
     angle = 2.0 * np.arctan2(np.linalg.norm(q[:3]), q[3])
-    # the spin it was given, less what the matrix's torque takes: the small-strain law is not
-    # objective (a rotation by theta strains the matrix by -theta^2/2, whose stress torques the grain)
+    # the spin it was given: the matrix turns with it (its straight-line drift strains it by theta^2/2)
     assert angle == pytest.approx(np.linalg.norm(omega) * steps * dt, rel=1e-2)
-    # unstrained to second order in theta: free particles drift on straight lines and sym(R) - I is
-    # -theta^2/2, both O(theta^2); a grain that did not turn with the matrix would strain it by ~theta
+    # unstrained to second order in theta: free particles drift on straight lines, O(theta^2); a
+    # grain that did not turn with the matrix would strain it by ~theta
     theta = np.linalg.norm(omega) * steps * dt
     strain = np.abs(solver.fields.strain.numpy()[~grain]).max()
     assert strain < 0.02 * theta
@@ -120,9 +117,9 @@ def test_a_uniform_rotation_keeps_the_grain_rigid_and_the_matrix_unstrained(devi
 
 def reaction_numpy(model: Model, solver: Solver, state) -> tuple[np.ndarray, np.ndarray]:
     """Force [N] and torque about the body's centre [N m] on body 0 in float64: the variational
-    form's stress terms V_p V_j (sigma_p L_p + sigma_j L_j) grad W_pj of every deformable neighbour
-    j of every particle p of the body, sigma_p the body's extrapolated stress (pairs inside the
-    body cancel; viscosity and hourglass off)."""
+    form's stress terms V_p V_j (sigma_p L_p + sigma_j L_j) grad W_pj of every neighbour j of every
+    particle p of the body, sigma_p the body's extrapolated stress (the pairs inside the body add
+    no force, but a torque; viscosity and hourglass off)."""
     x = state.positions.numpy().astype(np.float64)
     masses = model.masses.numpy().astype(np.float64)
     volumes = masses / state.densities.numpy().astype(np.float64)
@@ -134,7 +131,7 @@ def reaction_numpy(model: Model, solver: Solver, state) -> tuple[np.ndarray, np.
     for p in np.flatnonzero(body == 0):
         r_vec = x[p] - x
         r = np.linalg.norm(r_vec, axis=1)
-        near = (r < h) & (r > 0) & (body < 0)
+        near = (r < h) & (r > 0)
         q = r[near] / h
         dw = np.where(q < 0.5, -6.0 * q + 9.0 * q**2, -3.0 * (1.0 - q) ** 2) * 16.0 / (np.pi * h**4)
         grad = (dw / r[near])[:, None] * r_vec[near]
@@ -227,19 +224,17 @@ def angular_momentum(model: Model, state) -> tuple[np.ndarray, float]:
 
 
 @pytest.mark.parametrize("device", DEVICES)
-def test_angular_momentum_with_a_body_drifts_no_more_than_the_scheme_without_one(device):
-    drifts = {}
-    for rigid in (True, False):
-        problem_model, state, v0 = loaded_run(device, steps=60, rigid=rigid)
-        m = problem_model.masses.numpy().astype(np.float64)[:, None]
-        x0 = problem_model.reference_positions.numpy().astype(np.float64)
-        start = (m * np.cross(x0, v0)).sum(axis=0)  # bodies start at rest
-        end, scale = angular_momentum(problem_model, state)
-        drifts[rigid] = np.linalg.norm(end - start) / scale
-    assert drifts[False] > 0
-    # the corrected gradient's pair forces are not central, with or without the body: measured
-    # 8.8e-5 without it and 8.7e-5 with it; a torque of the wrong sign gives 0.51
-    assert drifts[True] < 2.0 * drifts[False]
+@pytest.mark.parametrize("rigid", [True, False], ids=["with-grain", "without"])
+def test_angular_momentum_of_a_free_specimen_is_conserved(device, rigid):
+    problem_model, state, v0 = loaded_run(device, steps=60, rigid=rigid)
+    m = problem_model.masses.numpy().astype(np.float64)[:, None]
+    x0 = problem_model.reference_positions.numpy().astype(np.float64)
+    start = (m * np.cross(x0, v0)).sum(axis=0)  # bodies start at rest
+    end, scale = angular_momentum(problem_model, state)
+    # exact but for float32 rounding and XSPH, which moves positions by a smoothed velocity (and
+    # not the body's): the stress terms inside the body skipped give 1.3e-4, a law whose Cauchy
+    # stress is not symmetric 8.8e-5
+    assert np.linalg.norm(end - start) < 1e-6 * scale
 
 
 @pytest.mark.parametrize("device", DEVICES)

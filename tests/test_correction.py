@@ -106,8 +106,11 @@ def test_uniform_lattice_interior_is_symmetric(device):
 
 
 def test_strain_and_tension_only_equivalent_strain(device, rng):
-    """For an affine motion the kinematics pass gives strain sym(F) - I and the Mazars equivalent
-    strain sqrt(sum <e_k>+^2) of its principal strains: zero under pure compression."""
+    """For an affine motion the kinematics pass gives the stretch strain V - I of F = V R and the
+    Mazars equivalent strain sqrt(sum <e_k>+^2) of its principal strains: zero under pure
+    compression."""
+    from reference import stretch_strain
+
     x = jittered_lattice(rng, spacing=SPACING)
     n = x.shape[0]
     for a in (np.diag([-0.01, -0.004, -0.002]), np.diag([0.012, -0.005, 0.003]), rng.normal(size=(3, 3)) * 5e-3,
@@ -115,7 +118,7 @@ def test_strain_and_tension_only_equivalent_strain(device, rng):
         f = np.eye(3) + a  # reference X = x, current positions F X
         current = x @ f.T
         out = {k: v.numpy() for k, v in launch_kinematics(device, current, current - x)[1].items()}
-        strain = 0.5 * (f + f.T) - np.eye(3)
+        strain = stretch_strain(f)
         principal = np.linalg.eigvalsh(strain)
         expected = np.sqrt(np.sum(np.clip(principal, 0, None) ** 2))
         np.testing.assert_allclose(out["strain"], np.broadcast_to(strain, (n, 3, 3)), atol=2e-5)  # float32

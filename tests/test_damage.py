@@ -111,13 +111,25 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
         SPACING, SUPPORT
 
 
+def expm_skew(w: np.ndarray) -> np.ndarray:
+    """The rotation exp(W) of a skew 3x3 matrix W (Rodrigues)."""
+    angle = np.sqrt(0.5 * np.sum(w * w))
+    if angle == 0.0:
+        return np.eye(3)
+    k = w / angle
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * k @ k
+
+
 def _random_damage_inputs(rng, n, damaged_fraction=0.5):
-    """Equivalent strains up to past eps_tu, symmetric strains, deformation gradients near I, old
-    damage on a fraction of the particles, and 80% of them allowed to damage."""
+    """Equivalent strains up to past eps_tu, stretch strains V - I (symmetric) with deformation
+    gradients F = V R of rotations up to 0.3 rad, old damage on a fraction of the particles, and
+    80% of them allowed to damage."""
     equivalent = rng.uniform(0.0, 0.07, n)
     strain = rng.normal(size=(n, 3, 3)) * 1e-2
     strain = 0.5 * (strain + strain.transpose(0, 2, 1))
-    deformation = np.eye(3) + rng.normal(size=(n, 3, 3)) * 1e-2
+    skew = rng.normal(size=(n, 3, 3)) * 0.1
+    rotation = np.stack([expm_skew(w - w.T) for w in skew])
+    deformation = (np.eye(3) + strain) @ rotation
     old = rng.uniform(0, 1, n) * (rng.uniform(size=n) < damaged_fraction)
     allowed = (rng.uniform(size=n) < 0.8).astype(int)
     return equivalent, strain, deformation, old, allowed
@@ -125,7 +137,8 @@ def _random_damage_inputs(rng, n, damaged_fraction=0.5):
 
 def test_damage_pass_against_float64_reference(device, rng):
     """Non-local strain = Shepard average (eq. 8), D = max(D_old, D(avg)) where allowed, the
-    damaged stress of eq. (9) with the Lame terms (nu = 0.25 here), Cauchy = P F^T / J."""
+    damaged stress of eq. (9) with the Lame terms (nu = 0.25 here) on the stretch strain, rotated:
+    P = tau R, Cauchy = P F^T / J (docs/theory.md, "The objective stress")."""
     from conftest import jittered_lattice
     from reference import pair_geometry
 
@@ -146,10 +159,11 @@ def test_damage_pass_against_float64_reference(device, rng):
     np.testing.assert_allclose(new, ref_d, atol=1e-4)  # float32 average fed to the closed form
     lam, mu = material.lame_lambda, material.shear_modulus
     elastic = lam * np.trace(strain, axis1=1, axis2=2)[:, None, None] * np.eye(3) + 2 * mu * strain
-    ref_pk1 = (1 - new)[:, None, None] * elastic  # model 1: E(D)/E0 = 1 - D
+    rotation = np.linalg.solve(np.eye(3) + strain, deformation)
+    ref_pk1 = (1 - new)[:, None, None] * elastic @ rotation  # model 1: E(D)/E0 = 1 - D
     np.testing.assert_allclose(remaining, 1 - new, atol=1e-7)  # the momentum pass's scaling, float32
     np.testing.assert_allclose(pk1, ref_pk1, rtol=0, atol=2e-6 * np.abs(elastic).max())  # float32
-    ref_cauchy = np.einsum("iab,icb->iac", pk1, deformation) / np.linalg.det(deformation)[:, None, None]
+    ref_cauchy = (1 - new)[:, None, None] * elastic @ (np.eye(3) + strain) / np.linalg.det(deformation)[:, None, None]
     np.testing.assert_allclose(cauchy, ref_cauchy, rtol=0, atol=2e-6 * np.abs(elastic).max())  # float32
     ref_product = np.einsum("iab,ibc->iac", cauchy, correction)
     np.testing.assert_allclose(stress_correction, ref_product, rtol=0, atol=1e-5 * np.abs(ref_product).max())  # float32

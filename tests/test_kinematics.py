@@ -58,7 +58,8 @@ def test_affine_motion_gives_f_equal_i_plus_a_at_every_particle(device, rng):
     """Reference positions X, current x = (I + A) X, displacement u = A X: in the current
     configuration u = A (I + A)^-1 x, so the corrected gradient (first-order consistent at every
     particle, surfaces and corners included, for any particle volumes) gives H = A (I + A)^-1,
-    and F = (I - H)^-1 = I + A; strain sym(F) - I and density rho0 / det F follow."""
+    and F = (I - H)^-1 = I + A; the stretch strain V - I (V = sqrt(F F^T)) and the density
+    rho0 / det F follow."""
     reference, masses, densities = unequal_particles(rng)
     n = reference.shape[0]
     a = rng.normal(size=(3, 3)) * 2e-2
@@ -70,8 +71,10 @@ def test_affine_motion_gives_f_equal_i_plus_a_at_every_particle(device, rng):
     # L ~1e-6 relative (cond(L) ~ 10 at corners): measured 1.6e-6 of max|A| at the worst particle
     np.testing.assert_allclose(out["deformation_gradient"], np.broadcast_to(f, (n, 3, 3)), rtol=0,
                                atol=2e-5 * np.abs(a).max())
-    np.testing.assert_allclose(out["strain"], np.broadcast_to(0.5 * (f + f.T) - np.eye(3), (n, 3, 3)), rtol=0,
-                               atol=2e-5 * np.abs(a).max())  # sym of the F above, the same round-off (1.6e-6)
+    from reference import stretch_strain
+
+    np.testing.assert_allclose(out["strain"], np.broadcast_to(stretch_strain(f), (n, 3, 3)), rtol=0,
+                               atol=2e-5 * np.abs(a).max())  # V - I of the F above, the same round-off
     # rho0 / det F in float32 from the F above: measured 8.7e-8 relative
     np.testing.assert_allclose(out["density"], DENSITY / np.linalg.det(f), rtol=1e-6)
 

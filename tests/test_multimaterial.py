@@ -291,7 +291,8 @@ def test_nonlocal_damage_across_phases_matches_the_documented_rule(device, rng, 
     mu = np.array([m.shear_modulus for m in table])[ids]
     elastic = lam[:, None, None] * np.trace(strain, axis1=1, axis2=2)[:, None, None] * np.eye(3) \
         + 2 * mu[:, None, None] * strain
-    ref_pk1 = stiffness_ratio(new, ids, table)[:, None, None] * elastic
+    rotation = np.linalg.solve(np.eye(3) + strain, deformation)  # F = V R, strain = V - I
+    ref_pk1 = stiffness_ratio(new, ids, table)[:, None, None] * elastic @ rotation
     # float32 products of O(1e9) Pa terms: measured 6.7e-8 of the largest elastic stress
     np.testing.assert_allclose(pk1, ref_pk1, rtol=0, atol=2e-6 * np.abs(elastic).max())
 
