@@ -16,7 +16,9 @@ Three forms of ``rho dv/dt = div sigma``, with ``grad^W_ij = L_i grad W_ij``:
   is minus the derivative of the discrete elastic energy sum_i V_i eps_i:sigma_i/2, so the pair
   terms are antisymmetric and the scheme cannot gain energy. Momentum is conserved exactly: a free
   bar keeps its momentum to 5e-8 of what its particles exchange, against 2e-3 (symmetric) and
-  1e-1 (difference) for the other two (tests/test_conservation.py).
+  1e-1 (difference) for the other two (tests/test_conservation.py). With a symmetric Cauchy stress
+  (the corotational law) and each particle's correction matrix formed over the pairs its sum runs
+  over, it conserves angular momentum too (docs/theory.md, "Angular momentum").
   The difference form, whose operator is not the transpose of the strain operator near a
   boundary, grows an odd-even instability beside the driven layers of the 3D bar.
 
