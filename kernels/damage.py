@@ -111,6 +111,13 @@ def damaged_stress(strain: wp.mat33, d: wp.float32, material: MaterialParams):
 
 
 @wp.func
+def upper_symmetric(a: wp.mat33):
+    """The symmetric matrix of a's upper triangle: equal to a symmetric a, and six values where
+    the compiler would otherwise hold nine (registers on a GPU)."""
+    return wp.mat33(a[0, 0], a[0, 1], a[0, 2], a[0, 1], a[1, 1], a[1, 2], a[0, 2], a[1, 2], a[2, 2])
+
+
+@wp.func
 def symmetric_cauchy(pk1: wp.mat33, deformation_gradient: wp.mat33):
     """sigma = P F^T / J [Pa], symmetrised: with the corotational P it is tau V / J, symmetric but for
     rounding (:func:`corotational_stresses`)."""
@@ -260,7 +267,7 @@ def finish_damage_and_stress(
     # corotational_stresses, each stress stored as soon as it is formed: a store ends what must
     # stay live (registers on a GPU), since the compiler keeps the order of stores to arrays that
     # might alias
-    e = strain[i]
+    e = upper_symmetric(strain[i])
     f = deformation_gradient[i]
     p = corotational_pk1(damaged_stress(e, d, material_i), e, f)
     stress_pk1[i] = p
