@@ -22,10 +22,10 @@ most BODY_CHUNK consecutive entries of the body-sorted particle list is summed b
 The motion (:func:`advance_bodies`), symplectic Euler like the particles: ``V += F dt / M``,
 ``L = R I0 R^T w + T dt`` (angular momentum), ``w = R I0^-1 R^T L`` with R of the step's start,
 ``q <- exp(w dt / 2) q``, ``d += V dt``, and the stored w is then ``R' I0^-1 R'^T L`` with the
-rotation R' the step ends at, so the next step's ``R' I0 R'^T w`` is L again. Mass-proportional damping (dynamic relaxation) damps V
-and L with the particles' trapezoidal rule. I0 is the inertia tensor about X_b of the particles
-as point masses plus each particle's own as a cube of side dx, ``m dx^2 / 6``, which keeps a
-body of one particle or a line of particles invertible.
+rotation R' the step ends at, so the next step's ``R' I0 R'^T w`` is L again. Mass-proportional
+damping (dynamic relaxation) damps V and L with the particles' trapezoidal rule. I0 is the
+inertia tensor about X_b of the particles as point masses plus each particle's own as a cube of
+side dx, ``m dx^2 / 6``, which keeps a body of one particle or a line of particles invertible.
 """
 
 import warp as wp

@@ -6,7 +6,7 @@ A cube of N^3 voxels of spacing dx, one particle per voxel centre, x, y, z from 
 (L = N dx). ``--generate cavity`` removes the voxels whose centres lie within R of the centre;
 ``--generate inclusion`` gives them the inclusion's material. The grips are the layers the kernel
 support spans (ceil(support/dx)) at the two faces normal to the loading axis; they move along the
-axis only, at -+v after a linear ramp, and are free across it (frictionless grips: uniaxial
+axis only, at -+v after a half-cosine ramp, and are free across it (frictionless grips: uniaxial
 stress in a homogeneous box). The other four faces are free. Damage is kept out of the grips and
 within support + dx of them, as for the bar.
 
@@ -69,13 +69,16 @@ class SpecimenParameters:
                               metavar="EPS")
     strain_rate: float | None = param(None, "nominal strain rate [1/s] (default: the end strain in 20 transits of "
                                       "the matrix P wave across the box)", metavar="PER_S")
-    ramp_transits: float = param(2.0, "the grips' velocity rises linearly from 0 over this many P-wave transits "
-                                 "of the box [-]", metavar="K")
+    ramp_transits: float = param(2.0, "the grips' velocity rises from 0 as a half-cosine, (1 - cos(pi t / T)) / 2, "
+                                 "over this many P-wave transits of the box [-]", metavar="K")
     relax: bool = param(False, "dynamic relaxation: mass-proportional damping (--damping-factor times the box's "
                         "critical value) and a stop once kinetic over elastic energy falls below --relax-tolerance "
                         "after the ramp")
-    relax_tolerance: float = param(1e-6, "kinetic over elastic energy at which a relaxed run counts as static [-]",
+    relax_tolerance: float = param(1e-6, "kinetic over elastic energy under which a relaxed run is at rest [-]",
                                    metavar="RATIO")
+    relax_force_tolerance: float = param(1e-3, "out-of-balance force over the boundary's reaction under which a "
+                                         "relaxed run is in equilibrium; it stops once both hold [-]",
+                                         metavar="RATIO")
     damping_factor: float = param(1.0, "damping of --relax as a multiple of 2 pi c_s / L, the critical value of "
                                   "the box's lowest mode [-]", metavar="F")
     hold_transits: float = param(40.0, "--boundary exact: P-wave transits of the box the load is held for after "
@@ -138,6 +141,8 @@ class SpecimenParameters:
                                      "compression)")
         if not (math.isfinite(self.relax_tolerance) and 0.0 < self.relax_tolerance < 1.0):
             raise ParameterError("relax_tolerance", self.relax_tolerance, "in (0, 1)")
+        if not (math.isfinite(self.relax_force_tolerance) and 0.0 < self.relax_force_tolerance < 1.0):
+            raise ParameterError("relax_force_tolerance", self.relax_force_tolerance, "in (0, 1)")
         if not (math.isfinite(self.damping_factor) and 0.0 < self.damping_factor <= 100.0):
             raise ParameterError("damping_factor", self.damping_factor, "in (0, 100]")
         if not (math.isfinite(self.hold_transits) and 0.0 < self.hold_transits <= 10000.0):
@@ -486,13 +491,10 @@ class Specimen(ScenarioBase):
             conditions = [PrescribedDisplacement("shell", solution.displacement, "xyz", params.ramp_time)]
         else:
             conditions = self._grips(params, geometry.plan)
-        relaxation = None
-        if params.relax:
-            relaxation = RelaxationRule(params.relax_tolerance, start_time=params.ramp_time,
-                                        check_every=max(1, round(0.05 * params.transit_time / self._dt(params))))
         body_id = None
         if params.generate == "inclusion" and params.inclusion.rigid:
             body_id = np.where(geometry.material_id == 1, 0, -1).astype(np.int32)  # the sphere: one body
+        relaxation = self._relaxation(params, geometry.plan)
         return self._problem(params, geometry, materials, body_id, conditions, relaxation)
 
     def preflight(self, params: SpecimenParameters, device) -> None:
@@ -517,7 +519,14 @@ class Specimen(ScenarioBase):
         geometry.plan = params.plan(extent[axis], phases.materials[geometry.matrix])
         geometry.area = float(np.prod(np.delete(np.asarray(extent), axis)))
         return self._problem(params, geometry, geometry.materials, geometry.body_id,
-                             self._grips(params, geometry.plan), None)
+                             self._grips(params, geometry.plan), self._relaxation(params, geometry.plan))
+
+    def _relaxation(self, params: SpecimenParameters, plan: LoadPlan) -> RelaxationRule | None:
+        """--relax's stopping rule, for every specimen kind: checked every 5% of a P-wave transit."""
+        if not params.relax:
+            return None
+        return RelaxationRule(params.relax_tolerance, params.relax_force_tolerance, start_time=plan.ramp_time,
+                              check_every=max(1, round(0.05 * plan.transit_time / self._dt(params))))
 
     @staticmethod
     def _grips(params: SpecimenParameters, plan: LoadPlan) -> list:

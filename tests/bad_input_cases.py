@@ -99,6 +99,8 @@ SPECIMEN_CASES = [
      "--remote-stress must be a finite, non-zero stress"),
     ("relaxation tolerance of 1", ["--relax", "--relax-tolerance", "1"], None,
      "--relax-tolerance must be in (0, 1) (got 1.0)"),
+    ("negative relaxation force tolerance", ["--relax", "--relax-force-tolerance", "-1e-3"], None,
+     "--relax-force-tolerance must be in (0, 1) (got -0.001)"),
     ("unknown boundary", ["--boundary", "clamped"], None, "--boundary: invalid choice: 'clamped'"),
     ("2D image", ["--image", "{tmp}/image2d.npy"], None, "--image must be a 3D image (z, y, x)"),
     ("float image", ["--image", "{tmp}/float.npy"], None, "integer labels"),

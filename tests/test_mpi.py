@@ -156,7 +156,8 @@ def test_mpiexec_warpsph_scenario_writes_what_one_domain_writes(tmp_path, case):
            "4", "--quiet"]
     args = {"bar": bar, "tlsph": [*bar, "--formulation", "tlsph"], "smoothed": [*bar, "--smooth-stress"],
             "symmetric": [*bar, "--momentum-form", "symmetric"], "specimen": SPECIMEN, "rigid": RIGID_SPECIMEN,
-            "relaxed": [*RIGID_SPECIMEN, "--relax", "--relax-tolerance", "0.01"]}[case]
+            "relaxed": [*RIGID_SPECIMEN, "--relax", "--relax-tolerance", "0.01",
+                        "--relax-force-tolerance", "0.5"]}[case]
     one, two = tmp_path / "one", tmp_path / "two"
     assert main([*args, "--out", str(one)]) == 0  # also fills the kernel cache for the ranks
     done = mpiexec_warpsph(2, *args, "--out", str(two))

@@ -2,10 +2,11 @@
 
 A scenario names groups of particles (index arrays) and puts conditions on them:
 
-- :class:`PrescribedVelocity`: chosen axes move at a velocity [m/s], ramped linearly from 0 over
-  ``ramp_time`` [s] (0: from the first step, the pulled bar's impulsive grips);
+- :class:`PrescribedVelocity`: chosen axes move at a velocity [m/s], ramped from 0 by the
+  half-cosine s(t) = (1 - cos(pi t / T)) / 2 over ``ramp_time`` T [s] (0: from the first step,
+  the pulled bar's impulsive grips);
 - :class:`PrescribedDisplacement`: chosen axes sit at ``u = s(t) U(X)``, U a function of the
-  reference position [m], s the same linear ramp (a far field imposed on a box's faces);
+  reference position [m], s the same half-cosine ramp (a far field imposed on a box's faces);
 - :class:`Fixed`: zero displacement on chosen axes;
 - :class:`NoDamage`: damage may not grow (the bar's grip zone).
 
@@ -46,7 +47,7 @@ class PrescribedVelocity:
     velocity: tuple
     """(vx, vy, vz) [m/s]; None leaves that axis free."""
     ramp_time: float = 0.0
-    """Time over which the velocity rises linearly from 0 [s]; 0: applied from the first step."""
+    """Time T over which the velocity rises from 0 by the half-cosine ramp [s]; 0: applied from the first step."""
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,7 @@ class PrescribedDisplacement:
     """U(X): reference positions (n, 3) [m] -> displacements (n, 3) [m] at full load."""
     axes: str = "xyz"
     ramp_time: float = 0.0
-    """Time over which the displacement rises linearly from 0 to U [s]; 0: U from the first step."""
+    """Time T over which the displacement rises from 0 to U by the half-cosine ramp [s]; 0: U from the first step."""
 
 
 @dataclass(frozen=True)

@@ -75,6 +75,14 @@ class Reads:
 EVERYTHING = Reads()
 
 
+def record_check(record: dict, name: str, value: float, limit: float, what: str) -> None:
+    """One entry of run.json's "checks", where every test a run applies to its own result is
+    written alike: the measured value, the limit it must stay under, whether it did, and what it
+    measures."""
+    record.setdefault("checks", {})[name] = {"value": value, "limit": limit, "held": bool(value < limit),
+                                             "what": what}
+
+
 class Recorder:
     """The protocol, every method a no-op."""
 

@@ -6,7 +6,7 @@ decays as exp(-c t / 2) when c < 2 w, and the lowest mode w_1 is critically damp
 c = 2 w_1, so that value relaxes the whole body fastest without slowing its lowest mode.
 :func:`critical_damping` estimates it for a box. The :class:`RelaxationMonitor` measures how far
 from rest the body is (kinetic over elastic energy, and the free particles' net force against
-the boundary's) and ends the run once the ratio falls below the rule's tolerance after the ramp.
+the boundary's) and ends the run once, after the ramp, both fall below the rule's tolerances.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from warpsph.output import write_csv
-from warpsph.recorders import EVERYTHING, Recorder, energies
+from warpsph.recorders import EVERYTHING, Recorder, energies, record_check
 
 RELAXATION_HEADER = ["t", "kinetic", "elastic", "kinetic_over_elastic", "force_residual"]
 
@@ -35,6 +35,9 @@ class RelaxationRule:
 
     tolerance: float = 1e-6
     """Kinetic over elastic energy below which the body is at rest [-]."""
+    force_tolerance: float = 1e-3
+    """Out-of-balance force over the boundary's reaction (the monitor's force residual) below which
+    the body is in equilibrium [-]; both must hold for the run to count as static."""
     start_time: float = 0.0
     """No check before this time [s] (the end of the load ramp)."""
     check_every: int = 10
@@ -43,7 +46,8 @@ class RelaxationRule:
 
 class RelaxationMonitor(Recorder):
     """relaxation.csv (t, kinetic, elastic, their ratio, the force residual) every check, and
-    run.json's "relaxation": whether and when the ratio fell below the tolerance. The force
+    run.json's "relaxation" (whether and when both fell below their tolerances) and its two
+    "checks" (relaxation_kinetic_over_elastic, relaxation_force_residual). The force
     residual is |m a over the free particles| over |the same over the held ones|: the
     out-of-balance force against the load the boundary carries; a rigid body counts as one
     free particle with its net force (its particles' own m a are shares of it)."""
@@ -75,7 +79,7 @@ class RelaxationMonitor(Recorder):
             return
         row = self.measure(sim)
         self.rows.append(row)
-        if row[3] < self.rule.tolerance:
+        if row[3] < self.rule.tolerance and row[4] < self.rule.force_tolerance:
             sim.converged_at = sim.step
 
     def snapshot(self) -> dict:
@@ -92,5 +96,11 @@ class RelaxationMonitor(Recorder):
         record["relaxation"] = {
             "converged": sim.converged_at is not None, "converged_at_step": sim.converged_at,
             "time": float(last[0]), "kinetic_over_elastic": float(last[3]), "force_residual": float(last[4]),
-            "tolerance": self.rule.tolerance, "damping": self.model.damping,
+            "tolerance": self.rule.tolerance, "force_tolerance": self.rule.force_tolerance,
+            "damping": self.model.damping,
         }
+        record_check(record, "relaxation_kinetic_over_elastic", float(last[3]), self.rule.tolerance,
+                     "kinetic over elastic energy at the last check, below which the body is at rest")
+        record_check(record, "relaxation_force_residual", float(last[4]), self.rule.force_tolerance,
+                     "out-of-balance force over the boundary's reaction at the last check, below which it is "
+                     "in equilibrium")
