@@ -25,9 +25,11 @@ from warpsph.neighbours import TABLE_SKIN  # noqa: E402
 MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install mpich)")
 SCRIPT = Path(__file__).with_name("mpi_bar.py")
-AGREEMENT = 1e-7
-"""Largest difference per column over its largest magnitude: the CSV files' 9 digits (the runs
-themselves sum in one order)."""
+AGREEMENT = 1e-6
+"""Largest difference per column over its largest magnitude: float32 rounding. The ranks' tables
+list some neighbours in another order than one domain's, so those sums differ by a few float32
+ulps, which the bar's softening carries through the run (measured 9.2e-8 at 4e8833f and 1.2e-7
+with the corotational law, in the centre's strain)."""
 
 
 def mpirun(ranks: int, out: Path, halo: float, bar: list[str], fail_at: int | None = None, migrate: bool = True,
