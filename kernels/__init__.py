@@ -3,7 +3,8 @@
 Installed as ``warpsph.kernels``. Modules, in the order a time step calls them:
 
 - :mod:`~warpsph.kernels.spline`      cubic spline of eq. (4), its gradient, the kernel constants
-- :mod:`~warpsph.kernels.correction`  inversion of the corrected-gradient matrix (BAR.md 3.3)
+- :mod:`~warpsph.kernels.correction`  inversion of the corrected-gradient matrix (docs/theory.md, 'Shepard
+normalisation and the corrected gradient')
 - :mod:`~warpsph.kernels.neighbours`  the neighbour table, refilled from the hash grid when particles
                                       have moved half its skin
 - :mod:`~warpsph.kernels.kinematics`  one neighbour loop: Shepard sum, correction matrix,

@@ -1,5 +1,5 @@
 """Rigid bodies: the force and torque the deformable particles exert on each body, and its motion
-with six degrees of freedom (SOLIDS.md 3.1, 3.5).
+with six degrees of freedom (docs/theory_solids.md, 'Several materials and rigid grains in one particle set').
 
 A rigid particle p of body b follows the body exactly:
 ``x_p = X_p + u_p``, ``u_p = d_b + (R_b r0_p - r0_p)``, ``v_p = V_b + w_b x R_b r0_p``, with
@@ -11,7 +11,7 @@ deformable neighbours and gives none: the pair accelerations the momentum pass l
 rigid particles are the reaction of the matrix on the body, ``f_p = m_p a_p``. Pairs of two
 particles of one body keep their stress terms: they add no force to the body but the torque that
 balances the non-central pairs across its surface, so angular momentum is conserved
-(docs/theory.md, "Rigid bodies"); their viscous and hourglass terms are central and antisymmetric,
+(docs/theory.md, 'Rigid bodies'); their viscous and hourglass terms are central and antisymmetric,
 so they would cancel in the body's force and torque, and are not formed.
 
 The reduction is gather-style and in a fixed order, so reruns are identical: each chunk of at

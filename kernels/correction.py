@@ -1,4 +1,4 @@
-"""Kernel normalisation and gradient correction (BAR.md 3.2-3.3).
+"""Kernel normalisation and gradient correction (docs/theory.md, 'Shepard normalisation and the corrected gradient').
 
 For each particle i, over the neighbours j inside the support (self included):
 

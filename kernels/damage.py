@@ -3,7 +3,7 @@
 Eq. (9): ``E(D)/E0 = (1 - alpha D) / (1 + beta D)``; eq. (10): the energy release
 ``Y = (alpha + beta) E0 eps^2 / (2 (1 + beta D)^2)``; eq. (11): ``Y <= Y_crit(D)``. With
 eq. (12a) (model 1) or (12b) (model 2) the criterion at equality has a closed form D(eps)
-(BAR.md 3.5), so the damage update is explicit and exact:
+(docs/theory.md, 'The damage law and its closed forms'), so the damage update is explicit and exact:
 
 - model 1, ``alpha = 1, beta = 0``:  ``D = (1/eps - 1/eps_t0) / (1/eps_tu - 1/eps_t0)``
 - model 2, ``alpha = 1, beta = eps_tu/eps_t0 - 1``:  ``D = (eps - eps_t0) / (eps_tu - eps_t0)``
@@ -25,7 +25,7 @@ Mazars tensile equivalent strain:
 
 Damage is irreversible (D never decreases) and only tension drives it; eps_j is the equivalent
 strain of the stretch strain V - I, so a rotation drives none. The stresses are the corotational
-form of the damaged law (:func:`corotational_stresses`, docs/theory.md, "The objective stress"):
+form of the damaged law (:func:`corotational_stresses`, docs/theory.md, 'The objective stress'):
 symmetric, objective, and the paper's in the uniaxial bar. Eq. (8b), the stress as a kernel
 average, is :func:`smooth_stress` (off by default).
 """
@@ -135,7 +135,7 @@ def corotational_pk1(tau: wp.mat33, stretch_strain: wp.mat33, deformation_gradie
 @wp.func
 def corotational_stresses(stretch_strain: wp.mat33, deformation_gradient: wp.mat33, d: wp.float32,
                           material: MaterialParams):
-    """(P, sigma) [Pa] of the corotational law (docs/theory.md, "The objective stress"): the
+    """(P, sigma) [Pa] of the corotational law (docs/theory.md, 'The objective stress'): the
     damaged isotropic law on the stretch strain V - I gives the rotated Kirchhoff stress
     ``tau = (E(D)/E0) (lambda tr(V - I) I + 2 mu (V - I))``, which commutes with V; then
     ``P = tau R`` with R = V^-1 F, and ``sigma = P F^T / J = tau V / J``, symmetric by

@@ -1,4 +1,5 @@
-"""Explicit time integration and the kinematic boundary conditions (BAR.md 3.8-3.10).
+"""Explicit time integration and the kinematic boundary conditions (docs/theory.md, 'Time integration, time step and
+boundary conditions').
 
 Symplectic Euler: ``v^{n+1} = v^n + a^n dt``, ``x^{n+1} = x^n + (v^{n+1} + xsph^n) dt``. A particle
 may have any of its three axes prescribed (``constraint``, bits below): a velocity axis moves at

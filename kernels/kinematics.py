@@ -1,12 +1,14 @@
-"""Kinematics: deformation gradient, strain, density and the XSPH velocity (BAR.md 3.4, 3.8).
+"""Kinematics: deformation gradient, strain, density and the XSPH velocity (docs/theory.md, 'Kinematics';
+docs/theory.md, 'Density, volume and the XSPH velocity').
 
 Updated-Lagrangian (the paper's formulation): gradients are taken in the current configuration
 x with the corrected kernel gradient of :mod:`~warpsph.kernels.correction`. Total-Lagrangian (the
-reference study's): the same loop over the reference configuration X gives du/dX, F = I + du/dX. The displacement gradient
+reference study's): the same loop over the reference configuration X gives du/dX, F = I + du/dX. The displacement
+gradient
 ``H_i = sum_j V_j (u_j - u_i) (x) grad^W_ij`` is ``du/dx = I - F^-1``, so ``F = (I - H)^-1``.
 Displacements are carried as their own field (not x - X) to keep float32 digits in u_j - u_i.
 The strain is the stretch strain V - I of the polar decomposition F = V R (:func:`stretch_strain`,
-docs/theory.md, "The objective strain"): the paper's sym(F) - I where F has no rotation, and
+docs/theory.md, 'The objective strain'): the paper's sym(F) - I where F has no rotation, and
 zero under a rigid rotation.
 """
 
@@ -26,7 +28,7 @@ MIN_JACOBIAN = wp.constant(1.0e-3)
 
 STRETCH_ITERATIONS = 6
 """Newton iterations of :func:`stretch_strain`: from its start they reach float32 round-off for
-every principal stretch between 0.1 and 15 (docs/theory.md, "The objective strain")."""
+every principal stretch between 0.1 and 15 (docs/theory.md, 'The objective strain')."""
 
 
 @wp.func

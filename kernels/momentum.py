@@ -1,4 +1,5 @@
-"""Momentum balance (BAR.md 3.7) with the corrected kernel gradient, and artificial viscosity.
+"""Momentum balance (docs/theory.md, 'The momentum balance') with the corrected kernel gradient, and artificial
+viscosity.
 
 ``positions`` and ``densities`` are the configuration the neighbours and gradients live in:
 the current one (updated-Lagrangian, stress = Cauchy sigma) or the reference one with rho0
@@ -18,12 +19,13 @@ Three forms of ``rho dv/dt = div sigma``, with ``grad^W_ij = L_i grad W_ij``:
   bar keeps its momentum to 5e-8 of what its particles exchange, against 2e-3 (symmetric) and
   1e-1 (difference) for the other two (tests/test_conservation.py). With a symmetric Cauchy stress
   (the corotational law) and each particle's correction matrix formed over the pairs its sum runs
-  over, it conserves angular momentum too (docs/theory.md, "Angular momentum").
+  over, it conserves angular momentum too (docs/theory.md, 'Angular momentum').
   The difference form, whose operator is not the transpose of the strain operator near a
   boundary, grows an odd-even instability beside the driven layers of the 3D bar.
 
 Artificial viscosity (Monaghan's linear term), acting on approaching *and* separating pairs so
-that it also damps the odd-even mode at a tensile front (BAR.md 7):
+that it also damps the odd-even mode at a tensile front (docs/theory_bar.md, 'What a 1D prototype of the pipeline
+showed'):
 ``Pi_ij = -alpha c l mu_ij / rho_ij``, ``mu_ij = l v_ij.x_ij / (r^2 + 0.01 l^2)`` with l half the
 support radius (Monaghan's smoothing length for this spline, so alpha keeps its usual scale), added as
 ``-sum_j m_j Pi_ij grad W_ij`` with the uncorrected, antisymmetric gradient so it conserves

@@ -29,7 +29,8 @@ def pair_geometry(x, h):
 
 
 def shepard_and_correction(x, volumes, h):
-    """S_i and L_i = [sum_j V_j gradW_ij (x) (x_j - x_i)]^-1 (BAR.md 3.2-3.3)."""
+    """S_i and L_i = [sum_j V_j gradW_ij (x) (x_j - x_i)]^-1 (docs/theory.md, 'Shepard normalisation and the
+    corrected gradient')."""
     x_ij, r, inside, w, grad = pair_geometry(x, h)
     shepard = (w * volumes[None, :]).sum(axis=1)
     moment = np.einsum("j,ija,ijb->iab", volumes, grad, -x_ij)

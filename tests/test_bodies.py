@@ -9,7 +9,7 @@ specimen: a 16^3 clay box with one rigid quartz grain (radius 3.5 voxels) and on
 - a rigid particle's stress is the kernel average of its deformable neighbours' stresses;
 - reruns are bit-identical; linear momentum of a free specimen with the body is conserved to
   round-off, and so is its angular momentum (the body's with its inertia tensor), with and
-  without the body: the Cauchy stress is symmetric (docs/theory.md, "The objective stress") and
+  without the body: the Cauchy stress is symmetric (docs/theory.md, 'The objective stress') and
   the stress terms of pairs inside the body are kept, so every particle's correction matrix is
   the inverse of the moment over the pairs its momentum sum runs over.
 """

@@ -1,4 +1,5 @@
-"""Shepard sum and corrected gradient against brute-force float64 references (BAR.md 3.2-3.4)."""
+"""Shepard sum and corrected gradient against brute-force float64 references (docs/theory.md, 'Shepard normalisation
+and the corrected gradient'; docs/theory.md, 'Kinematics')."""
 
 import numpy as np
 import warp as wp

@@ -138,7 +138,7 @@ def _random_damage_inputs(rng, n, damaged_fraction=0.5):
 def test_damage_pass_against_float64_reference(device, rng):
     """Non-local strain = Shepard average (eq. 8), D = max(D_old, D(avg)) where allowed, the
     damaged stress of eq. (9) with the Lame terms (nu = 0.25 here) on the stretch strain, rotated:
-    P = tau R, Cauchy = P F^T / J (docs/theory.md, "The objective stress")."""
+    P = tau R, Cauchy = P F^T / J (docs/theory.md, 'The objective stress')."""
     from conftest import jittered_lattice
     from reference import pair_geometry
 
@@ -190,7 +190,7 @@ def test_damage_is_irreversible_and_grip_particles_never_damage(device, rng):
 
 
 def _closed_form(eps, model):
-    """D(eps) of eqs. (12a)/(12b) in float64 (BAR.md 3.5)."""
+    """D(eps) of eqs. (12a)/(12b) in float64 (docs/theory.md, 'The damage law and its closed forms')."""
     if model == "1":
         d = (1 / eps - 1 / EPS_T0) / (1 / EPS_TU - 1 / EPS_T0)
     else:

@@ -15,7 +15,7 @@ E0, EPS_T0, EPS_TU, VOLUME = 5.0e9, 4.0e-4, 2.0e-3, 1.0e-18
 
 
 def damage_of(eps: np.ndarray, model: str) -> np.ndarray:
-    """D(eps) of BAR.md 3.5 in float64."""
+    """D(eps) of docs/theory.md, 'The damage law and its closed forms' in float64."""
     if model == "1":
         d = (1.0 / eps - 1.0 / EPS_T0) / (1.0 / EPS_TU - 1.0 / EPS_T0)
     else:

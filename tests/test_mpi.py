@@ -1,5 +1,6 @@
 """A bar decomposed over 2 and 4 real MPI ranks (mpich, localhost, shared memory only) against
-the same bar in one domain (warpsph.distributed, warpsph.halo; DISTRIBUTED.md section 5).
+the same bar in one domain (warpsph.distributed, warpsph.halo; docs/theory_parallel.md, 'Checking a decomposed run
+against one domain').
 
 The ranks hold their particles in ascending global order and cut the body again, and refill
 their tables, at the steps one domain refills its table, so each neighbourhood is summed in one

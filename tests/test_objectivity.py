@@ -1,4 +1,4 @@
-"""Objectivity and angular momentum (docs/theory.md, "The objective stress").
+"""Objectivity and angular momentum (docs/theory.md, 'The objective stress').
 
 A free elastic box given a rigid spin must turn as one body: the corotational law leaves a rigid
 rotation stress-free, its Cauchy stress is symmetric, and the variational form then conserves

@@ -55,7 +55,8 @@ def test_summaries_through_the_sweep_equal_those_of_the_study_pool(studies, name
     case) gives the summary.csv that the study's own process pool gave (tests/golden/studies_short/,
     written by the pool of commit 42f307d, which the sweep replaced, and rewritten once as the
     corotational law's stated change: docs/results/objective_law/studies_short_changes.json), cell
-    for cell but the wall times: the cases are the same processes with the same arguments. Bytes hold only for the Warp build that
+    for cell but the wall times: the cases are the same processes with the same arguments. Bytes hold only for the
+    Warp build that
     wrote them (another compiles the kernels anew, and a width can move by a particle spacing)."""
     import warp as wp
 
@@ -103,7 +104,7 @@ def test_width_grows_with_h(studies):
             assert np.all(np.diff(w) > 0)
     support = [case.labels["h"] for case, _ in rows if case.labels["convention"] == "h"]
     a, b = linear_fit(support, widths(rows, rows[0][0].labels["group"], "width_half_peak"))
-    assert a > 0 and b > 0  # affine, not proportional (BAR.md 7): an offset set by the grid
+    assert a > 0 and b > 0  # affine, not proportional (docs/theory_bar.md, 'What a 1D prototype of the pipeline showed'): an offset set by the grid
 
 
 def test_models_differ_in_damage_at_model_1s_moment(studies):

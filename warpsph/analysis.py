@@ -15,7 +15,7 @@ import numpy as np
 
 WIDTH_FRACTION = 0.5
 """The damaged zone's width is the length of bar where the section damage exceeds this fraction
-of its peak (BAR.md 7 uses the same measure)."""
+of its peak (docs/theory_bar.md, 'What a 1D prototype of the pipeline showed' uses the same measure)."""
 WIDTH_THRESHOLD = 1.0e-3
 """Second width measure: the length of bar where the section damage exceeds this value."""
 PAPER_PEAK_DAMAGE = 0.28
@@ -127,7 +127,8 @@ def damage_peaks(x: np.ndarray, damage: np.ndarray, prominence: float = PEAK_PRO
     higher of the two minima between it and the nearest higher point on each side, a side with no
     higher point taking the minimum down to the profile's end ("higher" meaning by more than the
     tolerance on the right, and equal within it or more on the left, so that of two equal maxima
-    with a dip between them only the leftmost can stand on the full height). Stations may come in any order (they are sorted by x).
+    with a dip between them only the leftmost can stand on the full height). Stations may come in any order (they are
+    sorted by x).
 
     Returns ``peak_count``, ``largest_peak_x`` [m] (the highest peak's position; of peaks equal
     in height within the tolerance, the one nearest x = 0, then the one at lower x; None without
@@ -174,7 +175,8 @@ def damage_peaks(x: np.ndarray, damage: np.ndarray, prominence: float = PEAK_PRO
 
 
 def bilinear_stress(strain, youngs_modulus: float, eps_t0: float, eps_tu: float) -> np.ndarray:
-    """The stress-strain law both damage models give on monotonic loading (BAR.md 3.5) [Pa]."""
+    """The stress-strain law both damage models give on monotonic loading (docs/theory.md, 'The damage law and its
+    closed forms') [Pa]."""
     strain = np.asarray(strain, dtype=np.float64)
     soft = youngs_modulus * eps_t0 * (eps_tu - strain) / (eps_tu - eps_t0)
     return np.where(strain <= eps_t0, youngs_modulus * strain, np.clip(soft, 0.0, None))
@@ -206,7 +208,8 @@ def crossing_time(t: np.ndarray, values: np.ndarray, level: float) -> float | No
 
 
 def exact_solution_errors(run: BarRun) -> dict:
-    """Errors against the exact solution of BAR.md 6 at the end time, away from the fronts
+    """Errors against the exact solution of docs/theory_bar.md, 'The 1D bar and its exact solution' at the end time,
+    away from the fronts
     (FRONT_CLEARANCE), the damaged zone and the grip (3 support radii), for L/c < t < 2L/c.
 
     Outer region (one wave passed): strain eps0, stress sigma0, speed v. Inner region (the two

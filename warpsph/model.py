@@ -318,7 +318,7 @@ class Fields:
         self.deformation_gradient = zeros(wp.mat33)
         """F [-]."""
         self.strain = zeros(wp.mat33)
-        """The stretch strain V - I of F = V R [-] (docs/theory.md, "The objective strain")."""
+        """The stretch strain V - I of F = V R [-] (docs/theory.md, 'The objective strain')."""
         self.equivalent_strain = zeros(wp.float32)
         """Tensile equivalent strain [-]."""
         self.nonlocal_strain = zeros(wp.float32)

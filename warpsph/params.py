@@ -117,7 +117,8 @@ class Material:
 
     @property
     def wave_speed(self) -> float:
-        """Bar wave speed sqrt(E0/rho0) [m/s]: long waves in a bar with free sides (BAR.md 6)."""
+        """Bar wave speed sqrt(E0/rho0) [m/s]: long waves in a bar with free sides (docs/theory_bar.md, 'The 1D bar
+        and its exact solution')."""
         return math.sqrt(self.youngs_modulus / self.density)
 
     @property
@@ -150,7 +151,7 @@ class Material:
 
 @dataclass(frozen=True)
 class Numerics:
-    """SPH discretisation and stabilisation. Defaults follow BAR.md section 7."""
+    """SPH discretisation and stabilisation. Defaults follow docs/theory_bar.md section 7."""
 
     smoothing_length: float = param(2.5e-3, "smoothing length h of eq. (4) [m]", flag="--h", metavar="METRES")
     kernel_support: str = param("h", "support radius: h (eq. 4 as written) or 2h (the reference study's convention)",
@@ -162,7 +163,7 @@ class Numerics:
                              "(0: off)")
     xsph: float = param(0.5, "XSPH coefficient eps_X [-] (0: off)")
     momentum_form: str = param("variational", "momentum balance form: variational (energy-consistent, conserves "
-                               "momentum), difference or symmetric (BAR.md 3.7)", choices=MOMENTUM_FORMS)
+                               "momentum), difference or symmetric (docs/theory.md, 'The momentum balance')", choices=MOMENTUM_FORMS)
     formulation: str = param("ulsph", "ulsph: updated-Lagrangian (the paper's: neighbours and gradients in the "
                              "current configuration); tlsph: total-Lagrangian (the reference study's: those of the "
                              "reference configuration, computed once)", choices=FORMULATIONS)

@@ -56,7 +56,7 @@ def plot_bar_run(run_dir: Path, output: Path) -> Path:
     grid = np.linspace(0.0, max(float(strain.max()), material["critical_failure_strain"]) * 1.02, 300)
     law = bilinear_stress(grid, material["youngs_modulus"], material["initial_failure_strain"],
                           material["critical_failure_strain"])
-    ax.plot(grid, law / 1e6, color="0.6", lw=3, label="bilinear law (BAR.md 3.5)")
+    ax.plot(grid, law / 1e6, color="0.6", lw=3, label="bilinear law (docs/theory.md, 'The damage law and its closed forms')")
     ax.plot(strain, centre["stress_xx"] / 1e6, color="tab:purple", lw=1.2, label="centre station, SPH")
     ax.set(xlabel="strain eps_xx [-]", ylabel="stress P_xx [MPa]", title="centre: stress against strain",
            xlim=(0.0, 1.5 * material["critical_failure_strain"]))

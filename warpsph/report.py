@@ -213,7 +213,8 @@ def _model2_moment(run) -> str:
 
 def _models_section(studies: Path, figdir: str, target: Path) -> list[str]:
     """Fig. 6. Both models' stresses are equal by construction (their E(D(eps)) is one function,
-    BAR.md 3.5), so what the comparison can test is what differs: model 2's damage, read at the
+    docs/theory.md, 'The damage law and its closed forms'), so what the comparison can test is what differs: model
+    2's damage, read at the
     moment model 1's centre reaches 0.28 (model 2's run records its profile at the D of equal
     stiffness, --profile-at-damage)."""
     size = _size(studies, "models")
@@ -227,7 +228,7 @@ def _models_section(studies: Path, figdir: str, target: Path) -> list[str]:
              f"reaches the paper's {PAPER_PEAK_DAMAGE} (model 2's run records its profile at that time). "
              f"Run on {_run_device(studies, 'models', measured[0][0])}.", "",
              "**Equal by construction.** The two models give the same stress for the same averaged strain: their "
-             "closed forms make E(D(eps))/E0 one function (BAR.md 3.5; the paper says as much under its Fig. 3), and "
+             "closed forms make E(D(eps))/E0 one function (docs/theory.md, 'The damage law and its closed forms'; the paper says as much under its Fig. 3), and "
              "the stabilisation is scaled by that stiffness. Every check of stresses, displacements or softening "
              "curves between the two models therefore passes by algebra whatever the solver does; they are listed "
              "below only as a consistency check. What the models decide differently is D itself.", ""]
@@ -364,7 +365,7 @@ def write_report(studies: Path, output: Path) -> Path:
              "from those runs by `warpsph/analysis.py`. Definitions: the width of the damaged zone is the length of "
              f"bar where the cross-section mean of D exceeds {WIDTH_FRACTION} of its peak (also: exceeds 1e-3), with D "
              "linear between stations; the softening deviation is the largest |P - bilinear(eps)| of the centre station "
-             "on the loading softening branch, relative to E0 eps_t0; the exact-solution errors (BAR.md 6) are the "
+             "on the loading softening branch, relative to E0 eps_t0; the exact-solution errors (docs/theory_bar.md, 'The 1D bar and its exact solution') are the "
              "largest errors at the end time (1.5 L/c) 20 mm clear of a wave front and 3 supports clear of the grip "
              "and of the damaged zone: 'inner' is the unloaded zone inside |x| < L/2 (stress 0 and speed 2v for a "
              "broken bar), 'outer' the single-wave zone beyond (stress sigma0 = rho c v, speed v); sum eps dx / 2vt "

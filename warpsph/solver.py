@@ -104,7 +104,7 @@ def load_kernels(device) -> None:
 
 
 class Solver:
-    """Runs the pipeline of BAR.md section 3 on a :class:`Model`."""
+    """Runs the pipeline of docs/theory.md, 'One time step' on a :class:`Model`."""
 
     def __init__(self, model: Model, max_registers: int | None = None, flush_subnormals: bool = True,
                  block_dim: int | None = None, neighbour_table: bool = True, table_skin: float = TABLE_SKIN):

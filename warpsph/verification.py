@@ -1,6 +1,7 @@
 """The SPH stress and strain of a relaxed specimen against the closed-form sphere solution.
 
-Compared where the comparison means something (SOLIDS.md 1.9): a particle within a kernel
+Compared where the comparison means something (docs/theory_solids.md, 'Finite boxes and how to compare with SPH'): a
+particle within a kernel
 support of the sphere's surface carries a kernel average of a field that changes over half a
 radius, and one within a support of the held outer layers sees the boundary's own stencil, so
 both are left out. What remains is compared at each particle's reference position against the
@@ -95,7 +96,8 @@ def onset_prediction(solution, reference: np.ndarray, volumes: np.ndarray, parti
 def pole_peak(solution, reference: np.ndarray, volumes: np.ndarray, stress: np.ndarray, matrix: np.ndarray,
               radius: float, spacing: float, support: float, axis: int) -> dict:
     """The axial stress per unit S at the interface pole, where a rigid sphere concentrates it
-    (SOLIDS.md 1.3): at the matrix particles of the loading axis nearest the sphere (both poles,
+    (docs/theory_solids.md, 'Closed forms: the bonded rigid sphere'): at the matrix particles of the loading axis
+    nearest the sphere (both poles,
     within one spacing of the axis), the SPH sigma_aa, the exact one at their centres and the exact
     one averaged over their support by the Shepard-normalised spline over the matrix particles
     (what a kernel-resolved field can carry there), means over the particles found."""
