@@ -1,5 +1,5 @@
 """Time a decomposed run's steps and its ghost exchange (issue 17), against the halo cost model of
-docs/theory_parallel.md, 'The halo's cost model' (docs/benchmarks.md, "One run over several ranks"):
+the cost model of docs/theory_parallel.md, "The halo's cost model" (docs/benchmarks.md, "One run over several ranks"):
 
     mpiexec -n P python -m mpi4py tools/decomposed_bench.py --edge-voxels E [--weak] \
         [--device cuda] [--steps S] [--repeats R] [--json FILE]
@@ -43,7 +43,7 @@ def specimen_problem(edge_voxels: int):
 def block_model(layout, positions: np.ndarray, spacing: float, width: float) -> float:
     """The cost model's ghost count of a block: its own particles' bounding box of edges s_a
     [spacings], grown by ``width`` [spacings] on each side where another rank's particles lie
-    beyond it. the cost model's (docs/theory_parallel.md) continuum count takes width = w; on a lattice the ghosts
+    beyond it. The cost model's continuum count (docs/theory_parallel.md) takes width = w; on a lattice the ghosts
     are the
     planes strictly within w, floor(w) of them for a w that is not a whole number."""
     own = positions[layout.owned]

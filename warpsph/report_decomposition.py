@@ -1,6 +1,6 @@
 """docs/benchmarks.md's tables of decomposed runs (issue 17), from the files tools/decomposed_bench.py
 writes under docs/results/issue17/: per rank count, the step and the halo's share of it, and each
-rank's ghosts and bytes against the cost model of docs/theory_parallel.md section 4."""
+rank's ghosts and bytes against the cost model of docs/theory_parallel.md, "The halo's cost model"."""
 
 from __future__ import annotations
 
