@@ -1,5 +1,5 @@
-"""Time a decomposed run's steps and its ghost exchange (issue 17), against the halo cost model of
-the cost model of docs/theory_parallel.md, "The halo's cost model" (docs/benchmarks.md, "One run over several ranks"):
+"""Time a decomposed run's steps and its ghost exchange, against the halo cost model of
+docs/theory_parallel.md, "The halo's cost model" (docs/benchmarks.md, "One run over several ranks"):
 
     mpiexec -n P python -m mpi4py tools/decomposed_bench.py --edge-voxels E [--weak] \
         [--device cuda] [--steps S] [--repeats R] [--json FILE]

@@ -4,8 +4,9 @@ and unpacking queue on one stream and the host never waits between them (warpsph
 
 One GPU a rank: NCCL refuses two ranks on one card, so a job that puts two ranks on one GPU
 stops here with a clear message (the MPI transport serves it). NVLink multicast stays off
-(NCCL_NVLS_ENABLE=0 unless the job set it): the halo is point-to-point traffic, which NVLink multicast does
-not serve, and its buffers would only take memory (docs/theory_parallel.md, "Domain decomposition and the halo").
+(NCCL_NVLS_ENABLE=0 unless the job set it): the halo is point-to-point traffic, which NVLink
+multicast does not serve, and its buffers would only take memory (docs/theory_parallel.md,
+"Domain decomposition and the halo").
 
 Chosen with WARPSPH_HALO_TRANSPORT=nccl; the MPI transport (warpsph.halo.HostStaged) stays the
 default until this one has run on a machine of several GPUs (docs/benchmarks.md says where).
