@@ -92,7 +92,7 @@ def sum_bodies(
 ):
     """One body's force [N] and torque [N m]: its chunks summed in order. A rank of a decomposed
     run sums the chunks of its own particles; the ranks' sums are then added in rank order
-    (warpsph.bodies.RigidBodies.reduce) before the motion."""
+    (warpsph.core.bodies.RigidBodies.reduce) before the motion."""
     b = wp.tid()
     force = wp.vec3d(0.0, 0.0, 0.0)
     torque = wp.vec3d(0.0, 0.0, 0.0)

@@ -1,5 +1,5 @@
 """Domain decomposition's device code: which particles a rank must hold as ghosts
-(warpsph.decomposition), and the packing of the rows a ghost exchange sends (warpsph.halo)."""
+(warpsph.parallel.decomposition), and the packing of the rows a ghost exchange sends (warpsph.parallel.halo)."""
 
 from typing import Any
 

@@ -234,7 +234,7 @@ def group_means(
     means: wp.array(dtype=wp.vec3),
 ):
     """(strain_aa, P_aa [Pa], D) averaged over a group, a the axis: the columns of a
-    GroupHistory file (warpsph.recorders), which a calibration's target compares with."""
+    GroupHistory file (warpsph.core.recorders), which a calibration's target compares with."""
     k = wp.tid()
     i = members[k]
     scale = 1.0 / float(members.shape[0])

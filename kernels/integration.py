@@ -48,7 +48,7 @@ def axis_motion(code: wp.int32, a: wp.int32, v_a: wp.float32, motion_a: wp.float
     """(velocity [m/s], motion [m/s]) of axis a under constraint ``code``: the free ones, the
     prescribed velocity ``target``, or the rate that reaches the prescribed displacement
     ``target`` [m] from u_a [m] in dt [s]. A new value per axis, not an assignment into the
-    vector, whose adjoint Warp would let through the overwritten component (warpsph.adjoint)."""
+    vector, whose adjoint Warp would let through the overwritten component (warpsph.calibration.adjoint)."""
     result = wp.vec2(v_a, motion_a)
     if (code & (VELOCITY_X << a)) != 0:
         result = wp.vec2(target, target)

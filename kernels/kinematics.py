@@ -139,7 +139,7 @@ def adjoint_tensile_equivalent_strain(strain: wp.mat33, adj_equivalent: wp.float
     """d eps_eq / d eps = eps_+ / eps_eq (the gradient of a spectral function: each principal
     strain's derivative is its direction's projector), 0 where no principal strain is tensile.
     Replaces the adjoint of the closed-form eigenvalues, whose acos is singular at coinciding
-    principal strains (only differentiable builds compile it, warpsph.adjoint)."""
+    principal strains (only differentiable builds compile it, warpsph.calibration.adjoint)."""
     positive = tensile_part(strain)
     norm = wp.sqrt(wp.ddot(positive, positive))
     if norm > 0.0:

@@ -11,7 +11,7 @@ The search radius is the support radius plus a skin (Verlet's device): while no 
 moved more than half the skin since the table was filled, no pair has closed by more than the
 skin, so every pair now inside the support is in the table and the table stands. Each step
 :func:`mark_stale_table` checks that on the device; the host reads its flag and only then
-rebuilds the grid and refills the table (warpsph.neighbours). With a skin of 0 the table is
+rebuilds the grid and refills the table (warpsph.core.neighbours). With a skin of 0 the table is
 refilled whenever anything moved, and the sums are bit-identical to a grid walk, since the
 terms come in the same order.
 

@@ -70,7 +70,7 @@ def pair_distance(x_ij: wp.vec3):
 def adjoint_pair_distance(x_ij: wp.vec3, adj_r: wp.float32):
     """dr/dx_ij = x_ij / r, and 0 at r = 0: the self pair's separation is identically zero, and
     the square root's own adjoint there (0 times infinity) would make every gradient NaN
-    (only differentiable builds compile it, warpsph.adjoint)."""
+    (only differentiable builds compile it, warpsph.calibration.adjoint)."""
     r = wp.sqrt(wp.dot(x_ij, x_ij))
     if r > 0.0:
         wp.adjoint[x_ij] += x_ij * (adj_r / r)

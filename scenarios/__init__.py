@@ -1,2 +1,2 @@
 """Problem set-ups, one module per scenario, each with a module-level ``SCENARIO`` (the protocol
-of :mod:`warpsph.scenario`, which finds them). Installed as ``warpsph.scenarios``."""
+of :mod:`warpsph.core.scenario`, which finds them). Installed as ``warpsph.scenarios``."""

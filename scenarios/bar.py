@@ -3,7 +3,7 @@ docs/theory_bar.md, 'Table 1's load cannot damage the bar').
 
 A 3D bar of N x M x M particles on a cubic lattice at cell centres (spacing dx = length / N),
 x from -length/2 to +length/2, both ends pulled outward at the end velocity v. Particles are
-numbered in hash-grid cell order (:func:`warpsph.model.cell_order`), not lattice order; every
+numbered in hash-grid cell order (:func:`warpsph.core.model.cell_order`), not lattice order; every
 per-particle array of :class:`BarGeometry` follows that numbering. The end layers that the kernel
 support spans (ceil(support/dx) at each end, groups ``left_grip`` and ``right_grip``) move
 rigidly at -+v; damage is kept out of the grip zone (group ``grip_zone``), within support + dx of
@@ -18,14 +18,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from warpsph.analysis import PAPER_PEAK_DAMAGE, crossing_time, damage_peaks, damage_summary
-from warpsph.boundary import NoDamage, PrescribedVelocity
-from warpsph.model import cell_order
-from warpsph.output import write_csv
-from warpsph.params import Material, Numerics, ParameterError, finite_positive, nested, param, plan_steps
-from warpsph.problem import Problem
-from warpsph.recorders import GroupHistory, ProfileAtMoment, Recorder
-from warpsph.scenario import ScenarioBase
+from warpsph.core.analysis import PAPER_PEAK_DAMAGE, crossing_time, damage_peaks, damage_summary
+from warpsph.core.boundary import NoDamage, PrescribedVelocity
+from warpsph.core.model import cell_order
+from warpsph.io.output import write_csv
+from warpsph.io.params import Material, Numerics, ParameterError, finite_positive, nested, param, plan_steps
+from warpsph.core.problem import Problem
+from warpsph.core.recorders import GroupHistory, ProfileAtMoment, Recorder
+from warpsph.core.scenario import ScenarioBase
 
 # The paper's three bars (section 2.1): particles along x -> layers across.
 PAPER_LAYERS = {101: 5, 151: 9, 201: 11}
@@ -203,7 +203,7 @@ class BarParameters:
 
     def to_dict(self) -> dict:
         """Every parameter as used, defaults resolved, for run.json."""
-        from warpsph.params import as_record
+        from warpsph.io.params import as_record
 
         out = as_record(self)
         out.update(layers=self.resolved_layers, velocity=self.resolved_velocity, end_time=self.resolved_end_time)
@@ -395,7 +395,7 @@ class BarRun:
     history: np.ndarray
     """(steps + 1, 3): strain_xx, P_xx [Pa], D of the centre station at each step."""
     energy: np.ndarray
-    """(samples, 5) in warpsph.recorders.ENERGY_HEADER order."""
+    """(samples, 5) in warpsph.core.recorders.ENERGY_HEADER order."""
     initial_neighbour_count: np.ndarray
     steps: int
 
@@ -403,8 +403,8 @@ class BarRun:
 def simulate_bar(setup: BarParameters, device, frames: int | None = None, on_frame=None,
                  particle_order: str = "cell"):
     """Run the bar without writing files: (geometry, BarRun). For tests and studies."""
-    from warpsph.driver import simulate
-    from warpsph.recorders import EnergyBalance
+    from warpsph.parallel.driver import simulate
+    from warpsph.core.recorders import EnergyBalance
 
     setup = replace(setup, frames=frames) if frames is not None else setup
     setup.validate()

@@ -24,15 +24,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from warpsph.boundary import NoDamage, PrescribedDisplacement, PrescribedVelocity
-from warpsph.model import cell_order
-from warpsph.params import Material, Numerics, ParameterError, finite_positive, nested, param
-from warpsph.problem import Problem
-from warpsph.recorders import Recorder
-from warpsph.response import DamageOnset, UniaxialResponse
-from warpsph.relaxation import RelaxationMonitor, RelaxationRule
-from warpsph.scenario import ScenarioBase
-from warpsph.voxel_specimen import MicrostructureParameters, voxel_geometry
+from warpsph.core.boundary import NoDamage, PrescribedDisplacement, PrescribedVelocity
+from warpsph.core.model import cell_order
+from warpsph.io.params import Material, Numerics, ParameterError, finite_positive, nested, param
+from warpsph.core.problem import Problem
+from warpsph.core.recorders import Recorder
+from warpsph.core.response import DamageOnset, UniaxialResponse
+from warpsph.core.relaxation import RelaxationMonitor, RelaxationRule
+from warpsph.core.scenario import ScenarioBase
+from warpsph.core.voxel_specimen import MicrostructureParameters, voxel_geometry
 
 CLAY_MATRIX = Material(youngs_modulus=5.0e9, density=2350.0, poisson_ratio=0.3, damage_model="1",
                        initial_failure_strain=3.0e-4, critical_failure_strain=3.0e-3)
@@ -48,7 +48,7 @@ class SpecimenParameters:
 
     generate: str = param("box", "the specimen: box (no feature), cavity (a centred spherical pore of radius R), "
                           "inclusion (a centred sphere of the inclusion material) or grains (random quartz and "
-                          "calcite grains and pores in the clay, warpsph.microstructure); --image reads one instead",
+                          "calcite grains and pores in the clay, warpsph.io.microstructure); --image reads one instead",
                           choices=GENERATORS)
     spacing: float = param(1.0e-6, "particle spacing dx, one particle per voxel [m]", metavar="METRES")
     edge: float | None = param(None, "box edge L [m], a whole number of voxels (default: 24 voxels)",
@@ -350,7 +350,7 @@ class LoadPlan:
         """Mass-proportional damping [1/s]: 0 unless --relax."""
         if not self.params.relax:
             return 0.0
-        from warpsph.relaxation import critical_damping
+        from warpsph.core.relaxation import critical_damping
 
         return self.params.damping_factor * critical_damping(self.length, math.sqrt(self.matrix_material.shear_modulus /
                                                                                    self.matrix_material.density))
@@ -407,10 +407,10 @@ def build_geometry(params: SpecimenParameters) -> SpecimenGeometry:
 def far_field_solution(params: SpecimenParameters, radius: float):
     """The closed-form field the exact boundary imposes: the sphere of volume-equivalent radius
     (docs/theory_solids.md, 'Finite boxes and how to compare with SPH' (item 4)) in an infinite matrix under S along
-    the axis (warpsph.elasticity); a
+    the axis (warpsph.core.elasticity); a
     plain box takes the uniform uniaxial field (an "inclusion" of the matrix itself, which perturbs
     nothing)."""
-    from warpsph.elasticity import SphereInMatrix
+    from warpsph.core.elasticity import SphereInMatrix
 
     m = params.matrix
     inclusion = params.inclusion if params.generate == "inclusion" else m if params.generate == "box" else None
@@ -437,7 +437,7 @@ class FarFieldCheck(Recorder):
         self.params, self.problem = params, problem
 
     def finish(self, sim, outcome, record, out_dir) -> None:
-        from warpsph.verification import (comparison_masks, interior_strain_errors, onset_prediction, pole_peak,
+        from warpsph.core.verification import (comparison_masks, interior_strain_errors, onset_prediction, pole_peak,
                                           stress_errors)
 
         if outcome.status != "completed":
@@ -503,13 +503,13 @@ class Specimen(ScenarioBase):
         """An image or grains box whose voxels (an upper bound on its particles) cannot fit the
         device: refused before the image is read."""
         if params.voxel_mode:
-            from warpsph.model import check_fits
+            from warpsph.core.model import check_fits
 
             voxels = params.microstructure.voxel_count(params.voxels)
             check_fits(voxels, params.microstructure.support_voxels, device, name="image")
 
     def _build_voxels(self, params: SpecimenParameters) -> Problem:
-        """An image's or generated grains' specimen (warpsph.voxel_specimen), pulled by grips of matrix
+        """An image's or generated grains' specimen (warpsph.core.voxel_specimen), pulled by grips of matrix
         added at the loaded faces."""
         micro = params.microstructure
         phases = micro.phase_table()

@@ -31,8 +31,8 @@ def jittered_lattice(rng, shape=(6, 5, 4), spacing=1.0e-3, jitter=0.15):
 def free_body_model(positions, spacing, material, numerics, device, material_id=None, materials=None):
     """A Model of particles of volume spacing^3 with no boundary condition (every particle free):
     one material, or ``materials`` (name -> Material) indexed by ``material_id``."""
-    from warpsph.model import Model
-    from warpsph.problem import Problem
+    from warpsph.core.model import Model
+    from warpsph.core.problem import Problem
 
     n = len(positions)
     table = materials if materials is not None else {"body": material}

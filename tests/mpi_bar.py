@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from warpsph import flags
-from warpsph import scenario as scenarios
-from warpsph.distributed import run_decomposed
-from warpsph.halo import gather_to_root
-from warpsph.output import write_csv
+from warpsph.io import flags
+from warpsph.core import scenario as scenarios
+from warpsph.parallel.distributed import run_decomposed
+from warpsph.parallel.halo import gather_to_root
+from warpsph.io.output import write_csv
 
 BAR = ["--particles", "101", "--layers", "3", "--velocity", "100"]
 """The whole run of the test's bar, to failure at its centre."""

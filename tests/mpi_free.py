@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from warpsph.distributed import BODY_ARRAYS, RankRun
+from warpsph.parallel.distributed import BODY_ARRAYS, RankRun
 
 STEPS = 60
 
@@ -27,8 +27,8 @@ def free_bar(rigid: bool = False):
     sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
     from conftest import stretch_and_bend
 
-    from warpsph.params import Material, Numerics
-    from warpsph.problem import Problem
+    from warpsph.io.params import Material, Numerics
+    from warpsph.core.problem import Problem
     from warpsph.scenarios.bar import BarParameters, build_geometry
 
     setup = BarParameters(particles=81, layers=3, velocity=0.0, numerics=Numerics(kernel_support="2h"))

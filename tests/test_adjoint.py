@@ -1,4 +1,4 @@
-"""The adjoints of the differentiable passes (kernels.differentiable, warpsph.adjoint) against
+"""The adjoints of the differentiable passes (kernels.differentiable, warpsph.calibration.adjoint) against
 central finite differences: each pass on a 99-particle bar strained into damage, then a whole
 run's misfit by each fittable parameter.
 
@@ -17,14 +17,14 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpsph import flags
-from warpsph import scenario as scenarios
-from warpsph.adjoint import _DTYPES, CARRIED, AdjointRun, Parameter, Target, column_weights
-from warpsph.driver import simulate
+from warpsph.io import flags
+from warpsph.core import scenario as scenarios
+from warpsph.calibration.adjoint import _DTYPES, CARRIED, AdjointRun, Parameter, Target, column_weights
+from warpsph.parallel.driver import simulate
 from warpsph.kernels.damage import MaterialParams
-from warpsph.model import Model, material_params
-from warpsph.recorders import GroupHistory
-from warpsph.runner import Simulation
+from warpsph.core.model import Model, material_params
+from warpsph.core.recorders import GroupHistory
+from warpsph.core.runner import Simulation
 
 TOLERANCE = 1e-2
 """Relative error of a directional derivative: float32 passes, h = 1e-3 (module docstring)."""

@@ -1,4 +1,4 @@
-"""Every measure of warpsph.analysis against inputs built by hand, with the expected values worked
+"""Every measure of warpsph.core.analysis against inputs built by hand, with the expected values worked
 out on paper (in the comments), never by calling the code under test."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from warpsph.analysis import (PEAK_PROMINENCE, BarRun, bilinear_stress, compare_models, crossing_time, damage_peaks,
+from warpsph.core.analysis import (PEAK_PROMINENCE, BarRun, bilinear_stress, compare_models, crossing_time, damage_peaks,
                               damage_summary, exact_solution_errors, linear_fit, measure, relative_spread,
                               softening_deviation, strain_integral_ratio, zone_width)
 

@@ -9,7 +9,7 @@ each device."""
 import numpy as np
 import pytest
 
-from warpsph.params import Material, Numerics
+from warpsph.io.params import Material, Numerics
 from warpsph.scenarios.bar import BarParameters, profile_columns, simulate_bar
 
 L = 0.1  # half length [m]
@@ -206,7 +206,7 @@ def test_hourglass_control_suppresses_the_zero_energy_mode_in_tlsph(device):
 
 
 def test_cell_order_groups_each_grid_cell_and_keeps_the_lattice_order_inside_it(rng):
-    from warpsph.model import cell_order
+    from warpsph.core.model import cell_order
 
     x = rng.uniform(-1.0, 1.0, size=(500, 3))
     order = cell_order(x, 0.5)
@@ -239,9 +239,9 @@ def test_particle_numbering_changes_the_bar_only_by_round_off(device):
 
 def plateau_strains(setup, geometry, result):
     """Mean section strain [v/c] at the end time over the exact solution's two regions of
-    :func:`warpsph.analysis.exact_solution_errors` (clear of the fronts by FRONT_CLEARANCE L, of
+    :func:`warpsph.core.analysis.exact_solution_errors` (clear of the fronts by FRONT_CLEARANCE L, of
     the grip by three supports): (single wave, exact v/c; doubled, exact 2 v/c)."""
-    from warpsph.analysis import BarRun, exact_solution_errors
+    from warpsph.core.analysis import BarRun, exact_solution_errors
 
     p = profiles(geometry, result.state, result.fields)
     run = BarRun(profile=dict(x=p["x"], damage=p["damage"], u_x=p["u"], v_x=p["v"], strain_xx=p["strain"],

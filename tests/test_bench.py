@@ -5,9 +5,9 @@ import json
 
 import pytest
 
-from warpsph.bench import PHASES, bar_for, bench_case
+from warpsph.studies.bench import PHASES, bar_for, bench_case
 from warpsph.cli import main
-from warpsph.flags import parse
+from warpsph.io.flags import parse
 from warpsph.scenarios.specimen import SPECIMEN, SpecimenParameters
 
 
@@ -87,7 +87,7 @@ def test_committed_benchmarks_md_is_what_its_result_files_give():
     from the committed result files."""
     from pathlib import Path
 
-    from warpsph.bench import benchmark_markdown
+    from warpsph.studies.bench import benchmark_markdown
 
     docs = Path(__file__).resolve().parents[1] / "docs"
     assert (docs / "benchmarks.md").read_text().strip() == benchmark_markdown(docs / "results").strip()

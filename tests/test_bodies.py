@@ -1,4 +1,4 @@
-"""Rigid bodies in a deformable matrix (kernels/bodies.py, warpsph/bodies.py), on a small voxel
+"""Rigid bodies in a deformable matrix (kernels/bodies.py, warpsph/core/bodies.py), on a small voxel
 specimen: a 16^3 clay box with one rigid quartz grain (radius 3.5 voxels) and one pore.
 
 - kinematics: the whole specimen translated or rotated as one keeps the grain's particles exactly
@@ -17,12 +17,12 @@ specimen: a 16^3 clay box with one rigid quartz grain (radius 3.5 voxels) and on
 import numpy as np
 import pytest
 
-import warpsph.bodies as bodies_module
+import warpsph.core.bodies as bodies_module
 from conftest import DEVICES
-from warpsph.model import Model, cell_order
-from warpsph.params import Material, Numerics
-from warpsph.problem import Problem
-from warpsph.solver import Solver
+from warpsph.core.model import Model, cell_order
+from warpsph.io.params import Material, Numerics
+from warpsph.core.problem import Problem
+from warpsph.core.solver import Solver
 
 DX = 1.0e-6
 EDGE = 16

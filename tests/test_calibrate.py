@@ -86,9 +86,9 @@ def test_bad_calibration_file_exits_2_with_one_line_and_writes_nothing(target_di
 
 
 def test_the_calibration_document_quotes_the_committed_results():
-    """docs/calibration.md's tables are what warpsph.report_calibration makes of
+    """docs/calibration.md's tables are what warpsph.calibration.report_calibration makes of
     docs/results/issue18/ now: a result file that changes, or a number edited by hand, fails here."""
-    from warpsph.report_calibration import RESULTS, cost_table, twin_table
+    from warpsph.calibration.report_calibration import RESULTS, cost_table, twin_table
 
     text = (RESULTS.parents[1] / "calibration.md").read_text()
     assert twin_table() in text and cost_table() in text

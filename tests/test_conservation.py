@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from conftest import DEVICES, free_body_model, stretch_and_bend
-from warpsph.params import Numerics
+from warpsph.io.params import Numerics
 from warpsph.scenarios.bar import BarParameters, build_geometry
-from warpsph.solver import Solver
+from warpsph.core.solver import Solver
 
 STEPS = 60
 

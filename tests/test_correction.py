@@ -7,8 +7,8 @@ import warp as wp
 from conftest import jittered_lattice
 from reference import shepard_and_correction
 from warpsph.kernels.kinematics import compute_deformation, compute_volumes
-from warpsph.model import kernel_params
-from warpsph.neighbours import NeighbourSearch
+from warpsph.core.model import kernel_params
+from warpsph.core.neighbours import NeighbourSearch
 
 SPACING = 1.0e-3
 SUPPORT = 2.1 * SPACING

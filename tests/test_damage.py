@@ -7,8 +7,8 @@ import warp as wp
 from dataclasses import replace
 
 from warpsph.kernels.damage import MaterialParams, evaluate_damage_law
-from warpsph.model import material_params, nonlocal_code
-from warpsph.params import Material, Numerics
+from warpsph.core.model import material_params, nonlocal_code
+from warpsph.io.params import Material, Numerics
 
 MATERIAL = Material()
 EPS_T0, EPS_TU = MATERIAL.initial_failure_strain, MATERIAL.critical_failure_strain
@@ -82,7 +82,7 @@ def launch_damage_pass(device, x, equivalent, strain, deformation, old_damage, a
     materials ``table`` (a list of Material) indexed by ``material_id``."""
     from test_correction import SPACING, SUPPORT, launch_correction, launch_volumes
     from warpsph.kernels.damage import update_damage_and_stress
-    from warpsph.model import kernel_params
+    from warpsph.core.model import kernel_params
 
     n = x.shape[0]
     search, positions, masses, densities, shepard, correction, _ = launch_correction(device, x)
@@ -249,7 +249,7 @@ def test_stress_average_of_eq_8b_against_float64_reference(device, rng):
     from reference import pair_geometry
     from test_correction import SPACING, SUPPORT, launch_correction
     from warpsph.kernels.damage import smooth_stress
-    from warpsph.model import kernel_params
+    from warpsph.core.model import kernel_params
 
     x = jittered_lattice(rng, spacing=SPACING)
     n = x.shape[0]

@@ -1,4 +1,4 @@
-"""Domain decomposition (warpsph.decomposition): the bisection's balance and the ghosts against
+"""Domain decomposition (warpsph.parallel.decomposition): the bisection's balance and the ghosts against
 brute force, on lattices with ties and on a porous block."""
 
 from __future__ import annotations
@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from warpsph.decomposition import bisect, decompose
-from warpsph.params import ParameterError
+from warpsph.parallel.decomposition import bisect, decompose
+from warpsph.io.params import ParameterError
 
 
 def lattice(nx: int, ny: int, nz: int, spacing: float = 1e-3) -> np.ndarray:
@@ -84,7 +84,7 @@ def test_one_domain_never_starts_mpi(monkeypatch):
     this process has started MPI."""
     import sys
 
-    from warpsph import decomposed_simulation
+    from warpsph.parallel import decomposed_simulation
 
     for name in decomposed_simulation.LAUNCHER_SIZES:
         monkeypatch.delenv(name, raising=False)

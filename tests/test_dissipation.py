@@ -8,8 +8,8 @@ import pytest
 import warp as wp
 
 from warpsph.kernels.damage import MaterialParams, accumulate_dissipation
-from warpsph.model import material_params
-from warpsph.params import Material
+from warpsph.core.model import material_params
+from warpsph.io.params import Material
 
 E0, EPS_T0, EPS_TU, VOLUME = 5.0e9, 4.0e-4, 2.0e-3, 1.0e-18
 

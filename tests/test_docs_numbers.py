@@ -23,7 +23,7 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from warpsph.analysis import PAPER_PEAK_DAMAGE, WIDTH_FRACTION, WIDTH_THRESHOLD
+from warpsph.core.analysis import PAPER_PEAK_DAMAGE, WIDTH_FRACTION, WIDTH_THRESHOLD
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -126,7 +126,7 @@ def damage_beyond(profile: dict) -> tuple[str, str]:
 
 def rebound(profile: dict, record: dict) -> tuple[str, ...]:
     """The unloaded zone's bounds [mm], mean and most compressive stress over sigma0 (analysis.py)."""
-    from warpsph.analysis import BarRun, exact_solution_errors
+    from warpsph.core.analysis import BarRun, exact_solution_errors
 
     run = BarRun(profile=profile, centre={}, energy={}, parameters=record["parameters"], derived=record["derived"])
     errors = exact_solution_errors(run)
@@ -289,7 +289,7 @@ CLAIMS = [
                      sci(number_after(t, r"drift = ([\d.e-]+) of the momentum exchanged"), 2))),
     Claim(r"\(measured up to ([\de.-]+) of\s+the stress scale on a damaged bar:", ("tests/test_bar_verification.py",),
           lambda t: (sci(number_after(t, r"another order through the softening branch: measured up to ([\d.e-]+)"), 1),)),
-    Claim(r"\((\d+\.\d)-(\d+\.\d) mm from the centre,\s+the region `warpsph/analysis.py` compares with the exact "
+    Claim(r"\((\d+\.\d)-(\d+\.\d) mm from the centre,\s+the region `warpsph/core/analysis.py` compares with the exact "
           r"solution's zero\) is (-\d\.\d+) sigma0 on\s+average and (-\d\.\d+) sigma0 at its most",
           (CPU_PROFILE, CPU_RUN), lambda profile, record: rebound(profile, record)),
     Claim(r"the strain where D = 0 reaches ([\d.]+) at the end time, at the unloading front \(x = (-?\d+) mm\), "

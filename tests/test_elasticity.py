@@ -1,4 +1,4 @@
-"""warpsph.elasticity against what docs/theory_solids.md give (pure NumPy, float64).
+"""warpsph.core.elasticity against what docs/theory_solids.md give (pure NumPy, float64).
 
 Each solution is checked by two kinds of property that a wrong sign or constant cannot satisfy
 together: its boundary or interface condition (traction-free cavity, fixed rigid surface,
@@ -10,8 +10,8 @@ test_a_wrong_constant_is_caught shows the boundary checks fail when A, B or C is
 import numpy as np
 import pytest
 
-from warpsph.elasticity import Constants, SphereInMatrix, youngs_and_poisson
-from warpsph.params import ParameterError
+from warpsph.core.elasticity import Constants, SphereInMatrix, youngs_and_poisson
+from warpsph.io.params import ParameterError
 
 RADIUS, YOUNG, LOAD = 2.0e-5, 5.0e9, 3.0e6  # a 20 um grain in a 5 GPa clay under 3 MPa
 EPS = 1e-13  # per unit S: the fields are sums of O(1) terms, so a few hundred ulps

@@ -3,9 +3,9 @@ would otherwise run through microcode-slow subnormal arithmetic."""
 
 import numpy as np
 
-from warpsph.model import Model
+from warpsph.core.model import Model
 from warpsph.scenarios.bar import BarParameters, build_problem
-from warpsph.solver import Solver
+from warpsph.core.solver import Solver
 
 
 def test_cpu_solver_sets_flush_to_zero_in_its_thread():

@@ -1,4 +1,4 @@
-"""warpsph.images: one label image read back alike from .npy, TIFF and .raw; the refusals; crop and
+"""warpsph.io.images: one label image read back alike from .npy, TIFF and .raw; the refusals; crop and
 coarsen against plain loops."""
 
 import itertools
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import tifffile
 
-from warpsph.images import coarsen, crop, label_counts, read_labels, solid_fraction
-from warpsph.params import ParameterError
+from warpsph.io.images import coarsen, crop, label_counts, read_labels, solid_fraction
+from warpsph.io.params import ParameterError
 
 # non-cubic, so that a swapped axis changes the shape; values above 255 need the 16 bits
 SHAPE = (4, 5, 7)

@@ -1,5 +1,7 @@
-"""The package's shape: an import graph without a circle, the CLI imported by nothing, kernels
-that are device code only, and a run driver of short functions.
+"""The package's shape: layers that import only the layers below them, an import graph without a
+circle, the CLI imported by nothing, kernels that are device code only, a run driver of short
+functions, every subpackage shipped, and no path in the code or docs that names nothing in the
+tree.
 
 The graph is read from the source (every ``import`` statement, also those inside functions,
 which Python only runs later but which still tie two modules together), not from what one
@@ -9,11 +11,22 @@ process happens to import.
 from __future__ import annotations
 
 import ast
+import re
+import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = {"warpsph": ROOT / "warpsph", "warpsph.kernels": ROOT / "kernels", "warpsph.scenarios": ROOT / "scenarios"}
-DRIVER_MODULES = ("warpsph/driver.py", "warpsph/runner.py", "warpsph/recorders.py", "warpsph/scenario.py")
+LAYERS = {
+    # rank: a module imports modules of its own rank or lower; two packages of one rank import
+    # neither each other
+    "warpsph.kernels": 0, "warpsph.io": 1, "warpsph.core": 2, "warpsph.parallel": 3, "warpsph.scenarios": 4,
+    "warpsph.studies": 5, "warpsph.calibration": 5, "warpsph.cli": 6,
+}
+PACKAGES = {"warpsph": ROOT / "warpsph", "warpsph.kernels": ROOT / "kernels", "warpsph.scenarios": ROOT / "scenarios",
+            **{name: ROOT / "warpsph" / name.split(".")[1] for name in LAYERS
+               if name not in ("warpsph.kernels", "warpsph.scenarios")}}
+DRIVER_MODULES = ("warpsph/parallel/driver.py", "warpsph/core/runner.py", "warpsph/core/recorders.py",
+                  "warpsph/core/scenario.py")
 MAX_FUNCTION_LINES = 60
 
 
@@ -23,6 +36,12 @@ def modules() -> dict[str, Path]:
         for path in folder.glob("*.py"):
             out[package if path.stem == "__init__" else f"{package}.{path.stem}"] = path
     return out
+
+
+def layer_of(module: str) -> str | None:
+    """The layer package a module belongs to (the longest LAYERS name it starts with)."""
+    owners = [name for name in LAYERS if module == name or module.startswith(name + ".")]
+    return max(owners, key=len) if owners else None
 
 
 def imports_of(path: Path, known: dict[str, Path], package: str) -> set[str]:
@@ -103,7 +122,7 @@ def test_the_run_driver_has_no_function_over_60_lines():
 
 
 def test_every_scenario_module_declares_the_protocol():
-    from warpsph.scenario import available
+    from warpsph.core.scenario import available
 
     found = available()
     assert {"bar", "specimen"} <= set(found)
@@ -111,3 +130,89 @@ def test_every_scenario_module_declares_the_protocol():
         for attribute in ("summary", "Parameters", "build", "recorders", "describe", "notes", "outputs", "done"):
             assert hasattr(scenario, attribute), (name, attribute)
         scenario.Parameters().validate()  # the defaults are valid parameters
+
+
+def layer_violations(edges: dict[str, set[str]]) -> list[str]:
+    """Imports of a higher layer, or of a sibling of the same rank. The scenario registry's import
+    of the bare package warpsph.scenarios (a namespace whose __init__ imports nothing) is the
+    plugin lookup by which the protocol finds its modules, not a dependency on them."""
+    bad = []
+    for module, targets in edges.items():
+        own = layer_of(module)
+        if own is None:
+            continue
+        for target in targets:
+            other = layer_of(target)
+            if other is None or other == own or target == "warpsph.scenarios":
+                continue
+            if LAYERS[other] > LAYERS[own] or (LAYERS[other] == LAYERS[own]):
+                bad.append(f"{module} -> {target}")
+    return sorted(bad)
+
+
+def test_each_layer_imports_only_the_layers_below_it():
+    edges = graph()
+    assert {layer_of(name) for name in edges} >= set(LAYERS)  # every layer has modules
+    assert not layer_violations(edges)
+    # the rule bites: an upward import (the model reading the studies' analysis) is found
+    assert layer_violations({"warpsph.core.model": {"warpsph.studies.study"}}) == \
+        ["warpsph.core.model -> warpsph.studies.study"]
+
+
+def test_pyproject_ships_every_subpackage():
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {name for name, path in modules().items() if path.name == "__init__.py"}
+    assert listed == found
+
+
+PATH_LIKE = re.compile(r"(?<![\w/.$-])((?:[\w-]+/)*[\w.-]+\.(?:md|py|sh|toml))\b")
+OUTSIDE = re.compile(r"\bshared/[\w./-]+")
+SCANNED = (".py", ".md", ".toml", ".sh")
+SCANNED_ROOTS = ("warpsph/", "kernels/", "scenarios/", "tools/", "docs/", "README.md", "pyproject.toml")
+"""Code, docs and help texts (the tests name the temporary files they make)."""
+EXEMPT = ("docs/results/",  # result files record the paths of the machine that wrote them
+          "docs/bad_inputs.md", "tools/bad_input_table.py")  # bad inputs name missing files on purpose
+PLACEHOLDER = re.compile(r"(^|/)[A-Z_]+(\.|/|$)")
+"""FILE.toml, TMP/case.toml, scenarios/NAME.py: a name the reader chooses."""
+
+
+def tracked_text_files() -> list[Path]:
+    listed = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    return [ROOT / rel for rel in listed.split()
+            if rel.endswith(SCANNED) and rel.startswith(SCANNED_ROOTS) and not rel.startswith(EXEMPT)]
+
+
+def unresolved_paths(text: str, where: Path, names: set[str], tree: set[str]) -> list[str]:
+    """Path-like references in ``text`` that resolve to nothing: not a file of the tree (from the
+    root or from ``where``), nor, for a bare file name, the name of one."""
+    bad = [m.group(0) for m in OUTSIDE.finditer(text)]
+    for match in PATH_LIKE.finditer(text):
+        ref = match.group(1).strip("./")
+        if PLACEHOLDER.search(ref):
+            continue
+        if "/" not in ref:
+            if ref not in names:
+                bad.append(ref)
+            continue
+        relative = (where.parent / ref).resolve().relative_to(ROOT) if (where.parent / ref).resolve().is_relative_to(
+            ROOT) else None
+        if ref not in tree and (relative is None or str(relative) not in tree):
+            bad.append(ref)
+    return bad
+
+
+def test_no_path_in_code_or_docs_names_nothing_in_the_tree():
+    files = tracked_text_files()
+    tree = {str(p.relative_to(ROOT)) for p in files} | {
+        rel for rel in subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True).stdout.split()}
+    names = {Path(rel).name for rel in tree}
+    missing = {}
+    for path in files:
+        bad = unresolved_paths(path.read_text(encoding="utf-8"), path, names, tree)
+        if bad:
+            missing[str(path.relative_to(ROOT))] = sorted(set(bad))
+    assert not missing, missing
+    # the rule bites: a reference document that is not in the repository is found
+    assert unresolved_paths("see SOLIDS.md 1.2 and ../shared/reference/BAR.md", ROOT / "README.md", names, tree)

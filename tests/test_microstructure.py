@@ -1,4 +1,4 @@
-"""warpsph.phases and warpsph.microstructure: the phase file and its refusals, random grains (seeded,
+"""warpsph.io.phases and warpsph.io.microstructure: the phase file and its refusals, random grains (seeded,
 apart, at their fractions), voxelisation against a per-voxel test, connected bodies against a
 breadth-first search."""
 
@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warpsph.microstructure import (COX_FRACTIONS, Grain, connected_bodies, generate_cox_grains, random_grains,
+from warpsph.io.microstructure import (COX_FRACTIONS, Grain, connected_bodies, generate_cox_grains, random_grains,
                                     volume_fractions, voxelise)
-from warpsph.params import ParameterError
-from warpsph.phases import COX_PHASES, PhaseTable, load_phases
+from warpsph.io.params import ParameterError
+from warpsph.io.phases import COX_PHASES, PhaseTable, load_phases
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "examples" / "cox_phases.toml"
 

@@ -14,9 +14,9 @@ from dataclasses import replace
 
 from warpsph.kernels.damage import MaterialParams
 from warpsph.kernels.momentum import MomentumParams
-from warpsph.model import kernel_params, material_params
-from warpsph.neighbours import NeighbourSearch
-from warpsph.params import Material
+from warpsph.core.model import kernel_params, material_params
+from warpsph.core.neighbours import NeighbourSearch
+from warpsph.io.params import Material
 
 FORMS = {"difference": 0, "symmetric": 1, "variational": 2}
 

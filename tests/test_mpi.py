@@ -1,5 +1,5 @@
 """A bar decomposed over 2 and 4 real MPI ranks (mpich, localhost, shared memory only) against
-the same bar in one domain (warpsph.distributed, warpsph.halo; docs/theory_parallel.md, 'Checking a decomposed run
+the same bar in one domain (warpsph.parallel.distributed, warpsph.parallel.halo; docs/theory_parallel.md, 'Checking a decomposed run
 against one domain').
 
 The ranks hold their particles in ascending global order and cut the body again, and refill
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("mpi4py")
-from warpsph.neighbours import TABLE_SKIN  # noqa: E402
+from warpsph.core.neighbours import TABLE_SKIN  # noqa: E402
 MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install mpich)")
 SCRIPT = Path(__file__).with_name("mpi_bar.py")
@@ -46,11 +46,11 @@ def mpirun(ranks: int, out: Path, halo: float, bar: list[str], fail_at: int | No
 def single_domain(bar: list[str]):
     """(profile, centre history) of the bar in one process (which also fills Warp's kernel cache
     before the ranks start)."""
-    from warpsph import flags
-    from warpsph import scenario as scenarios
-    from warpsph.decomposition import decompose
-    from warpsph.driver import simulate
-    from warpsph.recorders import GroupHistory
+    from warpsph.io import flags
+    from warpsph.core import scenario as scenarios
+    from warpsph.parallel.decomposition import decompose
+    from warpsph.parallel.driver import simulate
+    from warpsph.core.recorders import GroupHistory
     from warpsph.scenarios.bar import state_profile
 
     scenario = scenarios.get("bar")
@@ -90,7 +90,7 @@ def test_decomposed_bar_gives_the_single_domain_result(tmp_path, one_domain, ran
     """The whole run to failure with ghosts one support plus the table's skin deep, the cut made
     again wherever one domain refills its table (the particles migrate). A ghost's own sums
     miss neighbours, so every field the passes read of a ghost must come from its owner
-    (warpsph.halo.ROUNDS) or from the migration's gather."""
+    (warpsph.parallel.halo.ROUNDS) or from the migration's gather."""
     from mpi_bar import BAR
 
     support = 2.5e-3
@@ -225,9 +225,9 @@ def free_bar_in_one_domain(rigid: bool):
     sys.path.insert(0, str(SCRIPT.parent))
     from mpi_free import STEPS, free_bar
 
-    from warpsph.model import Model
-    from warpsph.params import plan_steps
-    from warpsph.solver import Solver
+    from warpsph.core.model import Model
+    from warpsph.io.params import plan_steps
+    from warpsph.core.solver import Solver
 
     problem, v0 = free_bar(rigid=rigid)
     model = Model.from_problem(problem, "cpu")

@@ -27,14 +27,14 @@ from reference import cubic_spline, pair_geometry
 from test_correction import SPACING, SUPPORT
 from test_damage import _random_damage_inputs, launch_damage_pass
 from test_momentum import pair_forces, random_particles
-from warpsph.boundary import PrescribedVelocity
-from warpsph.model import Model
-from warpsph.params import Material, Numerics
-from warpsph.problem import Problem
-from warpsph.recorders import Recorder
-from warpsph.runner import Simulation, run
+from warpsph.core.boundary import PrescribedVelocity
+from warpsph.core.model import Model
+from warpsph.io.params import Material, Numerics
+from warpsph.core.problem import Problem
+from warpsph.core.recorders import Recorder
+from warpsph.core.runner import Simulation, run
 from warpsph.scenarios.bar import BarParameters, build_geometry
-from warpsph.solver import Solver
+from warpsph.core.solver import Solver
 
 # Two materials that differ in every constant a pair rule reads: E0 (70.8 vs 25 GPa), density,
 # Poisson's ratio (so the P-wave speeds are 6758 and 3333 m/s) and damage law (beta = 0 vs 2.33).

@@ -6,10 +6,10 @@ import pytest
 import warp as wp
 
 from conftest import DEVICES, free_body_model, jittered_lattice
-from warpsph.neighbours import NeighbourSearch
-from warpsph.params import Numerics
+from warpsph.core.neighbours import NeighbourSearch
+from warpsph.io.params import Numerics
 from warpsph.scenarios.bar import BarParameters, build_geometry
-from warpsph.solver import Solver
+from warpsph.core.solver import Solver
 
 SPACING = 1.0e-3
 SUPPORT = 2.1 * SPACING
@@ -153,7 +153,7 @@ def pass_neighbour_counts(search: NeighbourSearch, positions: wp.array) -> np.nd
     this search (the grid walk where a row overflows)."""
     from test_correction import DENSITY, launch_volumes
     from warpsph.kernels.kinematics import compute_deformation, compute_deformation_from_grid
-    from warpsph.model import kernel_params
+    from warpsph.core.model import kernel_params
 
     n, device = positions.shape[0], positions.device
     masses = wp.full(n, DENSITY * SPACING**3, dtype=wp.float32, device=device)

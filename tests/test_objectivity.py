@@ -24,9 +24,9 @@ from conftest import DEVICES, free_body_model
 from reference import stretch_strain as stretch_strain_reference
 from warpsph.kernels.damage import MaterialParams, corotational_stresses
 from warpsph.kernels.kinematics import stretch_strain
-from warpsph.model import material_params
-from warpsph.params import Material, Numerics
-from warpsph.solver import Solver
+from warpsph.core.model import material_params
+from warpsph.io.params import Material, Numerics
+from warpsph.core.solver import Solver
 
 DX = 1.0e-6
 EDGE = 10

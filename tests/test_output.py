@@ -1,4 +1,4 @@
-"""Unit tests of warpsph.output: VTU frames, the PVD series, CSV/JSON, and all-or-nothing writes."""
+"""Unit tests of warpsph.io.output: VTU frames, the PVD series, CSV/JSON, and all-or-nothing writes."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from warpsph import output
-from warpsph.output import PvdSeries, write_csv, write_json, write_vtu
+from warpsph.io import output
+from warpsph.io.output import PvdSeries, write_csv, write_json, write_vtu
 
 # The .pvd and the CSVs store values with "%.9g": a relative rounding error of at most half a unit
 # in the 9th significant digit, 5e-9. Allow a little over that for the binary <-> decimal step.

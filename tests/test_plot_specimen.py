@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 from warpsph.cli import main
-from warpsph.plot_specimen import DAMAGE_MAP, VOID, Lattice, phase_edges, plot_isosurface, read_response
+from warpsph.studies.plot_specimen import DAMAGE_MAP, VOID, Lattice, phase_edges, plot_isosurface, read_response
 
 # 12^3 voxels with the default inclusion (radius 3 voxels), pulled fast (167 steps, about a second
 # on a 2-core CPU): the matrix past eps_tu, so the run damages.

@@ -1,4 +1,4 @@
-"""Dynamic relaxation's stopping rule (warpsph.relaxation): a relaxed run counts as static only once
+"""Dynamic relaxation's stopping rule (warpsph.core.relaxation): a relaxed run counts as static only once
 the kinetic-to-elastic ratio and the out-of-balance force are both under their tolerances, and
 run.json's "checks" says which held. A small pore specimen held at the closed-form displacement
 (12^3 voxels, radius 3) is relaxed with each criterion made out of reach in turn."""

@@ -3,7 +3,7 @@ the flags on damage profiles the width tables would hide."""
 
 import pytest
 
-from warpsph.report_ablation import ABLATION_CHANGE, peak_flag, peaks_cell, sets_width, width_change
+from warpsph.studies.report_ablation import ABLATION_CHANGE, peak_flag, peaks_cell, sets_width, width_change
 
 
 def test_width_change_is_the_mean_relative_change_over_n():

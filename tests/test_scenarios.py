@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from warpsph.cli import main
-from warpsph.params import ParameterError, param
-from warpsph.scenario import ScenarioBase
+from warpsph.io.params import ParameterError, param
+from warpsph.core.scenario import ScenarioBase
 
 QUIET = ["--device", "cpu", "--quiet"]
 
@@ -33,9 +33,9 @@ class Squeeze(ScenarioBase):
     name, summary, Parameters = "squeeze", "A cube squeezed between a fixed base and a moving top.", SqueezeParameters
 
     def build(self, p):
-        from warpsph.boundary import Fixed, PrescribedVelocity
-        from warpsph.params import Material, Numerics
-        from warpsph.problem import Problem
+        from warpsph.core.boundary import Fixed, PrescribedVelocity
+        from warpsph.io.params import Material, Numerics
+        from warpsph.core.problem import Problem
 
         dx = 1e-3
         grid = np.stack(np.meshgrid(*[np.arange(p.edge)] * 3, indexing="ij"), -1).reshape(-1, 3) * dx
@@ -49,7 +49,7 @@ class Squeeze(ScenarioBase):
 
 @pytest.fixture
 def squeeze():
-    from warpsph import scenario
+    from warpsph.core import scenario
 
     scenario.register(Squeeze())
     yield
@@ -163,8 +163,8 @@ def test_the_generic_resume_continues_a_specimen_bit_for_bit(tmp_path):
     """An interrupted specimen run (stopped at a step boundary, as on SIGINT) resumed by
     `warpsph resume` writes the same files as an uninterrupted one: the generic driver's
     checkpoint carries the response recorder's rows too."""
-    from warpsph.driver import run_scenario
-    from warpsph.flags import parse
+    from warpsph.parallel.driver import run_scenario
+    from warpsph.io.flags import parse
     from warpsph.scenarios.specimen import SCENARIO
 
     args = ["--generate", "cavity", "--radius-voxels", "2.5", "--edge-voxels", "12", "--end-strain", "4e-4",

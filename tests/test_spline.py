@@ -8,7 +8,7 @@ import warp as wp
 
 from reference import cubic_spline, cubic_spline_derivative
 from warpsph.kernels.spline import evaluate_spline
-from warpsph.model import kernel_params
+from warpsph.core.model import kernel_params
 
 H = 2.5e-3
 

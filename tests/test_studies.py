@@ -10,9 +10,9 @@ import pytest
 
 from dataclasses import replace
 
-from warpsph.analysis import PAPER_PEAK_DAMAGE, compare_models, linear_fit, load_run, measure, relative_spread
+from warpsph.core.analysis import PAPER_PEAK_DAMAGE, compare_models, linear_fit, load_run, measure, relative_spread
 from warpsph.cli import main
-from warpsph.study import study_cases
+from warpsph.studies.study import study_cases
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,7 @@ GOLDEN_SUMMARIES = Path(__file__).parent / "golden" / "studies_short"
 
 @pytest.mark.parametrize("name", sorted(p.name for p in GOLDEN_SUMMARIES.iterdir() if p.is_dir()))
 def test_summaries_through_the_sweep_equal_those_of_the_study_pool(studies, name):
-    """Golden comparison: every short-form study run through warpsph.sweep (Dask, a process a
+    """Golden comparison: every short-form study run through warpsph.parallel.sweep (Dask, a process a
     case) gives the summary.csv that the study's own process pool gave (tests/golden/studies_short/,
     written by the pool of commit 42f307d, which the sweep replaced, and rewritten once as the
     corotational law's stated change: docs/results/objective_law/studies_short_changes.json), cell
@@ -205,8 +205,8 @@ def test_an_unstable_ablation_case_is_a_row_not_a_crash(studies, tmp_path):
     profile: the summary records it and the figures leave it out."""
     import shutil
 
-    from warpsph.study import summarise
-    from warpsph.study_figures import study_figures
+    from warpsph.studies.study import summarise
+    from warpsph.studies.study_figures import study_figures
 
     directory = tmp_path / "ablation"
     shutil.copytree(studies / "ablation", directory)
@@ -229,7 +229,7 @@ def test_cavity_study_short_form(studies, tmp_path):
     report gains the sphere section with its figures."""
     import matplotlib.image
 
-    from warpsph.study_spheres import load_sphere_run, measure_case, sphere_cases, stress_checks
+    from warpsph.studies.study_spheres import load_sphere_run, measure_case, sphere_cases, stress_checks
 
     assert main(["study", "cavity", "--size", "short", "--device", "cpu", "--out", str(studies)]) == 0
     directory = studies / "cavity"

@@ -17,8 +17,8 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from warpsph.params import ParameterError  # noqa: E402
-from warpsph.sweep import KILL_ONCE, load_sweep, run_sweep  # noqa: E402
+from warpsph.io.params import ParameterError  # noqa: E402
+from warpsph.parallel.sweep import KILL_ONCE, load_sweep, run_sweep  # noqa: E402
 
 # a 41 x 3 x 3 bar (support 2 dx) to 1.35 L/c, just past the waves' meeting: a few seconds a
 # case, damage included
@@ -232,9 +232,9 @@ def test_a_study_written_as_a_sweep_file_runs_the_studys_cases(tmp_path, study, 
     """`warpsph study NAME --write-sweep FILE` gives a sweep whose cases parse to the very
     parameters of the study's cases (same names, same BarParameters)."""
     from warpsph.cli import main
-    from warpsph.flags import parse
+    from warpsph.io.flags import parse
     from warpsph.scenarios.bar import BarParameters
-    from warpsph.study import study_cases
+    from warpsph.studies.study import study_cases
 
     path = tmp_path / f"{study}.toml"
     assert main(["study", study, "--size", size, "--device", "cpu", "--write-sweep", str(path)]) == 0
@@ -279,7 +279,7 @@ def test_a_bad_sweep_file_exits_2_with_one_line_and_writes_nothing(tmp_path):
 
 
 def test_a_worker_pins_cuda_cases_to_its_card_and_leaves_the_rest():
-    from warpsph.sweep import pinned_device
+    from warpsph.parallel.sweep import pinned_device
 
     flags = ["--particles", "41", "--device", "cuda", "--layers", "3"]
     assert pinned_device(flags, 1) == ["--particles", "41", "--device", "cuda:1", "--layers", "3"]

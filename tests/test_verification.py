@@ -2,7 +2,7 @@
 a pore and an elastic inclusion of 4 spacings in a box of half-width 2.5 radii, loaded by the
 exact displacement of the infinite-body solution on its outer layers (which removes the box's
 finite-size error), brought to rest by dynamic relaxation, compared particle by particle with
-the exact field (warpsph.verification) where a kernel support does not straddle the sphere's
+the exact field (warpsph.core.verification) where a kernel support does not straddle the sphere's
 surface or the held layers. The resolved forms are `warpsph study cavity` and `... inclusion`."""
 
 from __future__ import annotations

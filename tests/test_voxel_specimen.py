@@ -1,4 +1,4 @@
-"""Voxel specimens from an image or the grain generator (warpsph.voxel_specimen through
+"""Voxel specimens from an image or the grain generator (warpsph.core.voxel_specimen through
 scenarios/specimen.py): the three image formats give the same particles, the grips are matrix
 layers added outside the image, each rigid grain is one body, and a generated microstructure is
 the same at every resolution it is voxelised at."""
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import tifffile
 
-from warpsph.flags import parse
+from warpsph.io.flags import parse
 from warpsph.scenarios.specimen import SPECIMEN, SpecimenParameters
 
 SHAPE = (9, 10, 12)  # (z, y, x), no two alike so that a swapped axis shows

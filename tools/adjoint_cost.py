@@ -1,4 +1,4 @@
-"""What one gradient of warpsph.adjoint costs: bytes per checkpoint, the peak memory held, and
+"""What one gradient of warpsph.calibration.adjoint costs: bytes per checkpoint, the peak memory held, and
 the gradient's wall time against a forward run of the same differentiable passes.
 
     python tools/adjoint_cost.py bar151 [--device cpu] [--steps N] [--checkpoint-every K] --json FILE
@@ -25,14 +25,14 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from warpsph import flags
-from warpsph import scenario as scenarios
-from warpsph.adjoint import AdjointRun, Parameter, Target, column_weights
-from warpsph.driver import simulate
-from warpsph.model import Model
-from warpsph.provenance import host_cpu
-from warpsph.recorders import GroupHistory
-from warpsph.runner import Simulation
+from warpsph.io import flags
+from warpsph.core import scenario as scenarios
+from warpsph.calibration.adjoint import AdjointRun, Parameter, Target, column_weights
+from warpsph.parallel.driver import simulate
+from warpsph.core.model import Model
+from warpsph.io.provenance import host_cpu
+from warpsph.core.recorders import GroupHistory
+from warpsph.core.runner import Simulation
 
 
 def bar_case(device: str, steps: int | None, every: int) -> tuple[AdjointRun, dict]:

@@ -31,8 +31,8 @@ import numpy as np
 
 
 def specimen_problem(edge_voxels: int):
-    from warpsph import flags
-    from warpsph import scenario as scenarios
+    from warpsph.io import flags
+    from warpsph.core import scenario as scenarios
 
     scenario = scenarios.get("specimen")
     params = flags.parse(scenario.Parameters, ["--generate", "box", "--edge-voxels", str(edge_voxels)])
@@ -69,9 +69,9 @@ def main() -> None:
     import warp as wp
     from mpi4py import MPI
 
-    from warpsph.decomposed_simulation import rank_device
-    from warpsph.distributed import RankRun
-    from warpsph.nccl_transport import transport_for
+    from warpsph.parallel.decomposed_simulation import rank_device
+    from warpsph.parallel.distributed import RankRun
+    from warpsph.parallel.nccl_transport import transport_for
 
     wp.config.quiet = True
     wp.init()
@@ -130,7 +130,7 @@ def main() -> None:
               "steps": args.steps, "repeats": args.repeats, "halo_width_spacings": width,
               "bytes_per_ghost_per_step": per_ghost, "transport": exchange.transport.name,
               "device_name": wp.get_device(device).name, "rank_table": table}
-    from warpsph.provenance import host_cpu, source_commit
+    from warpsph.io.provenance import host_cpu, source_commit
 
     result.update(source_commit=source_commit(), host_cpu=host_cpu(), host_cores=os.cpu_count(),
                   warp_version=wp.config.version)

@@ -1,4 +1,4 @@
-"""One GPU, one process: warpsph.nccl_transport's path from Warp arrays through NCCL and back
+"""One GPU, one process: warpsph.parallel.nccl_transport's path from Warp arrays through NCCL and back
 (issue 17), checked where a machine of several GPUs is not at hand. A communicator of one rank
 sends a round's packed buffers to itself (NCCL serves a send and a receive to self in one group);
 the ghost rows unpacked must equal what the MPI transport through the host gives, and what numpy
@@ -36,8 +36,8 @@ class OneRank:
 
 
 def main() -> int:
-    from warpsph.halo import HaloExchange
-    from warpsph.nccl_transport import NcclTransport
+    from warpsph.parallel.halo import HaloExchange
+    from warpsph.parallel.nccl_transport import NcclTransport
 
     rows = int(sys.argv[1]) if sys.argv[1:] else 100_000
     wp.init()

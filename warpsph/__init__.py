@@ -1,7 +1,11 @@
 """warpsph: SPH for elastic solids with energy-based continuum damage, in NVIDIA Warp.
 
-Host code lives here (parameters, model and state, solver loop, output, CLI); device code in
-:mod:`warpsph.kernels`, problem set-ups in :mod:`warpsph.scenarios`.
+Host code lives here, in layers that each import only the layers below them
+(tests/test_layout.py): :mod:`warpsph.io` (parameters, phases, images, output),
+:mod:`warpsph.core` (model, state, solver, bodies, recorders), :mod:`warpsph.parallel` (the run
+driver, decomposed runs, sweeps), :mod:`warpsph.scenarios` (problem set-ups, one module each),
+:mod:`warpsph.studies` and :mod:`warpsph.calibration`, and :mod:`warpsph.cli` on top. Device code
+is :mod:`warpsph.kernels`. ``python tools/layers.py`` prints the tree and its import graph.
 """
 
 import importlib.util as _util

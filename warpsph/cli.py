@@ -14,9 +14,9 @@ import sys
 from pathlib import Path
 
 from warpsph import __version__
-from warpsph.flags import (EXIT_INTERRUPTED, EXIT_OK, EXIT_UNSTABLE, EXIT_USAGE, UsageError, add_arguments, build,
+from warpsph.io.flags import (EXIT_INTERRUPTED, EXIT_OK, EXIT_UNSTABLE, EXIT_USAGE, UsageError, add_arguments, build,
                            config_defaults, number, options)
-from warpsph.params import FORMULATIONS, ParameterError
+from warpsph.io.params import FORMULATIONS, ParameterError
 
 RUN_OUTPUTS = ("run.json", "energy.csv", "checkpoint.npz")
 """What every run directory holds, besides the series and the scenario's own outputs."""
@@ -102,10 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="specimen: the damage of the iso-surface (one never reached: half the peak damage)")
     scenario = commands.add_parser("scenario", help="run a scenario", formatter_class=fmt)
     scenarios = scenario.add_subparsers(dest="scenario", metavar="SCENARIO", parser_class=_Parser)
-    from warpsph.scenario import available
+    from warpsph.core.scenario import available
 
     parser.scenario_parsers = {name: _add_scenario_parser(scenarios, s) for name, s in available().items()}
-    from warpsph.study import STUDIES
+    from warpsph.studies.study import STUDIES
 
     study = commands.add_parser("study", help="the paper's studies: runs, summary.csv and figures",
                                 formatter_class=fmt)
@@ -126,7 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "voxels on the CPU, also 16 on a GPU); short: 3 x 3 layers, N = 67-134, and spheres of a = 4 "
                        "(the test suite's form); cpu, gpu: the sphere studies' a = 4, 8 and a = 4, 8, 16 on any "
                        "device (the bars of paper)")
-    sweep = commands.add_parser("sweep", help="a parameter sweep of any scenario on Dask distributed (warpsph.sweep)",
+    sweep = commands.add_parser("sweep", help="a parameter sweep of any scenario on Dask distributed (warpsph.parallel.sweep)",
                                 formatter_class=fmt)
     sweep.add_argument("file", metavar="FILE.toml", type=Path, help="the sweep file: scenario, [fixed], [sweep] or "
                        "[[case]], [collect]")
@@ -143,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "(bad input) and 3 (unstable) are results, never retried")
     sweep.add_argument("--rerun", action="store_true", help="run every case again instead of reusing finished ones")
     calibrate = commands.add_parser("calibrate", help="fit eps_t0, eps_tu or E0 to a measured response with the "
-                                    "solver's gradients (warpsph.calibrate)", formatter_class=fmt)
+                                    "solver's gradients (warpsph.calibration.calibrate)", formatter_class=fmt)
     calibrate.add_argument("file", metavar="FILE.toml", type=Path, help="the calibration file: scenario, [fixed], "
                            "[fit.NAME], [target], [optimiser], [adjoint]")
     calibrate.add_argument("--out", metavar="DIR", type=Path, default=None,
@@ -159,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--specimen-voxels", metavar="N", nargs="+", type=number("int", 0, integer=True),
                        default=None, help="edges of generated grain specimens of N^3 voxels of 1 um to time (the "
                        "COx-like claystone of 'scenario specimen --generate grains', rigid grains, pores and grips; "
-                       "grains scaled down below 64 voxels; warpsph.bench_specimen)")
+                       "grains scaled down below 64 voxels; warpsph.studies.bench_specimen)")
     bench.add_argument("--h-over-dx", metavar="R", nargs="+", type=number("float", 1.2, low_open=False),
                        default=[2.5], help="support radius over particle spacing")
     bench.add_argument("--steps", metavar="S", type=number("int", 0, integer=True), default=10,
@@ -246,8 +246,8 @@ def prepare_output_dir(out: Path, overwrite: bool, scenario) -> None:
     """Create out (and parents) for a run and prove it writable; refuse one holding another run
     unless overwrite (then remove that run's files, whichever scenario wrote them). On any
     failure, remove what was created."""
-    from warpsph.driver import read_record
-    from warpsph.scenario import available
+    from warpsph.parallel.driver import read_record
+    from warpsph.core.scenario import available
 
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out must be a directory (got {str(out)!r}, an existing file)")
@@ -293,7 +293,7 @@ def scenario_parameters(parser: argparse.ArgumentParser, args, argv: list[str], 
 def scenario_problem(parser: argparse.ArgumentParser, params, device: str, argv: list[str], from_config: dict):
     """The scenario's problem, built on the host before anything is written (an image that cannot
     be read, a phase table that does not fit it, a body too large for the device: one line)."""
-    from warpsph.model import check_fits
+    from warpsph.core.model import check_fits
 
     try:
         parser.scenario.preflight(params, device)
@@ -346,8 +346,8 @@ class _StopOnSignal:
 
 def _execute(scenario, params, out: Path, device: str, quiet: bool, checkpoint_every: int, restart=None,
              problem=None, comm=None) -> int:
-    from warpsph.driver import run_scenario
-    from warpsph.solver import InstabilityError
+    from warpsph.parallel.driver import run_scenario
+    from warpsph.core.solver import InstabilityError
 
     root = comm is None or comm.Get_rank() == 0
     quiet = quiet or not root  # one rank speaks for the job
@@ -380,9 +380,9 @@ def _execute(scenario, params, out: Path, device: str, quiet: bool, checkpoint_e
 
 
 def _resume(args) -> int:
-    from warpsph.driver import CHECKPOINT_NAME, load_checkpoint, read_record
-    from warpsph.flags import from_record
-    from warpsph.scenario import available
+    from warpsph.parallel.driver import CHECKPOINT_NAME, load_checkpoint, read_record
+    from warpsph.io.flags import from_record
+    from warpsph.core.scenario import available
 
     out = args.run_dir
     record = read_record(out)
@@ -402,7 +402,7 @@ def _resume(args) -> int:
     except (TypeError, KeyError, ParameterError) as error:
         raise UsageError(f"DIR {str(out)!r}: run.json's parameters do not describe a {scenario.name} run of this "
                          f"warpsph ({error})")
-    from warpsph.decomposed_simulation import rank_device, world
+    from warpsph.parallel.decomposed_simulation import rank_device, world
 
     comm = world()  # under mpiexec: a decomposed run resumes on any rank count (its checkpoint is the body's)
     device = rank_device(args.device, resolve_device(args.device or record["device"]), comm)
@@ -415,7 +415,7 @@ def _resume(args) -> int:
 
 def check_transport(device: str) -> None:
     """UsageError where WARPSPH_HALO_TRANSPORT names a halo transport this rank cannot use."""
-    from warpsph.nccl_transport import transport_name
+    from warpsph.parallel.nccl_transport import transport_name
 
     try:
         transport_name(device)
@@ -432,7 +432,7 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
         parser.set_defaults(**from_config)
         args = parser.parse_args(argv)  # flags on the command line override the file
     params = scenario_parameters(parser, args, argv, from_config)
-    from warpsph.decomposed_simulation import rank_device, world
+    from warpsph.parallel.decomposed_simulation import rank_device, world
 
     comm = world()  # under mpiexec or srun: the ranks of the job, else None
     device = rank_device(args.device, resolve_device(args.device), comm)
@@ -451,8 +451,8 @@ def _run_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> int:
 
 def _calibrate(args) -> int:
     """warpsph calibrate: everything checked before the directory is made (exit 2 with one line)."""
-    from warpsph.calibrate import calibrate, load_calibration, prepare
-    from warpsph.solver import InstabilityError
+    from warpsph.calibration.calibrate import calibrate, load_calibration, prepare
+    from warpsph.core.solver import InstabilityError
 
     try:
         prepared = prepare(load_calibration(args.file))
@@ -487,13 +487,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "scenario" and args.scenario is not None:
             return _run_scenario(parser.scenario_parsers[args.scenario], argv[argv.index(args.scenario) + 1:])
         if args.command == "list":
-            from warpsph.scenario import available
+            from warpsph.core.scenario import available
 
             for name, scenario in available().items():
                 print(f"{name:10s} {scenario.summary}")
             return EXIT_OK
         if args.command == "plot" and (args.run_dir / "sweep.csv").is_file():
-            from warpsph.sweep import plot_sweep
+            from warpsph.parallel.sweep import plot_sweep
 
             if not (args.x and args.y):
                 raise UsageError("--x PARAMETER and --y OUTPUT must name what to plot from a sweep's sweep.csv")
@@ -505,7 +505,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise UsageError(f"--output cannot be written ({error.strerror or error})")
             return EXIT_OK
         if args.command == "plot":
-            from warpsph.driver import read_record
+            from warpsph.parallel.driver import read_record
 
             record = read_record(args.run_dir)
             if not isinstance(record, dict):
@@ -513,7 +513,7 @@ def main(argv: list[str] | None = None) -> int:
                                  f"(no readable run.json)")
             scenario = record.get("scenario", "bar")  # run.json had no scenario before there were others
             if scenario == "specimen":
-                from warpsph.plot_specimen import missing_input, plot_specimen_run
+                from warpsph.studies.plot_specimen import missing_input, plot_specimen_run
 
                 missing = missing_input(args.run_dir, record)
                 if missing:
@@ -530,7 +530,7 @@ def main(argv: list[str] | None = None) -> int:
             missing = [n for n in ("run.json", "profile.csv", "centre.csv") if not (args.run_dir / n).is_file()]
             if missing:
                 raise UsageError(f"run_dir {str(args.run_dir)!r} must hold a finished bar run (no {missing[0]})")
-            from warpsph.plotting import plot_bar_run
+            from warpsph.studies.plotting import plot_bar_run
 
             try:
                 print(plot_bar_run(args.run_dir, args.output or args.run_dir / "profiles.png"))
@@ -538,14 +538,14 @@ def main(argv: list[str] | None = None) -> int:
                 raise UsageError(f"--output cannot be written ({error.strerror or error})")
             return EXIT_OK
         if args.command == "study":
-            from warpsph.study import SPECIMEN_STUDIES, STUDIES, run_study
-            from warpsph.study_spheres import run_sphere_study
+            from warpsph.studies.study import SPECIMEN_STUDIES, STUDIES, run_study
+            from warpsph.studies.study_spheres import run_sphere_study
 
             names = list(STUDIES) if args.name == "all" else [args.name]
             if args.write_sweep is not None:
                 # the device is written into the file as given: its cases resolve it where they run
                 device = args.device or "cpu"
-                from warpsph.study_sweep import study_sweep_file
+                from warpsph.studies.study_sweep import study_sweep_file
 
                 if len(names) != 1:
                     raise UsageError("--write-sweep writes one study's cases: name one study, not 'all'")
@@ -566,7 +566,7 @@ def main(argv: list[str] | None = None) -> int:
                 return EXIT_UNSTABLE
             return EXIT_OK
         if args.command == "sweep":
-            from warpsph.sweep import load_sweep, run_sweep
+            from warpsph.parallel.sweep import load_sweep, run_sweep
 
             try:
                 plan = load_sweep(args.file)
@@ -584,8 +584,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "bench":
             import warp as wp
 
-            from warpsph.bench import BenchSettings, default_sizes, run_bench, write_bench
-            from warpsph.neighbours import TABLE_SKIN
+            from warpsph.studies.bench import BenchSettings, default_sizes, run_bench, write_bench
+            from warpsph.core.neighbours import TABLE_SKIN
 
             device = resolve_device(args.device)
             edges = args.specimen_voxels or []
@@ -600,8 +600,8 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 time_specimen = None
                 if edges:
-                    from warpsph.bench_specimen import bench_specimen as time_specimen
-                    from warpsph.bench_specimen import specimen_parameters
+                    from warpsph.studies.bench_specimen import bench_specimen as time_specimen
+                    from warpsph.studies.bench_specimen import specimen_parameters
 
                     for edge in edges:  # every edge checked before any size is timed
                         specimen_parameters(edge, args.formulation)
@@ -618,15 +618,15 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_OK
         if args.command == "report":
             if args.what == "benchmarks":
-                from warpsph.bench import benchmark_markdown
-                from warpsph.output import write_text
+                from warpsph.studies.bench import benchmark_markdown
+                from warpsph.io.output import write_text
 
                 output = args.output or Path("docs/benchmarks.md")
                 write_text(output, benchmark_markdown(args.results))
                 print(output)
                 return EXIT_OK
-            from warpsph.report import write_report
-            from warpsph.report_spheres import write_spheres_report
+            from warpsph.studies.report import write_report
+            from warpsph.studies.report_spheres import write_spheres_report
 
             try:
                 if args.what == "spheres":
@@ -639,13 +639,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "resume":
             return _resume(args)
         if args.command == "scenario":
-            from warpsph.scenario import available
+            from warpsph.core.scenario import available
 
             raise UsageError(f"scenario must be one of: {', '.join(available())} (see 'warpsph list')")
         parser.print_help()
         return EXIT_USAGE
     except UsageError as error:
-        from warpsph.decomposed_simulation import world
+        from warpsph.parallel.decomposed_simulation import world
 
         comm = world()
         if comm is None or comm.Get_rank() == 0:  # every rank of an MPI job finds it: one says it
