@@ -174,7 +174,7 @@ SCANNED_ROOTS = ("warpsph/", "kernels/", "scenarios/", "tools/", "docs/", "READM
 """Code, docs and help texts (the tests name the temporary files they make)."""
 EXEMPT = ("docs/results/",  # result files record the paths of the machine that wrote them
           "docs/bad_inputs.md", "tools/bad_input_table.py")  # bad inputs name missing files on purpose
-PLACEHOLDER = re.compile(r"(^|/)[A-Z_]+(\.|/|$)")
+PLACEHOLDER = re.compile(r"(^|/)(FILE|NAME|TMP|DIR|OUT|PATH)(\.|/|$)")
 """FILE.toml, TMP/case.toml, scenarios/NAME.py: a name the reader chooses."""
 
 
@@ -215,4 +215,5 @@ def test_no_path_in_code_or_docs_names_nothing_in_the_tree():
             missing[str(path.relative_to(ROOT))] = sorted(set(bad))
     assert not missing, missing
     # the rule bites: a reference document that is not in the repository is found
-    assert unresolved_paths("see SOLIDS.md 1.2 and ../shared/reference/BAR.md", ROOT / "README.md", names, tree)
+    assert unresolved_paths("see SOLIDS.md 1.2", ROOT / "README.md", names, tree) == ["SOLIDS.md"]
+    assert unresolved_paths("in ../shared/reference/", ROOT / "README.md", names, tree)
