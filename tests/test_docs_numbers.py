@@ -27,6 +27,8 @@ from warpsph.core.analysis import PAPER_PEAK_DAMAGE, WIDTH_FRACTION, WIDTH_THRES
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
+GUIDE = ROOT / "docs" / "guide.md"
+"""The user guide, where the README's long form went: the numbers below are quoted there."""
 
 
 # --- formatting: how the README writes numbers ------------------------------------------------
@@ -311,7 +313,8 @@ EXEMPT = [
 
 
 def readme() -> str:
-    return README.read_text(encoding="utf-8")
+    """The text whose numbers the claims check: the user guide (the README keeps none of them)."""
+    return GUIDE.read_text(encoding="utf-8")
 
 
 def blocks(text: str) -> list[tuple[int, int]]:
@@ -395,7 +398,7 @@ def test_commits_of_unnamed_files():
 
 def readme_commands() -> list[list[str]]:
     commands = []
-    for block in re.findall(r"```bash\n(.*?)```", readme(), re.S):
+    for block in re.findall(r"```bash\n(.*?)```", README.read_text(encoding="utf-8") + readme(), re.S):
         for line in block.splitlines():
             line = re.split(r"\s{2,}#", line)[0].strip()
             for part in filter(None, (p.strip() for p in line.split("&&"))):
@@ -425,3 +428,25 @@ def test_readme_commands_parse_and_each_run_has_its_own_directory():
             assert args.run_dir in outs, f"plot {args.run_dir}: no earlier command of the README runs there"
     assert len(outs) >= 3
 
+
+
+# --- the README's first commands and the suite's duration ------------------------------------
+
+def test_the_readme_quotes_its_first_commands_as_measured():
+    """Each row of the README's table of first commands is a command of
+    docs/results/first_commands_cpu.json with its wall time as measured there (rounded to the
+    second), every one of them exited 0 and printed no warning, and the README names the commit;
+    the bar's first run, which compiles the kernels, and the suite's duration likewise."""
+    text = README.read_text(encoding="utf-8")
+    doc = load("docs/results/first_commands_cpu.json")
+    rows = re.findall(r"^\| [^|]+ \| `(warpsph [^`]+)` \| (\d+) s \|$", text, re.M)
+    measured = {c["command"]: c for name, c in doc["commands"].items() if name != "bar_first_run"}
+    assert {command for command, _ in rows} == set(measured)
+    for command, seconds in rows:
+        entry = measured[command]
+        assert seconds == f"{entry['wall_time_s']:.0f}" and entry["exit_code"] == 0 and not entry["warnings"], entry
+    assert f"commit {doc['commit']}" in text
+    first = doc["commands"]["bar_first_run"]["wall_time_s"]
+    assert re.search(rf"\({first:.0f} s for the bar there\)", text)
+    suite = load("docs/results/test_suite_cpu.json")
+    assert f"took {suite['wall_time_s'] / 60:.0f} minutes" in text and f"commit {suite['commit']}" in text

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Lay out the package of another commit as an importable tree, for before/after runs in one
-# session: PYTHONPATH=DIR python -m warpsph ... runs COMMIT's code (PYTHONPATH comes before the
+# Lay out the package of another commit as an importable tree, for before/after runs on one
+# machine: PYTHONPATH=DIR python -m warpsph ... runs COMMIT's code (PYTHONPATH comes before the
 # editable install's finder), python -m warpsph ... the working tree's.
 #
 #     tools/baseline_tree.sh 3d8b293 bench_baseline

@@ -1,4 +1,4 @@
-"""The per-change table of docs/benchmarks.md for the pair-loop diet (issue 15): for each change,
+"""The per-change table of docs/benchmarks.md for the pair-loop diet: for each change,
 the static sm_90 counts per pair of the three passes (tools/kernel_sass.py JSON) beside the
 measured ms per pass and per step at 8.34M particles and the 24k bar's step (warpsph bench
 JSON), with the speed-up over the first row.

@@ -1,5 +1,5 @@
 """One GPU, one process: warpsph.parallel.nccl_transport's path from Warp arrays through NCCL and back
-(issue 17), checked where a machine of several GPUs is not at hand. A communicator of one rank
+checked where a machine of several GPUs is not at hand. A communicator of one rank
 sends a round's packed buffers to itself (NCCL serves a send and a receive to self in one group);
 the ghost rows unpacked must equal what the MPI transport through the host gives, and what numpy
 indexing gives.

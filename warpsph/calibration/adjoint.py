@@ -1,4 +1,4 @@
-"""Gradients through the solver: a differentiable run with checkpointed reverse mode (issue 18).
+"""Gradients through the solver: a differentiable run with checkpointed reverse mode.
 
 The run advances a scenario's model with the differentiable passes of kernels.differentiable
 (each pass a loop-free pair kernel and a finish kernel, the physics of the normal passes) for a

@@ -176,14 +176,16 @@ def build_parser() -> argparse.ArgumentParser:
                        "ignored on a CPU)")
     bench.add_argument("--keep-subnormals", action="store_true",
                        help="CPU: leave subnormal-float arithmetic on, to measure what flushing them buys")
-    report = commands.add_parser("report", help="regenerate docs/validation.md (from finished studies) or "
-                                 "docs/benchmarks.md (from bench JSON files)", formatter_class=fmt)
-    report.add_argument("what", nargs="?", choices=("validation", "benchmarks", "spheres"), default="validation",
+    report = commands.add_parser("report", help="regenerate docs/validation.md (from finished studies), "
+                                 "docs/benchmarks.md (from bench JSON files) or docs/cli.md (from the parsers)",
+                                 formatter_class=fmt)
+    report.add_argument("what", nargs="?", choices=("validation", "benchmarks", "spheres", "cli"),
+                        default="validation",
                         help="which report (spheres: the sphere studies' section of validation.md on its own, "
-                        "docs/validation_spheres.md)")
+                        "docs/validation_spheres.md; cli: docs/cli.md, every command's flags)")
     report.add_argument("--studies", type=Path, default=Path("out/study"), help="studies' root directory")
     report.add_argument("--results", type=Path, default=Path("docs/results"), help="bench JSON directory")
     report.add_argument("--output", type=Path, default=None,
-                        help="report to write (default: docs/validation.md or docs/benchmarks.md)")
+                        help="report to write (default: docs/validation.md, docs/benchmarks.md or docs/cli.md)")
     return parser
 

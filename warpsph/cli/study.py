@@ -42,6 +42,14 @@ def run(args) -> int:
 
 def report(args) -> int:
     """warpsph report [validation|benchmarks|spheres]."""
+    if args.what == "cli":
+        from warpsph.cli.reference import cli_markdown
+        from warpsph.io.output import write_text
+
+        output = args.output or Path("docs/cli.md")
+        write_text(output, cli_markdown())
+        print(output)
+        return EXIT_OK
     if args.what == "benchmarks":
         from warpsph.studies.bench import benchmark_markdown
         from warpsph.io.output import write_text

@@ -30,7 +30,7 @@ RSA_JAMMING = 0.38
 # smaller); this many in a row mean the packing is jammed for every size still drawn.
 MAX_DROPPED = 16
 COX_FRACTIONS = {2: 0.15, 3: 0.15, 0: 0.03}
-"""The issue's defaults: quartz (2), calcite (3), pores (0) in a clay background (1)."""
+"""The default volume fractions: quartz (2), calcite (3), pores (0) in a clay background (1)."""
 
 
 @dataclass(frozen=True)

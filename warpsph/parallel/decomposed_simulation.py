@@ -1,5 +1,5 @@
 """A decomposed run behind the interface of warpsph.core.runner.Simulation, so that ``mpiexec -n P
-warpsph scenario NAME ...`` runs through the normal driver, time loop and recorders (issue 17).
+warpsph scenario NAME ...`` runs through the normal driver, time loop and recorders.
 
 Every rank advances its block (warpsph.parallel.distributed.RankRun). After each step rank 0 gathers from
 every rank's own particles what the scenario's recorders read (the VTU series, the energy

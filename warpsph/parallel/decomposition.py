@@ -1,4 +1,4 @@
-"""Domain decomposition of a body of particles over ranks (issue 17): recursive coordinate
+"""Domain decomposition of a body of particles over ranks: recursive coordinate
 bisection by particle count, and each rank's ghosts.
 
 :func:`bisect` cuts the body in 3D, the longest extent of each part first, at the particle count

@@ -1,4 +1,4 @@
-"""One problem on several ranks (issue 17, first part): each rank runs its block of the body with
+"""One problem on several ranks: each rank runs its block of the body with
 its ghosts appended (warpsph.parallel.decomposition), the solver exchanging the ghosts after each pass
 (warpsph.parallel.halo); the kernels are those of a single domain.
 

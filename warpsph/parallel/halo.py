@@ -1,4 +1,4 @@
-"""Ghost exchange of a decomposed run (issue 17): after each pass, every rank sends the fields of
+"""Ghost exchange of a decomposed run: after each pass, every rank sends the fields of
 its particles that other ranks hold as ghosts, and overwrites its own ghosts' with what their
 owners send. The passes only gather, so the halo flows one way and nothing is summed back.
 

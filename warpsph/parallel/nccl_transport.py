@@ -1,4 +1,4 @@
-"""Halo buffers between GPUs over NCCL (issue 17), through nccl4py, NVIDIA's light binding: it
+"""Halo buffers between GPUs over NCCL, through nccl4py, NVIDIA's light binding: it
 takes Warp arrays (their CUDA array interface) and Warp's stream, so a round's packing, transfer
 and unpacking queue on one stream and the host never waits between them (warpsph.parallel.halo).
 

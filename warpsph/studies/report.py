@@ -22,7 +22,7 @@ from warpsph.studies.report_spheres import has_sphere_studies, spheres_section
 from warpsph.studies.study import BAR_STUDIES, study_cases
 
 MESH_TOLERANCE = 0.15
-"""The issue's bound: widths at fixed h within 15% of their mean."""
+"""The bound of the mesh-study verdict: widths at fixed h within 15% of their mean."""
 
 
 def _mm(value) -> str:

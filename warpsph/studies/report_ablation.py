@@ -24,7 +24,7 @@ from warpsph.io.markdown import table as _table
 from warpsph.studies.study import ABLATION_CONTROLS, ABLATION_VARIANTS, study_cases
 
 ABLATION_CHANGE = 0.20
-"""The rule's bound on the mean change of the fixed-h widths (the issue's 20%)."""
+"""The rule's bound on the mean change of the fixed-h widths (20%)."""
 MESH_TOLERANCE = 0.15
 """The mesh study's bound: widths at fixed h within 15% of their mean (the paper's claim)."""
 MOMENTS = (("end", "end time"), ("at_0.28", "centre D = 0.28"))

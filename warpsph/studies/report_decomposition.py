@@ -1,4 +1,4 @@
-"""docs/benchmarks.md's tables of decomposed runs (issue 17), from the files tools/decomposed_bench.py
+"""docs/benchmarks.md's tables of decomposed runs, from the files tools/decomposed_bench.py
 writes under docs/results/issue17/: per rank count, the step and the halo's share of it, and each
 rank's ghosts and bytes against the cost model of docs/theory_parallel.md, "The halo's cost model"."""
 
@@ -16,7 +16,7 @@ def decomposition_markdown(results: Path) -> list[str]:
     if not files:
         return []
     runs = [(path.name, json.loads(path.read_text())) for path in files]
-    lines = ["## One run over several ranks (issue 17)", "",
+    lines = ["## One run over several ranks", "",
              "Written by `tools/decomposed_bench.py` (`mpiexec -n P python -m mpi4py tools/decomposed_bench.py "
              "--edge-voxels E`): a `specimen --generate box` cube cut by recursive bisection, each repeat S steps "
              "timed with the devices synchronised; the halo's time is the exchange rounds' own, each synchronised "

@@ -20,7 +20,7 @@ from warpsph.io.markdown import table as _table
 from warpsph.studies.study_spheres import EXACT_HALF_WIDTH, GRIP_END_STRAIN, equator_errors_within, measure_case, sphere_cases
 
 TOLERANCE = 0.05
-"""The issue's bound: errors per unit S (cavity) and relative strain errors (inclusion) at a = 8."""
+"""The verification bound: errors per unit S (cavity) and relative strain errors (inclusion) at a = 8."""
 FINE_RADIUS = 8
 """The resolution the bound is checked at (the finest the CPU runs)."""
 
@@ -149,7 +149,7 @@ def _cavity_lines(studies: Path, figdir: str, target: Path) -> list[str]:
              "plane at any R (next to the surface, where the kernel straddles it), the exact field's largest at "
              "the same particles, and the surface value K_t.", ""]
     lines += _table(EXACT_HEADER, [_exact_row(r) for r in exact]) + [""]
-    lines += ["The issue's claim: at a = 8 the error is below 5% of S, and it falls with resolution (as it "
+    lines += ["The claim checked: at a = 8 the error is below 5% of S, and it falls with resolution (as it "
               "comes out; nothing here is tuned to it). The compared regions differ between resolutions: a "
               "support from the surface and from the held layers leaves a thin shell of the coarse box "
               "(rho in the table), while the fine one is compared closer to the surface, where the field changes "
