@@ -52,7 +52,7 @@ def test_two_runs_give_identical_files(reference_run, tmp_path):
     assert {k: v for k, v in first.items() if k not in timing} == {k: v for k, v in second.items() if k not in timing}
 
 
-def test_sigkill_then_resume_matches_an_uninterrupted_run(reference_run, tmp_path):
+def test_sigkill_then_resume_matches_an_uninterrupted_run(reference_run, tmp_path, capsys):
     out = tmp_path / "killed"
     process = start(out, "--checkpoint-every", "60")
     wait_for(out / "checkpoint.npz", process)
@@ -60,10 +60,15 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(reference_run, tmp_pat
     process.wait(timeout=60)
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "running"  # killed: nothing could record the end
-    assert main(["resume", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["resume", str(out)]) == 0
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "completed" and record["resumed_from_step"] > 0
     assert_same_files(reference_run, out)  # bit for bit on the CPU
+    # the summary counts the steps this resume ran, not the whole run's, against its own time
+    start, end = record["resumed_from_step"], record["derived"]["steps"]
+    done = [line for line in capsys.readouterr().err.splitlines() if line.startswith("done:")]
+    assert done and done[0].startswith(f"done: {end - start} steps (steps {start} to {end}) of ")
 
 
 def test_sigint_stops_at_a_step_boundary_with_a_checkpoint_and_valid_frames(reference_run, tmp_path):

@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 COMMANDS = {
     "bar": "warpsph scenario bar --particles 151",
-    "box": "warpsph scenario specimen --generate box --edge-voxels 16",
+    "box": "warpsph scenario specimen --generate box --edge-voxels 16 --strain-rate 2e3",
     "cavity": "warpsph scenario specimen --generate cavity --edge-voxels 20 --radius-voxels 2",
     "inclusion": "warpsph scenario specimen --generate inclusion --edge-voxels 20 --radius-voxels 2 "
                  "--inclusion-youngs-modulus 94.5e9 --inclusion-poisson-ratio 0.074 --inclusion-density 2650",

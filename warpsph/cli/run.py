@@ -105,9 +105,15 @@ def _execute(scenario, params, out: Path, device: str, quiet: bool, checkpoint_e
     if not quiet:
         d = record["derived"]
         result = scenario.done(record)
-        print(f"done: {d['steps']} steps of {d['particles_total']} particles in {record['loop_wall_time_s']:.2f} s "
+        start = record.get("resumed_from_step", 0)
+        steps = f"{d['steps'] - start} steps" + (f" (steps {start} to {d['steps']})" if start else "")
+        print(f"done: {steps} of {d['particles_total']} particles in {record['loop_wall_time_s']:.2f} s "
               f"({record['particle_steps_per_s']:.3g} particle-steps/s) on {record['device']}"
               f"{'; ' + result if result else ''}; output in {out}", file=sys.stderr)
+    for name, check in record.get("checks", {}).items():  # a result not to be trusted as it stands
+        if not check["held"]:
+            print(f"warpsph: warning: {check['failure']}: {check['what']} reached {check['value']:.3g}, over its "
+                  f"limit {check['limit']:g} (run.json checks.{name}); {check['remedy']}", file=sys.stderr)
     return EXIT_OK
 
 

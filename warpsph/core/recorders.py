@@ -75,12 +75,13 @@ class Reads:
 EVERYTHING = Reads()
 
 
-def record_check(record: dict, name: str, value: float, limit: float, what: str) -> None:
+def record_check(record: dict, name: str, value: float, limit: float, what: str, failure: str,
+                 remedy: str) -> None:
     """One entry of run.json's "checks", where every test a run applies to its own result is
-    written alike: the measured value, the limit it must stay under, whether it did, and what it
-    measures."""
+    written alike: the measured value, the limit it must stay under, whether it did, what it
+    measures, what it means when it did not and what to change then (the CLI warns with those)."""
     record.setdefault("checks", {})[name] = {"value": value, "limit": limit, "held": bool(value < limit),
-                                             "what": what}
+                                             "what": what, "failure": failure, "remedy": remedy}
 
 
 class Recorder:

@@ -99,8 +99,10 @@ class RelaxationMonitor(Recorder):
             "tolerance": self.rule.tolerance, "force_tolerance": self.rule.force_tolerance,
             "damping": self.model.damping,
         }
+        remedy = "hold the load longer (--hold-transits) or loosen the tolerance"
         record_check(record, "relaxation_kinetic_over_elastic", float(last[3]), self.rule.tolerance,
-                     "kinetic over elastic energy at the last check, below which the body is at rest")
+                     "kinetic over elastic energy at the last check", "the relaxed run did not come to rest",
+                     remedy)
         record_check(record, "relaxation_force_residual", float(last[4]), self.rule.force_tolerance,
-                     "out-of-balance force over the boundary's reaction at the last check, below which it is "
-                     "in equilibrium")
+                     "out-of-balance force over the boundary's reaction at the last check",
+                     "the relaxed run did not reach equilibrium", remedy)

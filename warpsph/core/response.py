@@ -9,7 +9,7 @@ import numpy as np
 import warp as wp
 
 from warpsph.io.output import write_csv
-from warpsph.core.recorders import EVERYTHING, GroupReduction, Reads, Recorder, energies
+from warpsph.core.recorders import EVERYTHING, GroupReduction, Reads, Recorder, energies, record_check
 
 RESPONSE_HEADER = ["t", "applied_strain", "axial_stress", "damaged_volume_fraction", "mean_damage", "kinetic",
                    "elastic", "damage_dissipation", "max_body_translation", "max_body_rotation"]
@@ -17,10 +17,15 @@ RESPONSE_SAMPLES = 200
 """Rows of response.csv per run (each copies the state to the host)."""
 
 
+QUASI_STATIC_LIMIT = 0.01
+"""Kinetic over elastic energy under which a loading counts as quasi-static [-]: inertia then
+carries under a per cent of the work (docs/guide.md, "Quasi-static loading and 3D verification")."""
+
+
 def quasi_static_ratio(table: np.ndarray, peak: int) -> float | None:
     """The largest kinetic over elastic energy [-] from half the strain at the peak stress to the
     peak: the loading that decides the peak (the ramp's first rows carry its start-up waves and
-    next to no elastic energy). Under 0.01, the loading counts as quasi-static."""
+    next to no elastic energy). Under QUASI_STATIC_LIMIT, the loading counts as quasi-static."""
     rows = table[: peak + 1]
     loaded = (rows[:, 1] >= 0.5 * rows[-1, 1]) & (rows[:, 6] > 0)
     if not loaded.any():
@@ -94,13 +99,18 @@ class UniaxialResponse(Recorder):
             return
         stress = table[:, 2] * self.sign
         peak = int(np.argmax(stress))
+        ratio = quasi_static_ratio(table, peak)
+        if ratio is not None:
+            record_check(record, "quasi_static_loading", ratio, QUASI_STATIC_LIMIT,
+                         "kinetic over elastic energy up to the peak stress", "the loading was not quasi-static",
+                         "load more slowly (a lower --strain-rate, or more --ramp-transits)")
         damaged = np.flatnonzero(table[:, 3] > 0)
         record["response"] = {
             "peak_stress": float(stress[peak]), "strain_at_peak": float(table[peak, 1]),
             "final_strain": float(table[-1, 1]), "final_stress": float(table[-1, 2]),
             "final_damaged_volume_fraction": float(table[-1, 3]),
             "final_damage_dissipation": float(table[-1, 7]),
-            "kinetic_over_elastic_to_peak": quasi_static_ratio(table, peak),
+            "kinetic_over_elastic_to_peak": ratio,
             "damage_onset": None if not damaged.size else {"time": float(table[damaged[0], 0]),
                                                            "applied_strain": float(table[damaged[0], 1]),
                                                            "axial_stress": float(table[damaged[0], 2])},

@@ -65,14 +65,24 @@ def simulate(scenario, params, device, on_frame=None, problem=None) -> Run:
     return Run(problem, model, sim, outcome, recorders)
 
 
+def readable(value: float, unit: str) -> str:
+    """A length [m] or a time [s] in the SI prefix that gives it one to three digits before the point
+    (2e-6 m: '2 um'; 0.0015 m: '1.5 mm'; 1.98e-7 s: '198 ns')."""
+    for factor, prefix in ((1.0, ""), (1e-3, "m"), (1e-6, "u"), (1e-9, "n"), (1e-12, "p")):
+        if abs(value) >= factor or factor == 1e-12:
+            return f"{value / factor:.4g} {prefix}{unit}"
+    return f"{value:.4g} {unit}"
+
+
 def headline(scenario, params, problem, model) -> str:
-    """The log line that opens a run."""
+    """The log line that opens a run: the materials counted are those some particle is made of."""
     n = problem.numerics
     own = getattr(scenario, "headline", None)
+    count = len(problem.present_materials)
     text = own(params, problem) if own is not None else (
-        f"{scenario.name}: {problem.particle_count} particles of {len(problem.materials)} material(s), "
-        f"dx = {problem.spacing * 1e3:.4g} mm, support = {n.support_radius * 1e3:.4g} mm, "
-        f"t_end = {problem.end_time * 1e6:.4g} us, {problem.steps} steps, {n.formulation}")
+        f"{scenario.name}: {problem.particle_count} particles of {count} material{'s' if count != 1 else ''}, "
+        f"dx = {readable(problem.spacing, 'm')}, support = {readable(n.support_radius, 'm')}, "
+        f"t_end = {readable(problem.end_time, 's')}, {problem.steps} steps, {n.formulation}")
     return f"{text}, device {model.device}"
 
 
