@@ -4,6 +4,8 @@ eps_t0 = 0.022, eps_tu = 0.060, recovered from 0.018, 0.080) and bad calibration
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -50,9 +52,15 @@ def target_dir(tmp_path_factory) -> Path:
 
 
 def test_twin_experiment_recovers_both_parameters(target_dir):
-    """Through the centre's stress and damage up to 17.5 us (the centre fails near 17 us)."""
+    """Through the centre's stress and damage up to 17.5 us (the centre fails near 17 us). Run as
+    a user runs it, in its own process, which prints the fit's lines and none of Warp's (its
+    start-up banner, a line per module loaded)."""
     out = target_dir / "calibration"
-    assert main(["calibrate", str(calibration_file(target_dir)), "--out", str(out)]) == 0
+    done = subprocess.run([sys.executable, "-m", "warpsph", "calibrate", str(calibration_file(target_dir)), "--out",
+                           str(out)], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    printed = (done.stdout + done.stderr).splitlines()
+    assert not [line for line in printed if line.startswith(("Warp ", "Module ", "   CUDA", "   Devices"))], printed
     record = json.loads((out / "calibration.json").read_text())
     fitted = record["fitted"]
     assert fitted["initial-failure-strain[bar]"] == pytest.approx(0.022, rel=TWIN_TOLERANCE)

@@ -12,8 +12,10 @@ from warpsph.io.params import ParameterError
 def run(args) -> int:
     """warpsph calibrate: everything checked before the directory is made (exit 2 with one line)."""
     from warpsph.calibration.calibrate import calibrate, load_calibration, prepare
+    from warpsph.cli.common import init_warp_quietly
     from warpsph.core.solver import InstabilityError
 
+    init_warp_quietly()  # no start-up banner, no line per module loaded, as a scenario run
     try:
         prepared = prepare(load_calibration(args.file))
     except ParameterError as error:
