@@ -333,7 +333,9 @@ class BarSummary(Recorder):
 
 class Bar(ScenarioBase):
     name = "bar"
-    summary = "Dynamically pulled strain-softening bar (Bazant-Belytschko; the paper's Figs. 4-6)."
+    summary = ("Dynamically pulled strain-softening bar (Bazant-Belytschko; the paper's Figs. 4-6): transverse layers "
+               "as chosen (5, 9, 11 by default for N = 101, 151, 201), either damage model, updated- or "
+               "total-Lagrangian (docs/theory_bar.md).")
     Parameters = BarParameters
     outputs = ("profile.csv", "centre.csv", f"profile_{PROFILE_AT_LEVEL}.csv", f"profile_{PROFILE_AT_TIME}.csv",
                f"profile_{PROFILE_AT_DAMAGE}.csv")

@@ -68,7 +68,7 @@ class SpecimenParameters:
     end_strain: float = param(1.0e-3, "nominal strain at the end: change of the grips' separation over the gauge "
                               "length between the innermost grip layers [-]",
                               metavar="EPS")
-    strain_rate: float | None = param(None, "nominal strain rate [1/s] (default: the end strain in 20 transits of "
+    strain_rate: float | None = param(None, "nominal strain rate [1/s] (default: the end strain in 40 transits of "
                                       "the matrix P wave across the box)", metavar="PER_S")
     ramp_transits: float = param(2.0, "the grips' velocity rises from 0 as a half-cosine, (1 - cos(pi t / T)) / 2, "
                                  "over this many P-wave transits of the box [-]", metavar="K")
@@ -106,7 +106,10 @@ class SpecimenParameters:
     MIN_EDGE_VOXELS = 6
     MAX_EDGE_VOXELS = 400
     MIN_RADIUS_VOXELS = 2.0
-    LOADING_TRANSITS = 20.0
+    LOADING_TRANSITS = 40.0
+    """Default loading: the end strain in this many P-wave transits of the box, slow enough that the
+    kinetic energy stays under 1% of the elastic up to the peak stress (the quasi-static check of
+    warpsph.core.response); at 20 a 16^3 clay box carried 1.4%, a 20^3 box with a pore 1.4%."""
     MIN_SUPPORT_OVER_DX = 1.2
     """As for the bar: below it the corrected gradient has too few neighbours."""
 
@@ -476,7 +479,9 @@ class FarFieldCheck(Recorder):
 
 class Specimen(ScenarioBase):
     name = "specimen"
-    summary = "Voxel box in uniaxial tension or compression, with a spherical pore or inclusion (docs/theory_solids.md)."
+    summary = ("Voxel specimen in uniaxial tension or compression, pulled by grips or held at a closed form: a "
+               "box, a spherical pore or inclusion (elastic or rigid), generated grains and pores, or a "
+               "segmented voxel image (.npy, .tif) with a phase table (docs/theory_solids.md).")
     Parameters = SpecimenParameters
     outputs = ("response.csv",)
 

@@ -105,7 +105,7 @@ def test_box_below_damage_onset_has_the_matrix_youngs_modulus(tmp_path, loading)
     sign = 1.0 if loading == "tension" else -1.0
     assert sign * r["applied_strain"][-1] == pytest.approx(1e-4, rel=1e-3)  # the end strain is reached
     assert np.all(r["damaged_volume_fraction"] == 0.0)
-    # a 9-voxel gauge, its free surfaces and the dynamic loading (20 transits): a few percent;
+    # a 9-voxel gauge, its free surfaces and the dynamic loading (40 transits): a few percent;
     # a wrong area or gauge length would be off by 30% or more
     assert np.all(np.abs(ratio - 1.0) < 0.05), ratio
     # Poisson's ratio 0.3 in the kernels: the core contracts (or swells) across the axis by -nu eps
