@@ -12,7 +12,8 @@ import pytest
 from PIL import Image
 
 from warpsph.cli import main
-from warpsph.studies.plot_specimen import DAMAGE_MAP, VOID, Lattice, phase_edges, plot_isosurface, read_response
+from warpsph.studies.plot_specimen import (DAMAGE_MAP, VOID, Lattice, phase_edges, plot_isosurface, plot_slices,
+                                          read_response, slice_layers)
 
 # 12^3 voxels with the default inclusion (radius 3 voxels), pulled fast (167 steps, about a second
 # on a 2-core CPU): the matrix past eps_tu, so the run damages.
@@ -135,3 +136,20 @@ def test_response_columns_are_read_by_name(tmp_path):
     response = read_response(tmp_path)
     np.testing.assert_array_equal(response["axial_stress"], [0.0, 5e5])
     assert set(response) == {"damage_dissipation", "t", "applied_strain", "axial_stress"}
+
+
+def test_the_slices_cut_an_off_centre_crack_where_it_is(tmp_path):
+    """A crack (D = 1) on the layer x = 3 of a 12^3 lattice loaded along x, over a band of y off
+    the centre, and a little damage elsewhere: the panel normal to the load cuts the crack's layer,
+    the two along it pass through the damage, not the lattice's centre (layer 6), which missed it."""
+    damage = np.zeros((12, 12, 12))
+    damage[3, 7:11, :] = 1.0
+    damage[9, 2, 2] = 0.2
+    phase = np.zeros((12, 12, 12), int)
+    layers, kinds = slice_layers(damage, axis=0)
+    assert layers[0] == 3 and kinds[0] == "most damaged"
+    assert layers[1] == 8 and layers[2] == 5  # centroids: y 8.47 (the band 7-10, the spot at 2), z 5.47
+    lattice = Lattice(np.full(3, -5.5e-6), 1e-6, damage, phase, 0.0)
+    assert plot_slices(lattice, None, "off-centre crack", tmp_path / "slices.png", axis=0).stat().st_size > 10_000
+    # no damage: the centre layers, as before
+    assert slice_layers(np.zeros((12, 12, 12)), 0) == ([6, 6, 6], ["mid-slice"] * 3)

@@ -127,8 +127,32 @@ def phase_edges(phase: np.ndarray, extent: tuple[float, float, float, float]) ->
     return np.array(segments).reshape(-1, 2, 2)
 
 
-def plot_slices(lattice: Lattice, strain: float | None, title: str, output: Path) -> Path:
-    """damage_slices.png: D on the planes through the centre normal to x, y and z, the phase
+def slice_layers(damage: np.ndarray, axis: int) -> tuple[list[int], list[str]]:
+    """The voxel layer each panel cuts, by its normal x, y, z, and what it is: normal to the load
+    (``axis``) the most damaged layer (the largest sum of D, the crack), and along it the layers
+    through the damage's centroid (D-weighted), so that a crack off the centre is cut where it
+    is; without damage, the centre layers (an even count has none: the one just above it)."""
+    d = np.nan_to_num(damage, nan=0.0)
+    layers, kinds = [], []
+    for normal in range(3):
+        other = tuple(a for a in range(3) if a != normal)
+        per_layer = d.sum(axis=other)
+        if not per_layer.any():
+            layers.append(d.shape[normal] // 2)
+            kinds.append("mid-slice")
+        elif normal == axis:
+            layers.append(int(np.argmax(per_layer)))
+            kinds.append("most damaged")
+        else:
+            centroid = float((per_layer * np.arange(per_layer.size)).sum() / per_layer.sum())
+            layers.append(int(round(centroid)))
+            kinds.append("through the damage")
+    return layers, kinds
+
+
+def plot_slices(lattice: Lattice, strain: float | None, title: str, output: Path, axis: int = 0) -> Path:
+    """damage_slices.png: D on three planes normal to x, y and z (:func:`slice_layers`: the most
+    damaged one normal to the load ``axis``, the two along it through the damage), the phase
     boundaries and pores outlined, one colour bar (D from 0 to 1)."""
     import matplotlib
 
@@ -141,9 +165,10 @@ def plot_slices(lattice: Lattice, strain: float | None, title: str, output: Path
 
     cmap = plt.get_cmap(DAMAGE_MAP).with_extremes(bad=VOID_COLOUR)
     fig, axes = plt.subplots(1, 3, figsize=(14.5, 5.2), constrained_layout=True)
+    layers, kinds = slice_layers(lattice.damage, axis)
     for normal, ax in enumerate(axes):
         across = [a for a in range(3) if a != normal]  # the panel's horizontal and vertical axes
-        k = lattice.damage.shape[normal] // 2  # an even count has no centre layer: the one just above it
+        k = layers[normal]
         take = [slice(None)] * 3
         take[normal] = k
         damage, phase = lattice.damage[tuple(take)], lattice.phase[tuple(take)]
@@ -154,7 +179,7 @@ def plot_slices(lattice: Lattice, strain: float | None, title: str, output: Path
                           interpolation="nearest")
         ax.add_collection(LineCollection(phase_edges(phase, extent), colors=PHASE_LINE, linewidths=1.6))
         at = lattice.centres(normal)[k] * UM
-        ax.set_title(f"{'xyz'[normal]} = {at:+.3g} µm", fontsize=13)
+        ax.set_title(f"{'xyz'[normal]} = {at:+.3g} µm ({kinds[normal]})", fontsize=13)
         ax.set_xlabel(f"{'xyz'[across[0]]} [µm]", fontsize=12)
         ax.set_ylabel(f"{'xyz'[across[1]]} [µm]", fontsize=12)
         ax.tick_params(labelsize=10)
@@ -165,7 +190,7 @@ def plot_slices(lattice: Lattice, strain: float | None, title: str, output: Path
         handles.append(Patch(facecolor=VOID_COLOUR, label="pore (no particle)"))
     fig.legend(handles=handles, loc="outside lower center", fontsize=11, frameon=False, ncol=len(handles))
     at = f"applied strain {strain * 100:.3g} %" if strain is not None else "last frame"
-    fig.suptitle(f"damage on the mid-slices at {at}: {title}", fontsize=14)
+    fig.suptitle(f"damage at {at}: {title}", fontsize=14)
     save_figure(fig, output, dpi=110)
     return output
 
@@ -292,10 +317,10 @@ def plot_specimen_run(run_dir: Path, output_dir: Path | None = None, level: floa
     response = read_response(run_dir)
     lattice = read_last_frame(run_dir, record)
     title = describe(record)
+    axis = "xyz".index(record["parameters"]["axis"])
     lines = [str(plot_slices(lattice, applied_strain_at(response, lattice.time), title,
-                             output_dir / "damage_slices.png"))]
-    path, note = plot_isosurface(lattice, level, "xyz".index(record["parameters"]["axis"]), title,
-                                 output_dir / "damage_isosurface.png")
+                             output_dir / "damage_slices.png", axis))]
+    path, note = plot_isosurface(lattice, level, axis, title, output_dir / "damage_isosurface.png")
     lines.append(f"{path} ({note})")
     lines.append(str(plot_response(response, record, title, output_dir / "response.png")))
     return lines
