@@ -365,6 +365,8 @@ def _plot(path: Path, target: Target, columns: list[str], dt: float, start_means
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from warpsph.io.units import axis_label
+
     fitted_columns = [name for name in columns if name in calibration.columns]
     figure, axes = plt.subplots(1, len(fitted_columns), figsize=(5.5 * len(fitted_columns), 4), squeeze=False)
     steps = np.arange(fitted_means.shape[0])
@@ -374,7 +376,7 @@ def _plot(path: Path, target: Target, columns: list[str], dt: float, start_means
         axis.plot(steps * dt * 1e6, start_means[:, k], "C1--", label="start")
         axis.plot(steps * dt * 1e6, fitted_means[:, k], "C0-", label="fitted")
         axis.set_xlabel("t [us]")
-        axis.set_ylabel(name)
+        axis.set_ylabel(axis_label(name))
         axis.legend()
     figure.suptitle(f"warpsph calibrate: {calibration.target_file.name}")
     figure.tight_layout()

@@ -367,8 +367,10 @@ def plot_sweep(directory: Path, x: str, y: str, output: Path | None = None) -> P
         points.sort()
         ax.plot([p[0] for p in points], [p[1] for p in points], "o-",
                 label=", ".join(f"{c} = {v}" for c, v in zip(others, key)) or None)
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
+    from warpsph.io.units import axis_label
+
+    ax.set_xlabel(axis_label(x))
+    ax.set_ylabel(axis_label(y))
     ax.set_title(f"{Path(directory).name}: {y} against {x} (completed cases)")
     ax.grid(alpha=0.3)
     if others:
