@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import os
 import shutil
 import signal
@@ -85,7 +86,13 @@ def test_a_local_cluster_runs_reuses_retries_and_records_results(tmp_path, monke
     sweep = load_sweep(sweep_file(tmp_path, text))
     out = tmp_path / "out"
     monkeypatch.setenv(KILL_ONCE, "fast1")
-    rows = run_sweep(sweep, out, workers=2, retries=2, log=lambda msg: None)
+    said = []
+    rows = run_sweep(sweep, out, workers=2, retries=2, log=said.append)
+    # the progress counts add up and never run more cases than the 2 workers can
+    progress = [re.search(r"\[(\d+)/(\d+)\].*; (\d+) running, (\d+) queued", line) for line in said]
+    progress = [tuple(int(g) for g in m.groups()) for m in progress if m]
+    assert len(progress) == 5
+    assert all(running <= 2 and done + running + queued == total for done, total, running, queued in progress)
     records = {r["case"]: r for r in table(out)}
     assert [r["case"] for r in table(out)] == ["slow1", "slow2", "fast1", "fast2", "negative"]
     for name in ("slow1", "slow2", "fast1", "fast2"):

@@ -327,11 +327,13 @@ def run_sweep(sweep: Sweep, directory: Path, scheduler: str | None = None, worke
             rows[case.name] = row
             done += 1
             write_table(table, sweep, rows)
-            # running or queued on a worker; the rest wait at the scheduler
-            assigned = sum(len(tasks) for tasks in client.processing().values())
+            # as many run as the workers have threads; the others are queued (a worker may hold a few
+            # tasks ahead: Dask counts those as processing), so done + running + queued = all cases
+            running = min(sum(len(tasks) for tasks in client.processing().values()), sum(client.nthreads().values()),
+                          len(sweep.cases) - done)
             reused = " (reused)" if row.get("reused") else ""
-            log(f"  [{done}/{len(sweep.cases)}] {case.name}: {row['status']}{reused}; {assigned} on workers, "
-                f"{len(sweep.cases) - done - assigned} waiting, {failed} failed")
+            log(f"  [{done}/{len(sweep.cases)}] {case.name}: {row['status']}{reused}; {running} running, "
+                f"{len(sweep.cases) - done - running} queued, {failed} failed")
     finally:
         write_table(table, sweep, rows)
         client.close()
