@@ -14,11 +14,11 @@ PHASES = Path(__file__).resolve().parents[1] / "docs" / "examples" / "cox_phases
 BOX = ["scenario", "specimen", "--generate", "box", "--edge-voxels", "16", "--device", "cpu", "--quiet"]
 
 
-@pytest.mark.parametrize("rate, quasi_static", [(None, False), ("2e3", True)], ids=["default-rate", "slow"])
+@pytest.mark.parametrize("rate, quasi_static", [("8e3", False), (None, True)], ids=["fast", "default-rate"])
 def test_a_run_loaded_too_fast_warns_and_says_what_to_change(tmp_path, capsys, rate, quasi_static):
-    """The 16^3 box at the default rate (the end strain in 20 P-wave transits) carries kinetic
-    energy 1.4% of the elastic before its peak, over the 1% of a quasi-static loading; at half
-    the rate, 0.2%."""
+    """The 16^3 box pulled at 8e3 /s (its end strain in about 10 P-wave transits) carries kinetic
+    energy several per cent of the elastic before its peak, over the 1% of a quasi-static
+    loading; at the default rate (40 transits), under it."""
     out = tmp_path / "box"
     args = [*BOX, "--out", str(out)] + (["--strain-rate", rate] if rate else [])
     assert main(args) == 0

@@ -66,9 +66,9 @@ def test_sigkill_then_resume_matches_an_uninterrupted_run(reference_run, tmp_pat
     assert record["status"] == "completed" and record["resumed_from_step"] > 0
     assert_same_files(reference_run, out)  # bit for bit on the CPU
     # the summary counts the steps this resume ran, not the whole run's, against its own time
-    start, end = record["resumed_from_step"], record["derived"]["steps"]
+    first, last = record["resumed_from_step"], record["derived"]["steps"]
     done = [line for line in capsys.readouterr().err.splitlines() if line.startswith("done:")]
-    assert done and done[0].startswith(f"done: {end - start} steps (steps {start} to {end}) of ")
+    assert done and done[0].startswith(f"done: {last - first} steps (steps {first} to {last}) of ")
 
 
 def test_sigint_stops_at_a_step_boundary_with_a_checkpoint_and_valid_frames(reference_run, tmp_path):

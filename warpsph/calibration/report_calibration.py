@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "issue18"
+RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "issue18"
 
 
 def twin_table(results: Path = RESULTS) -> str:

@@ -100,7 +100,7 @@ class UniaxialResponse(Recorder):
         stress = table[:, 2] * self.sign
         peak = int(np.argmax(stress))
         ratio = quasi_static_ratio(table, peak)
-        if ratio is not None:
+        if ratio is not None and self.model.damping == 0.0:  # a relaxed run has the relaxation's checks
             record_check(record, "quasi_static_loading", ratio, QUASI_STATIC_LIMIT,
                          "kinetic over elastic energy up to the peak stress", "the loading was not quasi-static",
                          "load more slowly (a lower --strain-rate, or more --ramp-transits)")

@@ -28,7 +28,7 @@ def source_commit() -> str | None:
 
     if os.environ.get("WARPSPH_SOURCE_COMMIT"):
         return os.environ["WARPSPH_SOURCE_COMMIT"]
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]  # the checkout: warpsph/io/ is two folders down
     if not (root / ".git").exists():
         return None
     try:
