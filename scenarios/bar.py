@@ -91,7 +91,8 @@ class BarParameters:
             longest = self.MAX_STEPS * self.time_step_cfl
             if self.end_time > longest:
                 raise ParameterError("end_time", self.end_time,
-                                     f"in (0, {longest:.4g}] s (at most {self.MAX_STEPS} time steps of {self.time_step_cfl:.4g} s)")
+                                     f"in (0, {longest:.4g}] s (at most {self.MAX_STEPS} time steps of "
+                                     f"{self.time_step_cfl:.4g} s)")
         if self.profile_damage is not None and not (isinstance(self.profile_damage, (int, float))
                                                     and 0.0 < self.profile_damage < 1.0):
             raise ParameterError("profile_damage", self.profile_damage, "a damage level in (0, 1)")
@@ -102,7 +103,8 @@ class BarParameters:
         if not isinstance(self.frames, int) or not 1 <= self.frames <= self.MAX_FRAMES:
             raise ParameterError("frames", self.frames, f"an integer in [1, {self.MAX_FRAMES}]")
         if self.frames > self.steps:
-            raise ParameterError("frames", self.frames, f"an integer in [1, {self.steps}] (the run has {self.steps} steps)")
+            raise ParameterError("frames", self.frames, f"an integer in [1, {self.steps}] (the run has {self.steps} "
+                                                        "steps)")
         support = self.numerics.support_radius
         if support < self.MIN_SUPPORT_OVER_DX * self.spacing:
             factor = 2.0 if self.numerics.kernel_support == "2h" else 1.0

@@ -62,7 +62,8 @@ class SpecimenParameters:
     boundary: str = param("grips", "grips: the support-thick layers of the two faces normal to the axis move "
                           "along it (frictionless), the other faces free; exact: the outer layers of every face "
                           "are held at the closed-form displacement of the sphere in an infinite body under the "
-                          "remote stress (docs/theory_solids.md, 'Closed forms: one ansatz for the pore and the bonded spheres'), which removes the finite-size error", choices=BOUNDARIES)
+                          "remote stress (docs/theory_solids.md, 'Closed forms: one ansatz for the pore and the "
+                          "bonded spheres'), which removes the finite-size error", choices=BOUNDARIES)
     remote_stress: float | None = param(None, "remote uniaxial stress S of --boundary exact [Pa] (default: a quarter "
                                         "of the matrix's E eps_t0, elastic even at a pore's 2 S)", metavar="PA")
     end_strain: float = param(1.0e-3, "nominal strain at the end: change of the grips' separation over the gauge "
@@ -86,8 +87,8 @@ class SpecimenParameters:
                                  "the ramp (a relaxed run stops earlier) [-]", metavar="K")
     frames: int = param(10, "VTU frames after t = 0 [-]", metavar="K")
     matrix: Material = nested(lambda: CLAY_MATRIX, "matrix material (default: synthetic COx-like clay, "
-                              "docs/theory_solids.md, 'Phase data of the clay rock'; TOML table [materials.matrix])", prefix="matrix-",
-                              table="materials.matrix")
+                              "docs/theory_solids.md, 'Phase data of the clay rock'; TOML table [materials.matrix])",
+                              prefix="matrix-", table="materials.matrix")
     inclusion: Material | None = nested(Material, "inclusion material (--generate inclusion needs its Young's "
                                         "modulus, Poisson's ratio and density; damage model default none; TOML "
                                         "table [materials.inclusion])", prefix="inclusion-",
@@ -229,7 +230,8 @@ class SpecimenParameters:
         if given is not None and not (isinstance(given, (int, float)) and math.isfinite(given)
                                       and low <= given * scale <= high):
             bounds = (low, high) if name == "radius" else (low / dx, high / dx)
-            raise ParameterError(name, given, f"in [{bounds[0]:.4g}, {bounds[1]:.4g}] {'m' if scale == 1 else 'voxels'}: "
+            raise ParameterError(name, given, f"in [{bounds[0]:.4g}, {bounds[1]:.4g}] "
+                                              f"{'m' if scale == 1 else 'voxels'}: "
                                  f"at least {self.MIN_RADIUS_VOXELS:g} spacings, and clear of the grips "
                                  f"(L/2 - {self.grip_layers + 1} dx)")
         if high < low:
@@ -633,14 +635,16 @@ class Specimen(ScenarioBase):
         r = 0.0 if params.voxel_mode else params.sphere_radius
         if params.boundary == "grips" and r > 0 and 0.5 * params.edge_length < 5.0 * r:
             return [f"the box half-width is {0.5 * params.edge_length / r:.2g} R: the sphere's stress field still "
-                    f"reaches the faces (docs/theory_solids.md, 'Finite boxes and how to compare with SPH': about 2.5% along the axis at 5 R)"]
+                    f"reaches the faces (docs/theory_solids.md, 'Finite boxes and how to compare with SPH': about "
+                    f"2.5% along the axis at 5 R)"]
         return []
 
     def done(self, record: dict) -> str:
         response = record.get("response")
         if not response:
             return ""
-        return (f"peak axial stress {response['peak_stress'] / 1e6:.4g} MPa at strain {response['strain_at_peak']:.3g}, "
+        return (f"peak axial stress {response['peak_stress'] / 1e6:.4g} MPa at strain "
+                f"{response['strain_at_peak']:.3g}, "
                 f"damaged volume fraction {response['final_damaged_volume_fraction']:.3g}")
 
 

@@ -29,7 +29,8 @@ def main_table() -> None:
              "Every case below is a test (`tests/test_bad_input.py`): exit code 2, exactly this one line on stderr, "
              "no traceback, nothing written. Regenerate with `python tools/bad_input_table.py`. `TMP` stands for the "
              "test's scratch directory; a scenario file's text is shown where the case uses one.", "",
-             "| scenario | kind of bad input | arguments after `warpsph scenario NAME` | scenario file | message | exit |",
+             "| scenario | kind of bad input | arguments after `warpsph scenario NAME` | scenario file | message | "
+             "exit |",
              "| --- | --- | --- | --- | --- | --- |"]
     cases = [(scenario, *case) for scenario, listed in SCENARIO_CASES.items() for case in listed]
     for scenario, description, args, config_text, _ in cases:

@@ -35,7 +35,8 @@ def summary(path: str) -> str:
                    f"{number(row['sm__warps_active.avg.pct_of_peak_sustained_active']):.1f} / "
                    f"{number(row['sm__maximum_warps_per_active_cycle_pct']):.1f} | "
                    f"{number(row['sm__inst_issued.avg.pct_of_peak_sustained_active']):.1f} | "
-                   f"{number(row['l1tex__t_sector_hit_rate.pct']):.1f} | {number(row['lts__t_sector_hit_rate.pct']):.1f} | "
+                   f"{number(row['l1tex__t_sector_hit_rate.pct']):.1f} | "
+                   f"{number(row['lts__t_sector_hit_rate.pct']):.1f} | "
                    f"{number(row['dram__throughput.avg.pct_of_peak_sustained_elapsed']):.1f} | "
                    + ", ".join(f"{name} {value:.2f}" for value, name in stalls) + " |")
     return "\n".join(out)

@@ -40,7 +40,8 @@ def cost_table(results: Path = RESULTS) -> str:
         per_particle = r["bytes_per_checkpoint"] / r["particles"]
         rows.append(f"| {r['case'].split(',')[0]} ({r['device']}) | {r['particles']} | {r['steps']} | "
                     f"{r['checkpoints']} | {r['bytes_per_checkpoint'] / 2**20:.2f} MiB ({per_particle:.0f} B) | "
-                    f"{r['peak_bytes_held_by_the_run'] / 2**20:.0f} MiB | {r['peak_memory_growth_bytes'] / 2**20:.0f} MiB | "
+                    f"{r['peak_bytes_held_by_the_run'] / 2**20:.0f} MiB | "
+                    f"{r['peak_memory_growth_bytes'] / 2**20:.0f} MiB | "
                     f"{r['forward_s']:.2f} s | {r['gradient_s']:.2f} s | {r['gradient_over_forward']:.2f} | "
                     f"{r['commit']} |")
     return "\n".join(rows)

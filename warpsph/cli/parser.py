@@ -115,7 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "voxels on the CPU, also 16 on a GPU); short: 3 x 3 layers, N = 67-134, and spheres of a = 4 "
                        "(the test suite's form); cpu, gpu: the sphere studies' a = 4, 8 and a = 4, 8, 16 on any "
                        "device (the bars of paper)")
-    sweep = commands.add_parser("sweep", help="a parameter sweep of any scenario on Dask distributed (warpsph.parallel.sweep)",
+    sweep = commands.add_parser("sweep", help="a parameter sweep of any scenario on Dask distributed "
+                                              "(warpsph.parallel.sweep)",
                                 formatter_class=fmt)
     sweep.add_argument("file", metavar="FILE.toml", type=Path, help="the sweep file: scenario, [fixed], [sweep] or "
                        "[[case]], [collect]")

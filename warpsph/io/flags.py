@@ -166,7 +166,8 @@ def _build_optional(f, values: dict, sub_dest: str):
     missing = [name for name in required if name not in given]
     if missing:
         table = meta["table"] or f.name
-        raise UsageError(f"material [{table}] is incomplete: it needs {', '.join(k.replace('_', '-') for k in missing)} "
+        raise UsageError(f"material [{table}] is incomplete: it needs "
+                         f"{', '.join(k.replace('_', '-') for k in missing)} "
                          f"(given: {', '.join(k.replace('_', '-') for k in given)})")
     return sub_cls(**{**meta["fallback"], **given})
 
@@ -260,8 +261,10 @@ def defaults_error(key: str, actions: dict, known_tables: list[str]) -> None:
     table = key.rsplit(".", 1)[0] if "." in key else None
     if table is not None and table in known_tables:
         allowed = sorted(k.rsplit(".", 1)[1] for k in actions if k.startswith(table + "."))
-        raise UsageError(f"config key {key.rsplit('.', 1)[1]!r} in [{table}] is unknown (allowed: {', '.join(allowed)})")
-    raise UsageError(f"config key {key!r} is unknown (allowed: {', '.join(sorted(k for k in actions if '.' not in k))})")
+        raise UsageError(f"config key {key.rsplit('.', 1)[1]!r} in [{table}] is unknown (allowed: "
+                         f"{', '.join(allowed)})")
+    raise UsageError(f"config key {key!r} is unknown (allowed: "
+                     f"{', '.join(sorted(k for k in actions if '.' not in k))})")
 
 
 def _single(action):

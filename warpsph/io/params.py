@@ -163,7 +163,8 @@ class Numerics:
                              "(0: off)")
     xsph: float = param(0.5, "XSPH coefficient eps_X [-] (0: off)")
     momentum_form: str = param("variational", "momentum balance form: variational (energy-consistent, conserves "
-                               "momentum), difference or symmetric (docs/theory.md, 'The momentum balance')", choices=MOMENTUM_FORMS)
+                               "momentum), difference or symmetric (docs/theory.md, 'The momentum "
+                               "balance')", choices=MOMENTUM_FORMS)
     formulation: str = param("ulsph", "ulsph: updated-Lagrangian (the paper's: neighbours and gradients in the "
                              "current configuration); tlsph: total-Lagrangian (the reference study's: those of the "
                              "reference configuration, computed once)", choices=FORMULATIONS)

@@ -37,7 +37,8 @@ def plot_bar_run(run_dir: Path, output: Path) -> Path:
     summary = record.get("damage", {})
     if summary:
         ax.text(0.02, 0.95, f"peak {summary['peak_damage']:.3f}\nwidth D > 0.5 peak: "
-                f"{summary['width_half_peak'] * 1e3:.1f} mm\nwidth D > 1e-3: {summary['width_above_1e-3'] * 1e3:.1f} mm",
+                f"{summary['width_half_peak'] * 1e3:.1f} mm\nwidth D > 1e-3: {summary['width_above_1e-3'] * 1e3:.1f} "
+                "mm",
                 transform=ax.transAxes, va="top", fontsize=9)
     ax = axes[0, 1]
     ax.plot(x_mm, profile["strain_xx"], "o-", ms=3, color="tab:blue", label="SPH, section mean")
@@ -56,7 +57,8 @@ def plot_bar_run(run_dir: Path, output: Path) -> Path:
     grid = np.linspace(0.0, max(float(strain.max()), material["critical_failure_strain"]) * 1.02, 300)
     law = bilinear_stress(grid, material["youngs_modulus"], material["initial_failure_strain"],
                           material["critical_failure_strain"])
-    ax.plot(grid, law / 1e6, color="0.6", lw=3, label="bilinear law (docs/theory.md, 'The damage law and its closed forms')")
+    ax.plot(grid, law / 1e6, color="0.6", lw=3, label="bilinear law (docs/theory.md, 'The damage law and its closed "
+                                                      "forms')")
     ax.plot(strain, centre["stress_xx"] / 1e6, color="tab:purple", lw=1.2, label="centre station, SPH")
     ax.set(xlabel="strain eps_xx [-]", ylabel="stress P_xx [MPa]", title="centre: stress against strain",
            xlim=(0.0, 1.5 * material["critical_failure_strain"]))
@@ -66,7 +68,8 @@ def plot_bar_run(run_dir: Path, output: Path) -> Path:
     ax.legend(fontsize=8)
     fig.suptitle(f"bar N = {params['particles']}, {params['layers']}x{params['layers']} layers, "
                  f"h = {params['numerics']['smoothing_length'] * 1e3:g} mm (support "
-                 f"{derived['support_radius'] * 1e3:g} mm), damage model {material.get('damage_model', params['numerics'].get('damage_model'))}, "
+                 f"{derived['support_radius'] * 1e3:g} mm), damage model "
+                 f"{material.get('damage_model', params['numerics'].get('damage_model'))}, "
                  f"v = {params['velocity']:.4g} m/s, t = {params['end_time'] * 1e6:.3g} us, "
                  f"{params['numerics'].get('formulation', 'ulsph')}, device {record['device']}",
                  fontsize=10)

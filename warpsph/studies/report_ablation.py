@@ -201,7 +201,8 @@ def ablation_section(studies: Path, run_on: str, figures: list[str] = (), figdir
         lines += [f"![{name}]({figdir}/{name})", ""]
     others = [f for f in figures if f not in embedded]
     if others:
-        lines += ["Every bar of the ablation, each variant on one figure (profiles at the end and at the paper's moment, "
+        lines += ["Every bar of the ablation, each variant on one figure (profiles at the end and at the paper's "
+                  "moment, "
                   "energies): " + ", ".join(f"[{n}]({figdir}/{n})" for n in others), ""]
     return lines
 
@@ -236,7 +237,8 @@ def answer(table: dict) -> list[str]:
             holds = [label for m, label in MOMENTS if energy["mesh_independent"][m]]
             fails = [label for m, label in MOMENTS if not energy["mesh_independent"][m]]
             text += (f" With eq. (8) as the paper writes it (`energy`), the widths at fixed h stay within "
-                     f"{MESH_TOLERANCE:.0%} of their mean over N at " + (" and ".join(holds) if holds else "neither moment"))
+                     f"{MESH_TOLERANCE:.0%} of their mean over N at "
+                     "" + (" and ".join(holds) if holds else "neither moment"))
             text += (f", not at the {' and '.join(fails)}." if fails and holds else ".")
         lines += [text, ""]
     for convention in ("h", "2h"):

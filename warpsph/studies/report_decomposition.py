@@ -22,7 +22,8 @@ def decomposition_markdown(results: Path) -> list[str]:
              "timed with the devices synchronised; the halo's time is the exchange rounds' own, each synchronised "
              "before and after, so it includes the wait for the slowest rank. Efficiency: the one-rank step over P "
              "times the P-rank step, where the file of one rank on the same device and body is there. Model "
-             "ghosts: the cost model's (docs/theory_parallel.md) count prod(s_a + m_a w) - prod(s_a) for the rank's block (w the halo in "
+             "ghosts: the cost model's (docs/theory_parallel.md) count prod(s_a + m_a w) - prod(s_a) for the rank's "
+             "block (w the halo in "
              "spacings), and on the lattice, with the floor(w) planes strictly within w. Where the ranks outnumber "
              "the host's cores (a CPU file), they take turns on the cores: the step then measures the sharing, and the "
              "halo's time the wait for the ranks descheduled.", ""]

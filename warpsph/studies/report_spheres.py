@@ -91,7 +91,8 @@ def _compared_peak(row: dict) -> str:
 
 EXACT_HEADER = ["case", "a [voxels] (equivalent)", "nu", "particles", "equator: compared (rho)", "equator max / S",
                 "equator RMS / S", "outside: compared", "outside axial max / S", "outside tensor RMS / S",
-                "equator compared: peak sigma_aa/S SPH / exact", "equator band peak sigma_aa/S: SPH / exact there / K_t",
+                "equator compared: peak sigma_aa/S SPH / "
+                "exact", "equator band peak sigma_aa/S: SPH / exact there / K_t",
                 "relaxation", "steps", "wall [s]"]
 
 
@@ -139,9 +140,11 @@ def _cavity_lines(studies: Path, figdir: str, target: Path) -> list[str]:
     study, rows = _measured(studies, "cavity")
     exact = [r for r in rows if r["boundary"] == "exact"]
     grips = [r for r in rows if r["boundary"] == "grips"]
-    lines = ["### A spherical pore (docs/theory_solids.md, 'Closed forms: the spherical pore'): `warpsph study cavity`", "",
+    lines = ["### A spherical pore (docs/theory_solids.md, 'Closed forms: the spherical pore'): `warpsph study "
+             "cavity`", "",
              f"Size `{study['size']}`; run on {_run_device(studies, 'cavity')}. Exact far field: box half-width "
-             f"{EXACT_HALF_WIDTH:g} a (edge 5 a voxels), the exact displacement held on the outer layers of every face, "
+             f"{EXACT_HALF_WIDTH:g} a (edge 5 a voxels), the exact displacement held on the outer layers of every "
+             "face, "
              f"remote stress S = {exact[0]['remote_stress'] / 1e6:.4g} MPa (the specimen's default, a quarter of the "
              "matrix's E eps_t0: elastic at the pore's 2 S). The compared peak is the largest sigma_aa / S of the "
              "equator's compared particles (run.json's), against the exact field's largest there; the "
@@ -210,11 +213,13 @@ def _inclusion_lines(studies: Path, figdir: str, target: Path) -> list[str]:
         fine = next((r for r in mine if r["a"] == FINE_RADIUS), None)
         for key, label in (("inclusion_volumetric_error", "volumetric"), ("inclusion_deviatoric_error", "deviatoric")):
             values = [abs(r[key]) for r in mine]
-            checks.append([f"{contrast:.3g}", label, " -> ".join(f"{v:.2%} (a = {r['a']})" for v, r in zip(values, mine)),
+            checks.append([f"{contrast:.3g}", label, " -> ".join(f"{v:.2%} (a = "
+                                                                 f"{r['a']})" for v, r in zip(values, mine)),
                            "n/a" if fine is None else _verdict(abs(fine[key]) < TOLERANCE),
                            "n/a (one resolution)" if len(values) < 2 else ("yes" if np.all(np.diff(values) < 0)
                                                                            else "no")])
-    return (["### An elastic sphere (docs/theory_solids.md, 'Closed forms: Eshelby's elastic sphere'): `warpsph study inclusion`", "",
+    return (["### An elastic sphere (docs/theory_solids.md, 'Closed forms: Eshelby's elastic sphere'): `warpsph "
+             "study inclusion`", "",
              f"Size `{study['size']}`; run on {_run_device(studies, 'inclusion')}. Matrix E_m = 5 GPa, nu = 0.25 on "
              f"both sides, one density, exact far field at half-width {EXACT_HALF_WIDTH:g} a, S = "
              f"{rows[0]['remote_stress'] / 1e6:.4g} MPa. The inclusion's mean "
@@ -240,7 +245,8 @@ def spheres_section(studies: Path, figdir: str, target: Path) -> list[str]:
     lines = ["## Spheres in a matrix against the closed form (docs/theory_solids.md)", "",
              "A voxel box (`warpsph scenario specimen`), one particle per voxel of spacing dx, kernel support "
              "1.9 dx, with a centred pore or inclusion of a voxels' radius; rho = R / a with a the "
-             "volume-equivalent radius of the voxels removed or converted (docs/theory_solids.md, 'Finite boxes and how to compare with SPH' (item 4)). Under the exact "
+             "volume-equivalent radius of the voxels removed or converted (docs/theory_solids.md, 'Finite boxes and "
+             "how to compare with SPH' (item 4)). Under the exact "
              "far field the held layers' displacement rises over two P-wave transits of the box and dynamic "
              "relaxation (mass-proportional damping) runs until the kinetic energy is below 1e-6 of the elastic; "
              "then the stress is compared particle by particle with the exact field of "

@@ -202,7 +202,8 @@ def study_figures(name: str, cases, directory: Path) -> list[Path]:
             lines = [(f"N = {case.labels['N']}", run, {"color": _colour(case.labels, j, sizes), "lw": 1.3})
                      for j, (case, run) in enumerate(recorded)]
             slug = _slug(group)
-            figures.append(profile_figure(lines, f"study {directory.name}: {group}, when the centre's D first reaches 0.28",
+            figures.append(profile_figure(lines, f"study {directory.name}: {group}, when the centre's D first "
+                                                 "reaches 0.28",
                                           directory / f"{directory.name}_{slug}_at-0.28_profiles.png",
                                           moment_times=[run.moments["at_0.28"]["time"] for _, run in recorded]))
     return figures
@@ -220,7 +221,8 @@ def ablation_figures(runs: dict, directory: Path) -> list[Path]:
         members.sort(key=lambda m: m[0].labels["variant"] != "strain")
         styles = [{"color": "black" if c.labels["variant"] == "strain" else f"C{k}", "lw": 1.6 if k == 0 else 1.1,
                    "ls": "-" if k < 5 else "--"} for k, (c, _) in enumerate(members)]
-        title = f"study ablation: N = {n}, " + ("support/dx fixed" if convention == "control" else f"support {convention}")
+        title = f"study ablation: N = {n}, " + ("support/dx "
+                                                "fixed" if convention == "control" else f"support {convention}")
         slug = f"ablation_{convention if convention == 'control' else 'support-' + convention}_N{n}"
         lines = [(case.labels["variant"], run, style) for (case, run), style in zip(members, styles)]
         figures.append(profile_figure(lines, title, directory / f"{slug}_profiles.png"))

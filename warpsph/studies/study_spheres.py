@@ -456,7 +456,8 @@ def _stress_panels(ax_eq, ax_ax, members: list[tuple[str, SphereRun]], half_widt
         for ax in (ax_eq, ax_ax):
             _shade(ax, run, colour, label if ax is ax_eq else None)
     exact = exact_solution(members[0][1], 1.0)
-    ax_eq.plot(rho, exact.equator_profile(rho)["axial"], "k-", lw=1.6, label="exact (docs/theory_solids.md, 'Closed forms: the spherical pore')")
+    ax_eq.plot(rho, exact.equator_profile(rho)["axial"], "k-", lw=1.6, label="exact (docs/theory_solids.md, 'Closed "
+                                                                             "forms: the spherical pore')")
     axis_exact = exact.axis_profile(rho)
     ax_ax.plot(rho, axis_exact["axial"], "k-", lw=1.6, label="exact axial")
     ax_ax.plot(rho, axis_exact["lateral"], "k--", lw=1.6, label="exact hoop")
@@ -534,7 +535,8 @@ def _grip_errors(rows: list[dict], reference: dict | None):
             ax.plot(w, [r[key] for r in rows], ls, marker=marker, color=f"C{k}", label=f"grips, {label}")
             if reference is not None:
                 ax.axhline(reference[key], color=f"C{k}", ls=ls, lw=0.8, alpha=0.6,
-                           label=f"exact far field, half-width {reference['half_width']:g} a (thin)" if k == 0 else None)
+                           label=f"exact far field, half-width {reference['half_width']:g} a "
+                                 "(thin)" if k == 0 else None)
         ax.set(yscale="log", xlabel="box half-width / a", ylabel="error / S",
                title="(c) error against the box size (a = 4 voxels)")
         ax.grid(alpha=0.3, which="both")
