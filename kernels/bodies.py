@@ -1,5 +1,5 @@
 """Rigid bodies: the force and torque the deformable particles exert on each body, and its motion
-with six degrees of freedom (docs/theory_solids.md, 'Several materials and rigid grains in one particle set').
+with six degrees of freedom (docs/theory_specimens.md, 'Several materials and rigid grains in one particle set').
 
 A rigid particle p of body b follows the body exactly:
 ``x_p = X_p + u_p``, ``u_p = d_b + (R_b r0_p - r0_p)``, ``v_p = V_b + w_b x R_b r0_p``, with

@@ -24,7 +24,7 @@ Three forms of ``rho dv/dt = div sigma``, with ``grad^W_ij = L_i grad W_ij``:
   boundary, grows an odd-even instability beside the driven layers of the 3D bar.
 
 Artificial viscosity (Monaghan's linear term), acting on approaching *and* separating pairs so
-that it also damps the odd-even mode at a tensile front (docs/theory_bar.md, 'What a 1D prototype of the pipeline
+that it also damps the odd-even mode at a tensile front (docs/theory_bar_problem.md, 'What a 1D prototype of the pipeline
 showed'):
 ``Pi_ij = -alpha c l mu_ij / rho_ij``, ``mu_ij = l v_ij.x_ij / (r^2 + 0.01 l^2)`` with l half the
 support radius (Monaghan's smoothing length for this spline, so alpha keeps its usual scale), added as

@@ -1,5 +1,5 @@
-"""The dynamically pulled strain-softening bar (docs/theory_bar.md, 'The 1D bar and its exact solution';
-docs/theory_bar.md, 'Table 1's load cannot damage the bar').
+"""The dynamically pulled strain-softening bar (docs/theory_bar_problem.md, 'The 1D bar and its exact solution';
+docs/theory_bar_problem.md, 'Table 1's load cannot damage the bar').
 
 A 3D bar of N x M x M particles on a cubic lattice at cell centres (spacing dx = length / N),
 x from -length/2 to +length/2, both ends pulled outward at the end velocity v. Particles are
@@ -8,7 +8,7 @@ per-particle array of :class:`BarGeometry` follows that numbering. The end layer
 support spans (ceil(support/dx) at each end, groups ``left_grip`` and ``right_grip``) move
 rigidly at -+v; damage is kept out of the grip zone (group ``grip_zone``), within support + dx of
 the innermost driven layer (docs/theory.md, 'Time integration, time step and boundary conditions';
-docs/theory_bar.md, 'What a 1D prototype of the pipeline showed').
+docs/theory_bar_problem.md, 'What a 1D prototype of the pipeline showed').
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ PROFILE_AT_DAMAGE = "at_damage"
 
 @dataclass(frozen=True)
 class BarParameters:
-    """The dynamically pulled strain-softening bar (docs/theory_bar.md, 'The 1D bar and its exact solution')."""
+    """The dynamically pulled strain-softening bar (docs/theory_bar_problem.md, 'The 1D bar and its exact solution')."""
 
     particles: int = param(151, "particles along x [-] (the paper: 101, 151, 201)", metavar="N")
     layers: int | None = param(None, "particle layers across y and z [-] (default: 5/9/11 for N = 101/151/201, "
@@ -337,7 +337,7 @@ class Bar(ScenarioBase):
     name = "bar"
     summary = ("Dynamically pulled strain-softening bar (Bazant-Belytschko; the paper's Figs. 4-6): transverse layers "
                "as chosen (5, 9, 11 by default for N = 101, 151, 201), either damage model, updated- or "
-               "total-Lagrangian (docs/theory_bar.md).")
+               "total-Lagrangian (docs/theory_bar_problem.md).")
     Parameters = BarParameters
     outputs = ("profile.csv", "centre.csv", f"profile_{PROFILE_AT_LEVEL}.csv", f"profile_{PROFILE_AT_TIME}.csv",
                f"profile_{PROFILE_AT_DAMAGE}.csv")

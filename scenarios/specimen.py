@@ -10,11 +10,11 @@ axis only, at -+v after a half-cosine ramp, and are free across it (frictionless
 stress in a homogeneous box). The other four faces are free. Damage is kept out of the grips and
 within support + dx of them, as for the bar.
 
-Defaults: the synthetic COx-like clay matrix of docs/theory_solids.md, 'Phase data of the clay rock' (E = 5 GPa, nu =
+Defaults: the synthetic COx-like clay matrix of docs/theory_specimens.md, 'Phase data of the clay rock' (E = 5 GPa, nu =
 0.3,
 rho = 2350 kg/m^3, eps_t0 = 3e-4, i.e. a tensile strength of 1.5 MPa; eps_tu = 10 eps_t0), a
 choice, not data. The inclusion's material has no default: which mineral it is (quartz, calcite,
-pyrite, docs/theory_solids.md's table) is the user's choice.
+pyrite, docs/theory_specimens.md's table) is the user's choice.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ class SpecimenParameters:
     boundary: str = param("grips", "grips: the support-thick layers of the two faces normal to the axis move "
                           "along it (frictionless), the other faces free; exact: the outer layers of every face "
                           "are held at the closed-form displacement of the sphere in an infinite body under the "
-                          "remote stress (docs/theory_solids.md, 'Closed forms: one ansatz for the pore and the "
+                          "remote stress (docs/theory_specimens.md, 'Closed forms: one ansatz for the pore and the "
                           "bonded spheres'), which removes the finite-size error", choices=BOUNDARIES)
     remote_stress: float | None = param(None, "remote uniaxial stress S of --boundary exact [Pa] (default: a quarter "
                                         "of the matrix's E eps_t0, elastic even at a pore's 2 S)", metavar="PA")
@@ -87,7 +87,7 @@ class SpecimenParameters:
                                  "the ramp (a relaxed run stops earlier) [-]", metavar="K")
     frames: int = param(10, "VTU frames after t = 0 [-]", metavar="K")
     matrix: Material = nested(lambda: CLAY_MATRIX, "matrix material (default: synthetic COx-like clay, "
-                              "docs/theory_solids.md, 'Phase data of the clay rock'; TOML table [materials.matrix])",
+                              "docs/theory_specimens.md, 'Phase data of the clay rock'; TOML table [materials.matrix])",
                               prefix="matrix-", table="materials.matrix")
     inclusion: Material | None = nested(Material, "inclusion material (--generate inclusion needs its Young's "
                                         "modulus, Poisson's ratio and density; damage model default none; TOML "
@@ -411,7 +411,7 @@ def build_geometry(params: SpecimenParameters) -> SpecimenGeometry:
 
 def far_field_solution(params: SpecimenParameters, radius: float):
     """The closed-form field the exact boundary imposes: the sphere of volume-equivalent radius
-    (docs/theory_solids.md, 'Finite boxes and how to compare with SPH' (item 4)) in an infinite matrix under S along
+    (docs/theory_specimens.md, 'Finite boxes and how to compare with SPH' (item 4)) in an infinite matrix under S along
     the axis (warpsph.core.elasticity); a
     plain box takes the uniform uniaxial field (an "inclusion" of the matrix itself, which perturbs
     nothing)."""
@@ -483,7 +483,7 @@ class Specimen(ScenarioBase):
     name = "specimen"
     summary = ("Voxel specimen in uniaxial tension or compression, pulled by grips or held at a closed form: a "
                "box, a spherical pore or inclusion (elastic or rigid), generated grains and pores, or a "
-               "segmented voxel image (.npy, .tif) with a phase table (docs/theory_solids.md).")
+               "segmented voxel image (.npy, .tif) with a phase table (docs/theory_specimens.md).")
     Parameters = SpecimenParameters
     outputs = ("response.csv",)
 
@@ -635,7 +635,7 @@ class Specimen(ScenarioBase):
         r = 0.0 if params.voxel_mode else params.sphere_radius
         if params.boundary == "grips" and r > 0 and 0.5 * params.edge_length < 5.0 * r:
             return [f"the box half-width is {0.5 * params.edge_length / r:.2g} R: the sphere's stress field still "
-                    f"reaches the faces (docs/theory_solids.md, 'Finite boxes and how to compare with SPH': about "
+                    f"reaches the faces (docs/theory_specimens.md, 'Finite boxes and how to compare with SPH': about "
                     f"2.5% along the axis at 5 R)"]
         return []
 

@@ -42,7 +42,7 @@ def bar_run(profile=None, centre=None, energy=None, end_time=1.5e-4, youngs_modu
 
 
 def exact_elastic_profile() -> dict[str, np.ndarray]:
-    """docs/theory_bar.md, 'The 1D bar and its exact solution' at t = 1.5 L/c for an elastic bar: inside |x| < 50 mm
+    """docs/theory_bar_problem.md, 'The 1D bar and its exact solution' at t = 1.5 L/c for an elastic bar: inside |x| < 50 mm
     strain 2 eps0, stress
     2 sigma0, at rest; outside strain eps0, stress sigma0, moving at +-v."""
     inner = np.abs(X) < 50 * MM

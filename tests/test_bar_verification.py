@@ -1,4 +1,4 @@
-"""The 3D bar against the exact solution of docs/theory_bar.md, 'The 1D bar and its exact solution', and the damaged
+"""The 3D bar against the exact solution of docs/theory_bar_problem.md, 'The 1D bar and its exact solution', and the damaged
 bar's shape.
 
 Small bars (101 x 3 x 3 particles) keep each run to a few seconds on the CPU, in both support
@@ -86,7 +86,7 @@ def test_plateau_strain_behind_the_front_is_v_over_c(elastic_run):
     snap = snaps[3]  # t = 0.75 L/c: the front is at |x| = 0.25 L
     behind = (np.abs(snap["x"]) > 0.45 * L) & (np.abs(snap["x"]) < 0.85 * L)
     assert snap["strain"][behind].mean() == pytest.approx(eps0, rel=0.03)  # the issue's 3%
-    # the particle velocity behind the front is the end velocity (docs/theory_bar.md, 'The 1D bar and its exact
+    # the particle velocity behind the front is the end velocity (docs/theory_bar_problem.md, 'The 1D bar and its exact
     # solution')
     assert np.abs(snap["v"][behind]).mean() == pytest.approx(setup.resolved_velocity, rel=0.03)  # same bound
     ahead = np.abs(snap["x"]) < 0.05 * L
@@ -147,7 +147,7 @@ def test_damage_never_decreases_and_stays_in_bounds(damaged_run):
 
 
 def test_exact_solution_outside_the_damaged_zone(damaged_run):
-    """Softening bar at 1.5 L/c (docs/theory_bar.md, 'The 1D bar and its exact solution'): beyond L/2 the single wave
+    """Softening bar at 1.5 L/c (docs/theory_bar_problem.md, 'The 1D bar and its exact solution'): beyond L/2 the single wave
     (eps0, v); inside, the
     unloaded bar moves at 2v with nearly zero stress, away from the damaged zone and the fronts."""
     setup, geometry, result = damaged_run

@@ -1,9 +1,9 @@
-"""warpsph.core.elasticity against what docs/theory_solids.md give (pure NumPy, float64).
+"""warpsph.core.elasticity against what docs/theory_specimens.md give (pure NumPy, float64).
 
 Each solution is checked by two kinds of property that a wrong sign or constant cannot satisfy
 together: its boundary or interface condition (traction-free cavity, fixed rigid surface,
 continuous displacement and traction of the elastic sphere) and the closed-form numbers printed
-in docs/theory_solids.md; equilibrium, the far field and the rotated axes check the field formulas themselves.
+in docs/theory_specimens.md; equilibrium, the far field and the rotated axes check the field formulas themselves.
 test_a_wrong_constant_is_caught shows the boundary checks fail when A, B or C is off.
 """
 
@@ -15,7 +15,7 @@ from warpsph.io.params import ParameterError
 
 RADIUS, YOUNG, LOAD = 2.0e-5, 5.0e9, 3.0e6  # a 20 um grain in a 5 GPa clay under 3 MPa
 EPS = 1e-13  # per unit S: the fields are sums of O(1) terms, so a few hundred ulps
-QUARTZ = youngs_and_poisson(37.0e9, 44.0e9)  # docs/theory_solids.md, 'Phase data of the clay rock'
+QUARTZ = youngs_and_poisson(37.0e9, 44.0e9)  # docs/theory_specimens.md, 'Phase data of the clay rock'
 CALCITE = youngs_and_poisson(76.8e9, 32.0e9)
 
 
@@ -49,8 +49,8 @@ def at(model, *, equator=False, pole=False):
 
 
 def assert_printed(value, printed: str, units: float = 0.5):
-    """value equals docs/theory_solids.md's printed number to the digits printed: within half a unit of the
-    last digit; units=1 for the three entries docs/theory_solids.md rounded twice (0.67045 -> 0.6705 -> 0.671,
+    """value equals docs/theory_specimens.md's printed number to the digits printed: within half a unit of the
+    last digit; units=1 for the three entries docs/theory_specimens.md rounded twice (0.67045 -> 0.6705 -> 0.671,
     1.93846 -> 1.9385 -> 1.939, 2.6748 -> 2.675 -> 2.68), whose exact values are asserted beside."""
     decimals = len(printed.partition(".")[2])
     assert abs(value - float(printed)) <= units * 10.0**-decimals + 1e-12, (value, printed)
@@ -289,7 +289,7 @@ def test_elastic_sphere_matches_the_section_1_4_table():
     energy = {(5e9, QUARTZ): "2.51", (5e9, CALCITE): "2.50", (10e9, QUARTZ): "2.28"}
     for (young, (young_i, nu_i)), text in energy.items():
         assert_printed(elastic(0.3, 2, young_i, nu_i, young=young).stress_concentration("pole").energy, text)
-    # docs/theory_solids.md prints 2.68 for quartz in 2 GPa: 2.6748 rounded twice (2.67 once)
+    # docs/theory_specimens.md prints 2.68 for quartz in 2 GPa: 2.6748 rounded twice (2.67 once)
     slip = elastic(0.3, 2, *QUARTZ, young=2e9).stress_concentration("pole").energy
     assert slip == pytest.approx(2.6748, abs=1e-4)
     assert_printed(slip, "2.68", units=1.0)

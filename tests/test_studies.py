@@ -104,7 +104,7 @@ def test_width_grows_with_h(studies):
             assert np.all(np.diff(w) > 0)
     support = [case.labels["h"] for case, _ in rows if case.labels["convention"] == "h"]
     a, b = linear_fit(support, widths(rows, rows[0][0].labels["group"], "width_half_peak"))
-    assert a > 0 and b > 0  # affine, not proportional (docs/theory_bar.md, 'What a 1D prototype of the pipeline showed'): an offset set by the grid
+    assert a > 0 and b > 0  # affine, not proportional (docs/theory_bar_problem.md, 'What a 1D prototype of the pipeline showed'): an offset set by the grid
 
 
 def test_models_differ_in_damage_at_model_1s_moment(studies):

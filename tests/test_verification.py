@@ -1,4 +1,4 @@
-"""3D verification against closed-form elasticity (docs/theory_solids.md), short forms for the CPU:
+"""3D verification against closed-form elasticity (docs/theory_specimens.md), short forms for the CPU:
 a pore and an elastic inclusion of 4 spacings in a box of half-width 2.5 radii, loaded by the
 exact displacement of the infinite-body solution on its outer layers (which removes the box's
 finite-size error), brought to rest by dynamic relaxation, compared particle by particle with
@@ -84,7 +84,7 @@ RIGID = ["--generate", "inclusion", "--inclusion-kind", "rigid", "--inclusion-de
 
 def test_stress_concentration_at_the_pole_of_a_rigid_sphere(tmp_path):
     """A bonded rigid sphere (one rigid body) in the clay, nu = 0.3: sigma_xx at the matrix
-    particles next to the poles against the exact field (docs/theory_solids.md, 'Closed forms: the bonded rigid
+    particles next to the poles against the exact field (docs/theory_specimens.md, 'Closed forms: the bonded rigid
     sphere'; 1.938 S at the interface,
     1.988 S at those particles, 1.913 S kernel-averaged over their support). Measured at a = 4:
     1.73 S, 9.5% under the averaged value; 1.89 S against 2.00 S (5.6%) at a = 8 (docs/validation.md)."""
@@ -100,7 +100,7 @@ def test_stress_concentration_at_the_pole_of_a_rigid_sphere(tmp_path):
 def test_damage_starts_at_the_pole_of_a_rigid_sphere(tmp_path):
     """The clay round a rigid sphere of 4 spacings, the exact far field raised slowly to 1.4 MPa:
     the first damaged particles sit on the loading axis next to the interface (the rigid sphere's
-    tensile spot, docs/theory_solids.md, 'Where damage starts: onset loads from the stress concentration'), at the
+    tensile spot, docs/theory_specimens.md, 'Where damage starts: onset loads from the stress concentration'), at the
     remote stress where the elastic equivalent strain,
     averaged by the damage kernel over the matrix particles of the support, reaches eps_t0.
     Measured 0.947 MPa against 0.868 MPa (+9.2%: the SPH field at the pole is 9.5% under the

@@ -15,7 +15,7 @@ import numpy as np
 
 WIDTH_FRACTION = 0.5
 """The damaged zone's width is the length of bar where the section damage exceeds this fraction
-of its peak (docs/theory_bar.md, 'What a 1D prototype of the pipeline showed' uses the same measure)."""
+of its peak (docs/theory_bar_problem.md, 'What a 1D prototype of the pipeline showed' uses the same measure)."""
 WIDTH_THRESHOLD = 1.0e-3
 """Second width measure: the length of bar where the section damage exceeds this value."""
 PAPER_PEAK_DAMAGE = 0.28
@@ -208,7 +208,7 @@ def crossing_time(t: np.ndarray, values: np.ndarray, level: float) -> float | No
 
 
 def exact_solution_errors(run: BarRun) -> dict:
-    """Errors against the exact solution of docs/theory_bar.md, 'The 1D bar and its exact solution' at the end time,
+    """Errors against the exact solution of docs/theory_bar_problem.md, 'The 1D bar and its exact solution' at the end time,
     away from the fronts
     (FRONT_CLEARANCE), the damaged zone and the grip (3 support radii), for L/c < t < 2L/c.
 

@@ -4,15 +4,15 @@ Host code (NumPy, float64, no Warp): the exact fields that verification tests, p
 layers compare SPH with. A sphere of radius a sits at the origin of an infinite isotropic matrix
 (E, nu) loaded by a remote uniaxial stress S along ``axis`` (0, 1, 2 for x, y, z). Three cases:
 
-* a spherical cavity (Southwell & Gough 1926, Goodier 1933; docs/theory_solids.md, 'Closed forms: the spherical pore'),
-* a bonded rigid sphere (docs/theory_solids.md, 'Closed forms: the bonded rigid sphere'),
-* a bonded elastic sphere (E_i, nu_i) (Eshelby 1957; docs/theory_solids.md, 'Closed forms: Eshelby's elastic sphere').
+* a spherical cavity (Southwell & Gough 1926, Goodier 1933; docs/theory_specimens.md, 'Closed forms: the spherical pore'),
+* a bonded rigid sphere (docs/theory_specimens.md, 'Closed forms: the bonded rigid sphere'),
+* a bonded elastic sphere (E_i, nu_i) (Eshelby 1957; docs/theory_specimens.md, 'Closed forms: Eshelby's elastic sphere').
 
-The matrix field of all three is one Papkovich-Neuber ansatz (docs/theory_solids.md, 'Closed forms: one ansatz for
+The matrix field of all three is one Papkovich-Neuber ansatz (docs/theory_specimens.md, 'Closed forms: one ansatz for
 the pore and the bonded spheres'): the uniform field
 plus the potentials phi = A/R + B d^2(1/R)/dz^2, psi = C d(1/R)/dz e_z, with A, B, C from the two
 contrasts Gamma (shear) and Lambda (bulk). Inside the elastic sphere the strain is Eshelby's
-uniform strain (docs/theory_solids.md, 'Closed forms: Eshelby's elastic sphere'). docs/theory_solids.md writes the
+uniform strain (docs/theory_specimens.md, 'Closed forms: Eshelby's elastic sphere'). docs/theory_specimens.md writes the
 solution for a load along z; another axis is
 the same solution in cyclically permuted coordinates (local z = the loading axis).
 
@@ -25,7 +25,7 @@ Conventions, everywhere in this module:
   rounding put the point a few ulps inside (a n / |n| often does);
 * inside a cavity the fields are the exterior formulas continued analytically (smooth down to
   R -> 0, where they diverge): no material is there, but particles of a voxelised cavity whose
-  volume-equivalent radius is a (docs/theory_solids.md, 'Finite boxes and how to compare with SPH' (item 4)) may sit
+  volume-equivalent radius is a (docs/theory_specimens.md, 'Finite boxes and how to compare with SPH' (item 4)) may sit
   slightly inside R = a, and they
   get the nearest meaningful value rather than NaN. :meth:`SphereInMatrix.interior_strain` and
   :meth:`~SphereInMatrix.interior_stress` of a cavity are NaN;
@@ -55,7 +55,7 @@ is a few 1e-16 relative, far below this, and no physical point of interest lies 
 
 def youngs_and_poisson(bulk_modulus: float, shear_modulus: float) -> tuple[float, float]:
     """Young's modulus E [Pa] and Poisson's ratio nu [-] of an isotropic solid of bulk modulus K [Pa]
-    and shear modulus G [Pa]: E = 9KG/(3K+G), nu = (3K-2G)/(2(3K+G)). docs/theory_solids.md, 'Phase data of the clay
+    and shear modulus G [Pa]: E = 9KG/(3K+G), nu = (3K-2G)/(2(3K+G)). docs/theory_specimens.md, 'Phase data of the clay
     rock' lists the mineral
     phases by K and G (quartz K = 37 GPa, G = 44 GPa -> E = 94.5 GPa, nu = 0.074)."""
     return 9.0 * bulk_modulus * shear_modulus / (3.0 * bulk_modulus + shear_modulus), \
@@ -63,7 +63,7 @@ def youngs_and_poisson(bulk_modulus: float, shear_modulus: float) -> tuple[float
 
 
 class Constants(NamedTuple):
-    """The constants of the ansatz of docs/theory_solids.md, 'Closed forms: one ansatz for the pore and the bonded
+    """The constants of the ansatz of docs/theory_specimens.md, 'Closed forms: one ansatz for the pore and the bonded
     spheres', all dimensionless: the shear contrast
     Gamma = (mu_i - mu)/((7-5nu)mu + (8-10nu)mu_i), the bulk contrast Lambda = (K - K_i)/(3K_i + 4mu),
     and A, B, C of the potentials in units of S a^3, S a^5 and S a^3."""
@@ -76,13 +76,13 @@ class Constants(NamedTuple):
 
 
 class Concentration(NamedTuple):
-    """Local over remote ratios at one matrix-side point of the surface R = a (docs/theory_solids.md, 'Closed forms:
+    """Local over remote ratios at one matrix-side point of the surface R = a (docs/theory_specimens.md, 'Closed forms:
     the spherical pore', 1.3,
     1.4, 1.8), all per unit S (a compressive S gives the same numbers as a tensile one).
 
     location: "equator" (R = a in the plane normal to the axis) or "pole" (R = a on the axis).
     stress: sigma_axis,axis / S (K_t for the cavity's equator).
-    energy: c_w = w / w_inf, w = sigma:eps/2, w_inf = S^2/(2E) (docs/theory_solids.md, 'Where damage starts: onset
+    energy: c_w = w / w_inf, w = sigma:eps/2, w_inf = S^2/(2E) (docs/theory_specimens.md, 'Where damage starts: onset
     loads from the stress concentration').
     energy_strain: k_w = sqrt(c_w), the ratio of the energy-equivalent strain sqrt(2w/E).
     principal_strain: k_eps = largest principal strain / (S/E).
@@ -98,7 +98,7 @@ class Concentration(NamedTuple):
 @dataclass(frozen=True)
 class SphereInMatrix:
     """A sphere of radius a at the origin of an infinite isotropic matrix under a remote uniaxial
-    stress S along ``axis`` (docs/theory_solids.md): a cavity when no inclusion modulus is given and
+    stress S along ``axis`` (docs/theory_specimens.md): a cavity when no inclusion modulus is given and
     ``rigid`` is False, a bonded rigid sphere when ``rigid``, else a bonded elastic sphere.
     Validated on construction (:class:`~warpsph.io.params.ParameterError`)."""
 
@@ -147,26 +147,26 @@ class SphereInMatrix:
 
     @property
     def kind(self) -> str:
-        """"cavity" (docs/theory_solids.md, 'Closed forms: the spherical pore'), "rigid" (1.3) or "elastic" (1.4)."""
+        """"cavity" (docs/theory_specimens.md, 'Closed forms: the spherical pore'), "rigid" (1.3) or "elastic" (1.4)."""
         if self.rigid:
             return RIGID
         return CAVITY if self.inclusion_youngs_modulus is None else ELASTIC
 
     @property
     def shear_modulus(self) -> float:
-        """matrix shear modulus mu = E/(2(1+nu)) [Pa] (docs/theory_solids.md, 'Notation for the sphere problems',
+        """matrix shear modulus mu = E/(2(1+nu)) [Pa] (docs/theory_specimens.md, 'Notation for the sphere problems',
         notation)"""
         return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
 
     @property
     def bulk_modulus(self) -> float:
-        """matrix bulk modulus K = E/(3(1-2nu)) [Pa] (docs/theory_solids.md, 'Notation for the sphere problems',
+        """matrix bulk modulus K = E/(3(1-2nu)) [Pa] (docs/theory_specimens.md, 'Notation for the sphere problems',
         notation)"""
         return self.youngs_modulus / (3.0 * (1.0 - 2.0 * self.poisson_ratio))
 
     @property
     def inclusion_shear_modulus(self) -> float:
-        """inclusion shear modulus mu_i [Pa]: 0 for a cavity, inf for the rigid sphere (docs/theory_solids.md,
+        """inclusion shear modulus mu_i [Pa]: 0 for a cavity, inf for the rigid sphere (docs/theory_specimens.md,
         'Closed forms: one ansatz for the pore and the bonded spheres')"""
         if self.kind != ELASTIC:
             return 0.0 if self.kind == CAVITY else math.inf
@@ -174,14 +174,14 @@ class SphereInMatrix:
 
     @property
     def inclusion_bulk_modulus(self) -> float:
-        """inclusion bulk modulus K_i [Pa]: 0 for a cavity, inf for the rigid sphere (docs/theory_solids.md, 'Closed
+        """inclusion bulk modulus K_i [Pa]: 0 for a cavity, inf for the rigid sphere (docs/theory_specimens.md, 'Closed
         forms: one ansatz for the pore and the bonded spheres')"""
         if self.kind != ELASTIC:
             return 0.0 if self.kind == CAVITY else math.inf
         return self.inclusion_youngs_modulus / (3.0 * (1.0 - 2.0 * self.inclusion_poisson_ratio))
 
     def constants(self) -> Constants:
-        """Gamma, Lambda, A, B, C of docs/theory_solids.md, 'Closed forms: one ansatz for the pore and the bonded
+        """Gamma, Lambda, A, B, C of docs/theory_specimens.md, 'Closed forms: one ansatz for the pore and the bonded
         spheres' (table there: cavity and rigid rows are the
         limits mu_i = K_i = 0 and mu_i, K_i -> infinity of the elastic formulas):
 
@@ -197,11 +197,11 @@ class SphereInMatrix:
         a = (1.0 - 2.0 * nu) / (1.0 + nu) * lam + 5.0 * (5.0 - 4.0 * nu) / 6.0 * gamma
         return Constants(gamma, lam, a, gamma / 2.0, 5.0 * gamma / 2.0)
 
-    # -- interior (docs/theory_solids.md, 'Closed forms: Eshelby's elastic sphere')
+    # -- interior (docs/theory_specimens.md, 'Closed forms: Eshelby's elastic sphere')
     # ---------------------------------------------------------------
 
     def interior_strain(self) -> np.ndarray:
-        """The uniform strain inside the sphere (3, 3) [-], Eshelby (docs/theory_solids.md, 'Closed forms: Eshelby's
+        """The uniform strain inside the sphere (3, 3) [-], Eshelby (docs/theory_specimens.md, 'Closed forms: Eshelby's
         elastic sphere'):
 
             theta_in = theta_inf (3K + 4mu)/(3K_i + 4mu),   e_in = e_inf / (1 + beta (mu_i/mu - 1)),
@@ -219,7 +219,7 @@ class SphereInMatrix:
 
     def interior_stress(self) -> np.ndarray:
         """The uniform stress inside the sphere (3, 3) [Pa]: sigma_in = K_i theta_in I + 2 mu_i e_in
-        (docs/theory_solids.md, 'Closed forms: Eshelby's elastic sphere'); for the rigid sphere its limit mu_i, K_i
+        (docs/theory_specimens.md, 'Closed forms: Eshelby's elastic sphere'); for the rigid sphere its limit mu_i, K_i
         -> infinity,
         S [(3K + 4mu)/(9K) I + dev(e_a x e_a)/beta] (finite); NaN for a cavity."""
         if self.kind == CAVITY:
@@ -235,7 +235,7 @@ class SphereInMatrix:
         return self._axial_tensor(mean + 2.0 * dev / 3.0, mean - dev / 3.0)
 
     def _eshelby_factors(self) -> tuple[float, float]:
-        """theta_in/theta_inf and e_in/e_inf of the elastic sphere (docs/theory_solids.md, 'Closed forms: Eshelby's
+        """theta_in/theta_inf and e_in/e_inf of the elastic sphere (docs/theory_specimens.md, 'Closed forms: Eshelby's
         elastic sphere')."""
         nu, mu, k = self.poisson_ratio, self.shear_modulus, self.bulk_modulus
         beta = 2.0 * (4.0 - 5.0 * nu) / (15.0 * (1.0 - nu))
@@ -251,28 +251,28 @@ class SphereInMatrix:
     # -- fields ---------------------------------------------------------------------------------
 
     def displacement(self, points) -> np.ndarray:
-        """Displacement [m] at points [m] of shape (..., 3): the exterior formula of docs/theory_solids.md, 'Closed
+        """Displacement [m] at points [m] of shape (..., 3): the exterior formula of docs/theory_specimens.md, 'Closed
         forms: one ansatz for the pore and the bonded spheres'
         for R >= a,
 
             2mu u_x = x [A/R^3 - 3B/R^5 + 15B z^2/R^7 - 3C z^2/R^5] - 2mu nu S x/E   (u_y alike)
             2mu u_z = z [A/R^3 - 9B/R^5 + 15B z^2/R^7 + (4nu-2)C/R^3 - 3C z^2/R^5] + 2mu S z/E
 
-        (z the loading axis); for R < a: eps_in x (elastic, docs/theory_solids.md, 'Closed forms: Eshelby's elastic
+        (z the loading axis); for R < a: eps_in x (elastic, docs/theory_specimens.md, 'Closed forms: Eshelby's elastic
         sphere', continuous with the
         exterior on R = a), 0 (rigid), the exterior formula continued (cavity)."""
         return self._field(points, "displacement")
 
     def strain(self, points) -> np.ndarray:
         """Small strain (..., 3, 3) [-] at points [m] (..., 3): the analytic symmetric gradient of
-        :meth:`displacement` (docs/theory_solids.md, 'Closed forms: one ansatz for the pore and the bonded spheres')
+        :meth:`displacement` (docs/theory_specimens.md, 'Closed forms: one ansatz for the pore and the bonded spheres')
         for R >= a, :meth:`interior_strain` for R < a (the
         exterior formula continued inside a cavity)."""
         return self._field(points, "strain")
 
     def stress(self, points) -> np.ndarray:
         """Cauchy stress (..., 3, 3) [Pa] at points [m] (..., 3): Hooke's law of the matrix on
-        :meth:`strain` for R >= a (docs/theory_solids.md, 'Closed forms: one ansatz for the pore and the bonded
+        :meth:`strain` for R >= a (docs/theory_specimens.md, 'Closed forms: one ansatz for the pore and the bonded
         spheres'), :meth:`interior_stress` for R < a (the
         exterior formula continued inside a cavity)."""
         return self._field(points, "stress")
@@ -317,7 +317,7 @@ class SphereInMatrix:
     # -- profiles and concentrations ------------------------------------------------------------
 
     def equator_profile(self, rho) -> dict[str, np.ndarray]:
-        """Stress per unit S along a ray in the equatorial plane at rho = R/a (docs/theory_solids.md, 'Closed forms:
+        """Stress per unit S along a ray in the equatorial plane at rho = R/a (docs/theory_specimens.md, 'Closed forms:
         one ansatz for the pore and the bonded spheres'):
 
             axial  = 1 + (A - 2(1-nu)C)/rho^3 - 9B/rho^5     (sigma along the loading axis)
@@ -336,7 +336,7 @@ class SphereInMatrix:
                                                  "hoop": lateral})
 
     def axis_profile(self, rho) -> dict[str, np.ndarray]:
-        """Stress per unit S along the loading axis at rho = R/a (docs/theory_solids.md, 'Closed forms: one ansatz
+        """Stress per unit S along the loading axis at rho = R/a (docs/theory_specimens.md, 'Closed forms: one ansatz
         for the pore and the bonded spheres'):
 
             axial   = 1 - (2A - (10-4nu)C)/rho^3 - 24B/rho^5
@@ -360,7 +360,7 @@ class SphereInMatrix:
         return {k: np.where(rho >= 1.0 - SURFACE_TOLERANCE, v, inside[k]) for k, v in outside.items()}
 
     def stress_concentration(self, location: str | None = None) -> Concentration:
-        """Local/remote ratios at the matrix side of the surface (docs/theory_solids.md):
+        """Local/remote ratios at the matrix side of the surface (docs/theory_specimens.md):
         at ``location`` ("equator" or "pole"), by default the one of the two with the larger
         sigma_axis,axis / S (the cavity's equator, K_t = (27-15nu)/(2(7-5nu)); the rigid or stiff
         sphere's pole, 9(1-nu)/((1+nu)(4-5nu)) for the rigid one)."""
@@ -380,7 +380,7 @@ class SphereInMatrix:
 
 def _perturbation(s: np.ndarray, nu: float, k: Constants) -> tuple[np.ndarray, np.ndarray]:
     """The perturbation w = 2mu u'/(S a) of the z-solution at dimensionless points s = x/a (n, 3)
-    and its gradient dw_i/ds_j (n, 3, 3) (docs/theory_solids.md, 'Closed forms: one ansatz for the pore and the
+    and its gradient dw_i/ds_j (n, 3, 3) (docs/theory_specimens.md, 'Closed forms: one ansatz for the pore and the
     bonded spheres'): w = s P + e_z z Q with
 
         P = A/R^3 - 3B/R^5 + 15B z^2/R^7 - 3C z^2/R^5,   Q = -6B/R^5 + (4nu-2) C/R^3,

@@ -1,6 +1,6 @@
 """The SPH stress and strain of a relaxed specimen against the closed-form sphere solution.
 
-Compared where the comparison means something (docs/theory_solids.md, 'Finite boxes and how to compare with SPH'): a
+Compared where the comparison means something (docs/theory_specimens.md, 'Finite boxes and how to compare with SPH'): a
 particle within a kernel
 support of the sphere's surface carries a kernel average of a field that changes over half a
 radius, and one within a support of the held outer layers sees the boundary's own stencil, so
@@ -96,7 +96,7 @@ def onset_prediction(solution, reference: np.ndarray, volumes: np.ndarray, parti
 def pole_peak(solution, reference: np.ndarray, volumes: np.ndarray, stress: np.ndarray, matrix: np.ndarray,
               radius: float, spacing: float, support: float, axis: int) -> dict:
     """The axial stress per unit S at the interface pole, where a rigid sphere concentrates it
-    (docs/theory_solids.md, 'Closed forms: the bonded rigid sphere'): at the matrix particles of the loading axis
+    (docs/theory_specimens.md, 'Closed forms: the bonded rigid sphere'): at the matrix particles of the loading axis
     nearest the sphere (both poles,
     within one spacing of the axis), the SPH sigma_aa, the exact one at their centres and the exact
     one averaged over their support by the Shepard-normalised spline over the matrix particles

@@ -1,6 +1,6 @@
 """Labelled 3D voxel images: reading, cropping, coarsening, rigid bodies (host code, numpy only).
 
-A label image is a 3D integer array indexed (z, y, x), C order with x fastest (docs/theory_solids.md, 'Voxel images'):
+A label image is a 3D integer array indexed (z, y, x), C order with x fastest (docs/theory_specimens.md, 'Voxel images'):
 ``labels[k, j, i]`` is the voxel k planes up, j rows in and i columns across. Readers by suffix:
 
 * ``.npy``: ``np.load`` (no pickles);

@@ -117,7 +117,7 @@ class Material:
 
     @property
     def wave_speed(self) -> float:
-        """Bar wave speed sqrt(E0/rho0) [m/s]: long waves in a bar with free sides (docs/theory_bar.md, 'The 1D bar
+        """Bar wave speed sqrt(E0/rho0) [m/s]: long waves in a bar with free sides (docs/theory_bar_problem.md, 'The 1D bar
         and its exact solution')."""
         return math.sqrt(self.youngs_modulus / self.density)
 
@@ -151,7 +151,7 @@ class Material:
 
 @dataclass(frozen=True)
 class Numerics:
-    """SPH discretisation and stabilisation. Defaults follow docs/theory_bar.md section 7."""
+    """SPH discretisation and stabilisation. Defaults follow docs/theory_bar_problem.md section 7."""
 
     smoothing_length: float = param(2.5e-3, "smoothing length h of eq. (4) [m]", flag="--h", metavar="METRES")
     kernel_support: str = param("h", "support radius: h (eq. 4 as written) or 2h (the reference study's convention)",

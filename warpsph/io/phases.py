@@ -25,12 +25,12 @@ numbered in the order of their tables. Errors are :class:`~warpsph.io.params.Par
 ``phases.`` + the TOML key path (``phases.materials.clay.poisson-ratio``, ``phases.phases.7``).
 
 The default :data:`COX_PHASES` is a choice for a synthetic COx-like specimen, not data
-(docs/theory_solids.md, 'Phase data of the clay rock'): the clay matrix's modulus is the least constrained number
+(docs/theory_specimens.md, 'Phase data of the clay rock'): the clay matrix's modulus is the least constrained number
 (micromechanical
 COx models use "a few GPa", Abou-Chakra Guery et al., IJSS 45, 2008; sweep 2-10 GPa); its density
 2350 kg/m^3 is (1 - phi_m) 2700 + phi_m 1000 with a nano-porosity phi_m of 0.2-0.3; its tensile
 strength E eps_t0 = 2 MPa sits in the 1-3 MPa of Brazilian tests on Opalinus Clay (Amann et al.,
-Swiss J. Geosci. 110, 2017). Quartz and calcite are rigid (docs/theory_solids.md, 'Closed forms: Eshelby's elastic
+Swiss J. Geosci. 110, 2017). Quartz and calcite are rigid (docs/theory_specimens.md, 'Closed forms: Eshelby's elastic
 sphere': about 5% error on the
 interface stress at a 5 GPa matrix) with their densities from the Carmichael (1989) table; their
 elastic constants from the same table (quartz K = 37, G = 44 GPa; calcite K = 76.8, G = 32 GPa)

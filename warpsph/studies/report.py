@@ -372,7 +372,7 @@ def write_report(studies: Path, output: Path) -> Path:
              f"bar where the cross-section mean of D exceeds {WIDTH_FRACTION} of its peak (also: exceeds 1e-3), with D "
              "linear between stations; the softening deviation is the largest |P - bilinear(eps)| of the centre "
              "station "
-             "on the loading softening branch, relative to E0 eps_t0; the exact-solution errors (docs/theory_bar.md, "
+             "on the loading softening branch, relative to E0 eps_t0; the exact-solution errors (docs/theory_bar_problem.md, "
              "'The 1D bar and its exact solution') are the "
              "largest errors at the end time (1.5 L/c) 20 mm clear of a wave front and 3 supports clear of the grip "
              "and of the damaged zone: 'inner' is the unloaded zone inside |x| < L/2 (stress 0 and speed 2v for a "

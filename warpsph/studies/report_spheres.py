@@ -140,7 +140,7 @@ def _cavity_lines(studies: Path, figdir: str, target: Path) -> list[str]:
     study, rows = _measured(studies, "cavity")
     exact = [r for r in rows if r["boundary"] == "exact"]
     grips = [r for r in rows if r["boundary"] == "grips"]
-    lines = ["### A spherical pore (docs/theory_solids.md, 'Closed forms: the spherical pore'): `warpsph study "
+    lines = ["### A spherical pore (docs/theory_specimens.md, 'Closed forms: the spherical pore'): `warpsph study "
              "cavity`", "",
              f"Size `{study['size']}`; run on {_run_device(studies, 'cavity')}. Exact far field: box half-width "
              f"{EXACT_HALF_WIDTH:g} a (edge 5 a voxels), the exact displacement held on the outer layers of every "
@@ -218,7 +218,7 @@ def _inclusion_lines(studies: Path, figdir: str, target: Path) -> list[str]:
                            "n/a" if fine is None else _verdict(abs(fine[key]) < TOLERANCE),
                            "n/a (one resolution)" if len(values) < 2 else ("yes" if np.all(np.diff(values) < 0)
                                                                            else "no")])
-    return (["### An elastic sphere (docs/theory_solids.md, 'Closed forms: Eshelby's elastic sphere'): `warpsph "
+    return (["### An elastic sphere (docs/theory_specimens.md, 'Closed forms: Eshelby's elastic sphere'): `warpsph "
              "study inclusion`", "",
              f"Size `{study['size']}`; run on {_run_device(studies, 'inclusion')}. Matrix E_m = 5 GPa, nu = 0.25 on "
              f"both sides, one density, exact far field at half-width {EXACT_HALF_WIDTH:g} a, S = "
@@ -242,10 +242,10 @@ def has_sphere_studies(studies: Path) -> bool:
 def spheres_section(studies: Path, figdir: str, target: Path) -> list[str]:
     """The section's markdown lines, its figures copied into target (linked as figdir/NAME)."""
     studies = Path(studies)
-    lines = ["## Spheres in a matrix against the closed form (docs/theory_solids.md)", "",
+    lines = ["## Spheres in a matrix against the closed form (docs/theory_specimens.md)", "",
              "A voxel box (`warpsph scenario specimen`), one particle per voxel of spacing dx, kernel support "
              "1.9 dx, with a centred pore or inclusion of a voxels' radius; rho = R / a with a the "
-             "volume-equivalent radius of the voxels removed or converted (docs/theory_solids.md, 'Finite boxes and "
+             "volume-equivalent radius of the voxels removed or converted (docs/theory_specimens.md, 'Finite boxes and "
              "how to compare with SPH' (item 4)). Under the exact "
              "far field the held layers' displacement rises over two P-wave transits of the box and dynamic "
              "relaxation (mass-proportional damping) runs until the kinetic energy is below 1e-6 of the elastic; "

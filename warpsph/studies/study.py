@@ -160,10 +160,10 @@ STUDIES = {
     "ablation": "what sets the width: local damage, eq. (8c)'s energy average (with and without eq. 8b), no "
                 "viscosity, no hourglass control, at h = 2.5 mm, N = 101/151/201, both supports; fixed-h/dx controls",
     "table1": "Table 1's literal 7 m/s load: an elastic bar",
-    "cavity": "docs/theory_solids.md, 'Closed forms: the spherical pore': a spherical pore (nu = 0.2, 0.3) under the "
+    "cavity": "docs/theory_specimens.md, 'Closed forms: the spherical pore': a spherical pore (nu = 0.2, 0.3) under the "
               "exact far field, a = 4, 8 voxels (16 on a "
               "GPU), and between velocity-driven grips in boxes of half-width 2.5, 4, 5 radii",
-    "inclusion": "docs/theory_solids.md, 'Closed forms: Eshelby's elastic sphere': an elastic sphere 3x stiffer and "
+    "inclusion": "docs/theory_specimens.md, 'Closed forms: Eshelby's elastic sphere': an elastic sphere 3x stiffer and "
                  "3x softer than the matrix, the inclusion's "
                  "mean strain against Eshelby's, a = 4, 8 voxels (16 on a GPU)",
 }

@@ -1,4 +1,4 @@
-"""The sphere studies (docs/theory_solids.md): specimen runs against the closed-form sphere in
+"""The sphere studies (docs/theory_specimens.md): specimen runs against the closed-form sphere in
 an infinite matrix, their summaries and figures.
 
 ``warpsph study cavity``: a spherical pore in a box of half-width 2.5 radii held on its outer
@@ -199,7 +199,7 @@ class SphereRun:
 
     @property
     def radius(self) -> float:
-        """The volume-equivalent radius a (docs/theory_solids.md, 'Finite boxes and how to compare with SPH' (item
+        """The volume-equivalent radius a (docs/theory_specimens.md, 'Finite boxes and how to compare with SPH' (item
         4)) [m]: what rho = R/a divides by."""
         return self.derived["equivalent_radius"]
 
@@ -443,7 +443,7 @@ def _radial(run: SphereRun, band: np.ndarray, tensor: np.ndarray) -> np.ndarray:
 
 def _stress_panels(ax_eq, ax_ax, members: list[tuple[str, SphereRun]], half_width: float) -> None:
     """(equator) sigma_aa / S against rho; (axis) sigma_aa / S and the lateral (hoop) stress / S,
-    each case's particles and one-spacing bin means against the exact profiles (docs/theory_solids.md, 'Closed forms:
+    each case's particles and one-spacing bin means against the exact profiles (docs/theory_specimens.md, 'Closed forms:
     the spherical pore')."""
     rho = np.linspace(1.0, half_width, 400)
     for k, (label, run) in enumerate(members):
@@ -456,7 +456,7 @@ def _stress_panels(ax_eq, ax_ax, members: list[tuple[str, SphereRun]], half_widt
         for ax in (ax_eq, ax_ax):
             _shade(ax, run, colour, label if ax is ax_eq else None)
     exact = exact_solution(members[0][1], 1.0)
-    ax_eq.plot(rho, exact.equator_profile(rho)["axial"], "k-", lw=1.6, label="exact (docs/theory_solids.md, 'Closed "
+    ax_eq.plot(rho, exact.equator_profile(rho)["axial"], "k-", lw=1.6, label="exact (docs/theory_specimens.md, 'Closed "
                                                                              "forms: the spherical pore')")
     axis_exact = exact.axis_profile(rho)
     ax_ax.plot(rho, axis_exact["axial"], "k-", lw=1.6, label="exact axial")
@@ -546,8 +546,8 @@ def _grip_errors(rows: list[dict], reference: dict | None):
 
 def strain_figure(groups: dict[str, list[tuple[str, SphereRun]]], path: Path) -> Path:
     """The inclusion study: strain / (S/E_m) inside and outside, along the equator (axial and
-    radial) and the axis (axial and lateral), against the exact field (docs/theory_solids.md, 'Closed forms: one
-    ansatz for the pore and the bonded spheres'; docs/theory_solids.md, 'Closed forms: Eshelby's elastic sphere')."""
+    radial) and the axis (axial and lateral), against the exact field (docs/theory_specimens.md, 'Closed forms: one
+    ansatz for the pore and the bonded spheres'; docs/theory_specimens.md, 'Closed forms: Eshelby's elastic sphere')."""
     from warpsph.studies.plotting import save_figure
     from warpsph.studies.study_figures import STUDY_DPI
 
