@@ -32,7 +32,7 @@ import warp as wp
 
 from warpsph.kernels.damage import variational_factor
 from warpsph.kernels.neighbours import Neighbours
-from warpsph.kernels.spline import KernelParams, cubic_spline
+from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_pair, inverse_distance, pair_distance
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
@@ -58,13 +58,15 @@ def sum_body_chunks(
     acceleration: wp.array(dtype=wp.vec3),
     body_reference_centre: wp.array(dtype=wp.vec3),
     body_translation: wp.array(dtype=wp.vec3),
+    couple: wp.array(dtype=wp.vec3),
     # outputs
     chunk_force: wp.array(dtype=wp.vec3d),
     chunk_torque: wp.array(dtype=wp.vec3d),
 ):
-    """Force sum m_p a_p [N] and torque sum (x_p - x_b) x m_p a_p [N m] of one chunk of a body's
-    particles (entries chunk_start[k] to chunk_start[k + 1] of ``body_particles``), in order.
-    The lever arm is r0_p + (u_p - d_b), free of the float32 rounding of x_p - x_b."""
+    """Force sum m_p a_p [N] and torque sum (x_p - x_b) x m_p a_p + c_p [N m] of one chunk of a
+    body's particles (entries chunk_start[k] to chunk_start[k + 1] of ``body_particles``), in
+    order, c_p the member's couple (:func:`interface_couples`). The lever arm is r0_p + (u_p -
+    d_b), free of the float32 rounding of x_p - x_b."""
     k = wp.tid()
     b = chunk_body[k]
     centre = body_reference_centre[b]
@@ -76,7 +78,7 @@ def sum_body_chunks(
         f = masses[p] * acceleration[p]
         arm = (reference_positions[p] - centre) + (displacements[p] - translation)
         force += wp.vec3d(f)
-        torque += wp.vec3d(wp.cross(arm, f))
+        torque += wp.vec3d(wp.cross(arm, f) + couple[entry])
     chunk_force[k] = force
     chunk_torque[k] = torque
 
@@ -211,3 +213,58 @@ def extrapolate_rigid_stress(
     stress_pk1[i] = p
     stress_cauchy[i] = sigma
     stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)
+
+
+@wp.kernel
+def interface_couples(
+    neighbours: Neighbours,
+    positions: wp.array(dtype=wp.vec3),
+    reference_positions: wp.array(dtype=wp.vec3),
+    displacements: wp.array(dtype=wp.vec3),
+    masses: wp.array(dtype=wp.float32),
+    densities: wp.array(dtype=wp.float32),
+    volumes: wp.array(dtype=wp.float32),
+    stress_correction: wp.array(dtype=wp.mat33),
+    body_id: wp.array(dtype=wp.int32),
+    interface_distance: wp.array(dtype=wp.float32),
+    rigid_particles: wp.array(dtype=wp.int32),
+    kernel: KernelParams,
+    # outputs
+    couple: wp.array(dtype=wp.vec3),
+):
+    """The couple [N m] on rigid particle p's body from its deformable neighbours' pushes acting
+    where the matrix sees p, at y = x_p + t (x_i - x_p) (kernels.kinematics.add_deformation_pair),
+    not at x_p: ``sum_i t (x_i - x_p) x V_p V_i sigma_i L_i grad W_pi``, the part of p's pair
+    force that i's strain energy gives (``positions`` and ``densities`` those of the momentum
+    pass; the lever in the current configuration, X + u). The body then takes the torque of the
+    energy whose gradient the kinematics pass forms, which keeps angular momentum
+    (docs/theory_specimens.md, 'Where the interface lies')."""
+    k = wp.tid()
+    p = rigid_particles[k]
+    x_p = positions[p]
+    current_p = reference_positions[p] + displacements[p]
+    d_p = interface_distance[p]
+    volume_p = masses[p] / densities[p]
+    total = wp.vec3(0.0)
+    listed = neighbours.count[p]
+    from_table = listed > 0 and listed <= neighbours.table.shape[0]
+    query = wp.hash_grid_query(neighbours.grid, x_p, neighbours.query_radius)
+    n = int(0)
+    i = int(0)
+    while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
+        if from_table:
+            if n == listed:
+                break
+            i = neighbours.table[n, p]
+            n += 1
+        elif not wp.hash_grid_query_next(query, i):
+            break
+        x_pi = x_p - positions[i]
+        r = pair_distance(x_pi)
+        if r < kernel.support_radius and body_id[i] < 0:
+            grad_w = x_pi * cubic_spline_pair(r, inverse_distance(r), kernel)[1]
+            force = (volume_p * volumes[i]) * (stress_correction[i] * grad_w)
+            t = d_p / (interface_distance[i] + d_p)
+            lever = t * ((reference_positions[i] + displacements[i]) - current_p)
+            total += wp.cross(lever, force)
+    couple[k] = total

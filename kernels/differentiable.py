@@ -47,6 +47,9 @@ def deformation_pairs(
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
     volumes: wp.array(dtype=wp.float32),
+    body_id: wp.array(dtype=wp.int32),
+    interface_distance: wp.array(dtype=wp.float32),
+    body_rotation: wp.array(dtype=wp.quat),
     kernel: KernelParams,
     # outputs, zeroed by the caller
     shepard_sum: wp.array(dtype=wp.float32),
@@ -64,8 +67,9 @@ def deformation_pairs(
     rho_i = densities[i]
     for k in range(neighbours.count[i]):
         j = neighbours.table[k, i]
-        term = add_deformation_pair(DeformationSums(), i, j, x_i, u_i, v_i, rho_i, False, positions, displacements,
-                                    velocities, masses, densities, volumes, kernel)
+        term = add_deformation_pair(DeformationSums(), i, j, x_i, u_i, v_i, rho_i, False, False, 0, positions,
+                                    displacements, velocities, masses, densities, volumes, body_id,
+                                    interface_distance, body_rotation, kernel)
         wp.atomic_add(shepard_sum, i, term.shepard_sum)
         wp.atomic_add(moment, i, term.moment)
         wp.atomic_add(raw_gradient, i, term.raw_gradient)
@@ -82,6 +86,8 @@ def deformation_finish(
     counts: wp.array(dtype=wp.int32),
     xsph_coefficient: wp.float32,
     reference_densities: wp.array(dtype=wp.float32),
+    body_id: wp.array(dtype=wp.int32),
+    body_rotation: wp.array(dtype=wp.quat),
     # outputs
     shepard_sum: wp.array(dtype=wp.float32),
     correction: wp.array(dtype=wp.mat33),
@@ -101,7 +107,8 @@ def deformation_finish(
     sums.smoothing = smoothings[i]
     sums.count = counts[i]
     finish_deformation(i, sums, False, 0, xsph_coefficient, reference_densities, shepard_sum, correction,
-                       neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities, xsph_velocity)
+                       neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities, xsph_velocity,
+                       False, body_id, body_rotation)
 
 
 @wp.kernel

@@ -14,6 +14,7 @@ zero under a rigid rotation.
 
 import warp as wp
 
+from warpsph.kernels.bodies import rotated_offset
 from warpsph.kernels.correction import invert_moment
 from warpsph.kernels.neighbours import GRID_WALK, TABLE_WALK, Neighbours, listed_in_table
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_pair, inverse_distance, pair_distance
@@ -183,6 +184,20 @@ class DeformationSums:
 
 
 @wp.func
+def interface_offset(rotation: wp.quat, arm: wp.vec3, total_lagrangian: wp.int32):
+    """u(y) - u(x_p) [m] of a rigid body between its particle at x_p and the point y = x_p + arm
+    [m] of the configuration the gradients live in: (I - R^T) arm updated-Lagrangian (arm
+    current), (R - I) arm total-Lagrangian (arm reference), without the cancellation of two
+    lengths of about |arm|."""
+    offset = wp.vec3(0.0)
+    if total_lagrangian != 0:
+        offset = rotated_offset(rotation, arm)
+    else:
+        offset = -rotated_offset(wp.quat_inverse(rotation), arm)
+    return offset
+
+
+@wp.func
 def add_deformation_pair(
     sums: DeformationSums,
     i: wp.int32,
@@ -191,17 +206,28 @@ def add_deformation_pair(
     u_i: wp.vec3,
     v_i: wp.vec3,
     rho_i: wp.float32,
+    sees_bodies: wp.bool,
     reuse: wp.bool,
+    total_lagrangian: wp.int32,
     positions: wp.array(dtype=wp.vec3),
     displacements: wp.array(dtype=wp.vec3),
     velocities: wp.array(dtype=wp.vec3),
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
     volumes: wp.array(dtype=wp.float32),
+    body_id: wp.array(dtype=wp.int32),
+    interface_distance: wp.array(dtype=wp.float32),
+    body_rotation: wp.array(dtype=wp.quat),
     kernel: KernelParams,
 ):
     """``sums`` with neighbour j's terms added if j lies inside the support (with ``reuse``, the
-    normalisation's are left out: they are read back)."""
+    normalisation's are left out: they are read back). A rigid neighbour j of a deformable i
+    enters the displacement gradient where the segment from x_j to x_i crosses the interface,
+    at y = x_j + t x_ij with t = d_j / (d_i + d_j) of the two interface distances, with the
+    body's displacement there (docs/theory_specimens.md, 'Where the interface lies'): its
+    moment term is (1 - t) times the plain one, its displacement u_j + u(y) - u(x_j).
+    ``sees_bodies``: i is deformable and the model has bodies (a compile-time False in the
+    kernels of a model without, so that their loop keeps its registers)."""
     x_ij = x_i - positions[j]
     r = pair_distance(x_ij)
     if r < kernel.support_radius:
@@ -211,12 +237,21 @@ def add_deformation_pair(
         spline = cubic_spline_pair(r, inverse_distance(r), kernel)
         w = spline[0]
         grad_w = x_ij * spline[1]
+        u_j = displacements[j]
+        seen_at = wp.float32(1.0)  # the share of x_j - x_i up to where j is seen from i
+        if sees_bodies:
+            body_j = body_id[j]
+            if body_j >= 0:
+                d_j = interface_distance[j]
+                t = d_j / (interface_distance[i] + d_j)
+                seen_at = 1.0 - t
+                u_j = u_j + interface_offset(body_rotation[body_j], t * x_ij, total_lagrangian)
         if not reuse:
             sums.shepard_sum += volume_j * w
-            sums.moment += volume_j * wp.outer(grad_w, -x_ij)  # grad W_ij (x) (x_j - x_i)
+            sums.moment += (seen_at * volume_j) * wp.outer(grad_w, -x_ij)  # grad W_ij (x) (y_j - x_i)
             if j != i:
                 sums.count += 1
-        sums.raw_gradient += volume_j * wp.outer(displacements[j] - u_i, grad_w)
+        sums.raw_gradient += volume_j * wp.outer(u_j - u_i, grad_w)
         sums.smoothing += (2.0 * masses[j] / (rho_i + rho_j)) * w * (velocities[j] - v_i)
     return sums
 
@@ -237,9 +272,15 @@ def finish_deformation(
     equivalent_strain: wp.array(dtype=wp.float32),
     new_densities: wp.array(dtype=wp.float32),
     xsph_velocity: wp.array(dtype=wp.vec3),
+    rigid_i: wp.bool,
+    body_id: wp.array(dtype=wp.int32),
+    body_rotation: wp.array(dtype=wp.quat),
 ):
     """Particle i's fields from its sums: L_i (or the stored one with ``reuse``), F_i, the
-    strain, the equivalent strain, the density and the XSPH velocity."""
+    strain, the equivalent strain, the density and the XSPH velocity. A rigid particle's F is
+    its body's rotation, its strain zero and its density rho0: the body does not deform, whatever
+    the matrix beside it (its sums serve its correction matrix only, which its extrapolated
+    stress uses)."""
     l_i = wp.mat33(0.0)
     if reuse:
         l_i = correction[i]
@@ -260,7 +301,11 @@ def finish_deformation(
         if wp.determinant(inverse_f) > MIN_JACOBIAN:
             f = wp.inverse(inverse_f)
             g = f * displacement_gradient  # F - I = F H exactly, without the cancellation of F - I
-    e = stretch_strain(g)
+    e = wp.mat33(0.0)
+    if rigid_i:
+        f = wp.quat_to_matrix(body_rotation[body_id[i]])
+    else:
+        e = stretch_strain(g)
 
     deformation_gradient[i] = f
     strain[i] = e
@@ -269,11 +314,13 @@ def finish_deformation(
     xsph_velocity[i] = xsph_coefficient * sums.smoothing
 
 
-def deformation_kernel(walk: str):
+def deformation_kernel(walk: str, with_bodies: bool):
     """The kinematics pass for the particles the neighbour table lists (TABLE_WALK) or for the
     others (GRID_WALK: a row that overflows the table, or every particle where there is none),
     through the hash grid, whose query state would cost the table loop registers, threads per
-    SM, for a rare case; a compile-time choice (kernels.momentum.variational_kernel)."""
+    SM, for a rare case; a compile-time choice (kernels.momentum.variational_kernel), as is
+    ``with_bodies``, the interface terms of rigid bodies (:func:`add_deformation_pair`), whose
+    registers the table loop of a model without bodies need not hold (``tools/kernel_registers.py``)."""
 
     @wp.kernel
     def compute(
@@ -285,6 +332,9 @@ def deformation_kernel(walk: str):
         densities: wp.array(dtype=wp.float32),
         volumes: wp.array(dtype=wp.float32),
         reference_densities: wp.array(dtype=wp.float32),
+        body_id: wp.array(dtype=wp.int32),
+        interface_distance: wp.array(dtype=wp.float32),
+        body_rotation: wp.array(dtype=wp.quat),
         kernel: KernelParams,
         xsph_coefficient: wp.float32,
         total_lagrangian: wp.int32,
@@ -324,26 +374,39 @@ def deformation_kernel(walk: str):
         v_i = velocities[i]
         rho_i = densities[i]
         reuse = reuse_normalisation != 0
+        rigid_i = False
+        sees_bodies = False
+        if wp.static(with_bodies):
+            rigid_i = body_id[i] >= 0
+            sees_bodies = not rigid_i
         sums = DeformationSums()
         if wp.static(walk == TABLE_WALK):
             for k in range(neighbours.count[i]):
                 j = neighbours.table[k, i]
-                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, reuse, positions, displacements,
-                                            velocities, masses, densities, volumes, kernel)
+                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, sees_bodies, reuse,
+                                            total_lagrangian, positions, displacements, velocities, masses,
+                                            densities, volumes, body_id, interface_distance, body_rotation,
+                                            kernel)
         else:
             query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
             j = int(0)
             while wp.hash_grid_query_next(query, j):  # in the grid's order
-                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, reuse, positions, displacements,
-                                            velocities, masses, densities, volumes, kernel)
+                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, sees_bodies, reuse,
+                                            total_lagrangian, positions, displacements, velocities, masses,
+                                            densities, volumes, body_id, interface_distance, body_rotation,
+                                            kernel)
         finish_deformation(i, sums, reuse, total_lagrangian, xsph_coefficient, reference_densities, shepard_sum,
                            correction, neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities,
-                           xsph_velocity)
+                           xsph_velocity, rigid_i, body_id, body_rotation)
 
     return compute
 
 
-compute_deformation = deformation_kernel(TABLE_WALK)
-"""The kinematics pass for the particles the neighbour table lists."""
-compute_deformation_from_grid = deformation_kernel(GRID_WALK)
-"""The kinematics pass for the others, through the hash grid."""
+compute_deformation = deformation_kernel(TABLE_WALK, False)
+"""The kinematics pass for the particles the neighbour table lists, in a model without rigid bodies."""
+compute_deformation_from_grid = deformation_kernel(GRID_WALK, False)
+"""The same for the others, through the hash grid."""
+compute_deformation_with_bodies = deformation_kernel(TABLE_WALK, True)
+"""The kinematics pass for the particles the neighbour table lists, in a model with rigid bodies."""
+compute_deformation_with_bodies_from_grid = deformation_kernel(GRID_WALK, True)
+"""The same for the others, through the hash grid."""

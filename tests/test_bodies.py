@@ -119,13 +119,15 @@ def reaction_numpy(model: Model, solver: Solver, state) -> tuple[np.ndarray, np.
     """Force [N] and torque about the body's centre [N m] on body 0 in float64: the variational
     form's stress terms V_p V_j (sigma_p L_p + sigma_j L_j) grad W_pj of every neighbour j of every
     particle p of the body, sigma_p the body's extrapolated stress (the pairs inside the body add
-    no force, but a torque; viscosity and hourglass off)."""
+    no force, but a torque; viscosity and hourglass off), a deformable j's share acting where the
+    matrix sees p, at x_p + t (x_j - x_p), t = d_p / (d_j + d_p) of the interface distances."""
     x = state.positions.numpy().astype(np.float64)
     masses = model.masses.numpy().astype(np.float64)
     volumes = masses / state.densities.numpy().astype(np.float64)
     factor = solver.fields.stress_correction.numpy().astype(np.float64)
     h = model.numerics.support_radius
     body = model.bodies.host_body_id
+    distance = model.bodies.interface_distance.numpy().astype(np.float64)
     centre = model.bodies.centre[0] + state.body_translation.numpy()[0]
     force, torque = np.zeros(3), np.zeros(3)
     for p in np.flatnonzero(body == 0):
@@ -135,10 +137,14 @@ def reaction_numpy(model: Model, solver: Solver, state) -> tuple[np.ndarray, np.
         q = r[near] / h
         dw = np.where(q < 0.5, -6.0 * q + 9.0 * q**2, -3.0 * (1.0 - q) ** 2) * 16.0 / (np.pi * h**4)
         grad = (dw / r[near])[:, None] * r_vec[near]
-        pair = np.einsum("jab,jb->ja", factor[p] + factor[near], grad) * (volumes[p] * volumes[near])[:, None]
-        f = pair.sum(axis=0)
-        force += f
-        torque += np.cross(x[p] - centre, f)
+        volume = (volumes[p] * volumes[near])[:, None]
+        own = np.einsum("ab,jb->ja", factor[p], grad) * volume
+        theirs = np.einsum("jab,jb->ja", factor[near], grad) * volume
+        matrix = body[near] < 0
+        t = np.where(matrix, distance[p] / (distance[near] + distance[p]), 0.0)[:, None]
+        seen_at = x[p] + t * (x[near] - x[p])
+        force += (own + theirs).sum(axis=0)
+        torque += np.cross(x[p] - centre, own).sum(axis=0) + np.cross(seen_at - centre, theirs).sum(axis=0)
     return force, torque
 
 

@@ -15,6 +15,13 @@ SUPPORT = 2.1 * SPACING
 DENSITY = 1550.0
 
 
+def no_bodies(n, device):
+    """The kinematics pass's body arguments for n deformable particles: body ids -1, interface
+    distances (unread) and no body rotations."""
+    return (wp.full(n, -1, dtype=wp.int32, device=device), wp.zeros(n, dtype=wp.float32, device=device),
+            wp.zeros(0, dtype=wp.quat, device=device))
+
+
 def launch_volumes(device, masses, densities, shepard=None):
     """(V = m / rho, N = S - V W(0)) by the solver's compute_volumes, the per-particle inputs of
     the kinematics and momentum passes (S = 0 if not given: the volumes alone)."""
@@ -49,7 +56,7 @@ def launch_kinematics(device, x, displacements, total_lagrangian=False, *, masse
               inputs=[search.neighbours, positions, array(displacements, wp.vec3),
                       array(np.zeros((n, 3)) if velocities is None else velocities, wp.vec3), masses, densities,
                       launch_volumes(device, masses, densities)[0], array(np.full(n, DENSITY), wp.float32),
-                      kernel_params(SUPPORT), xsph, int(total_lagrangian), 0],
+                      *no_bodies(n, device), kernel_params(SUPPORT), xsph, int(total_lagrangian), 0],
               outputs=outputs)
     return (search, positions, masses, densities), dict(zip(names, outputs))
 

@@ -151,7 +151,7 @@ def test_a_run_with_a_skinned_table_equals_the_grid_walk_to_round_off(device):
 def pass_neighbour_counts(search: NeighbourSearch, positions: wp.array) -> np.ndarray:
     """Neighbours inside the support, self excluded, as the kinematics pass counts them with
     this search (the grid walk where a row overflows)."""
-    from test_correction import DENSITY, launch_volumes
+    from test_correction import DENSITY, launch_volumes, no_bodies
     from warpsph.kernels.kinematics import compute_deformation, compute_deformation_from_grid
     from warpsph.core.model import kernel_params
 
@@ -165,7 +165,7 @@ def pass_neighbour_counts(search: NeighbourSearch, positions: wp.array) -> np.nd
     for kernel in (compute_deformation, compute_deformation_from_grid):  # the table's rows, the others
         wp.launch(kernel, dim=n, device=device,
                   inputs=[search.neighbours, positions, zeros3, zeros3, masses, densities, volumes, densities,
-                          kernel_params(SUPPORT), 0.0, 0, 0],
+                          *no_bodies(n, device), kernel_params(SUPPORT), 0.0, 0, 0],
                   outputs=outputs)
     return outputs[2].numpy()
 

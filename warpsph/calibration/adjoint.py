@@ -126,6 +126,7 @@ class AdjointRun:
                           if model.numerics.hourglass_separation == "displacements"
                           else differentiable.accumulate_acceleration)
         self._bodies = model.bodies.integration_inputs(model.state())
+        self._no_rotations = wp.zeros(0, dtype=wp.quat, device=model.device)  # no bodies (check_supported)
         self._initial = self._initial_snapshot()
         self.means = np.zeros((self.steps + 1, 3))
         """The group's (strain_aa, P_aa, D) at every step of the last forward pass."""
@@ -218,10 +219,12 @@ class AdjointRun:
         sums = [z(wp.float32), z(wp.mat33), z(wp.mat33), z(wp.vec3), z(wp.int32)]
         wp.launch(differentiable.deformation_pairs, dim=n, device=dev,
                   inputs=[self.search.neighbours, out["positions"], out["displacements"], out["velocities"],
-                          model.masses, s["densities"], s["volumes"], model.kernel], outputs=sums)
+                          model.masses, s["densities"], s["volumes"], model.bodies.body_id,
+                          model.bodies.interface_distance, self._no_rotations, model.kernel], outputs=sums)
         kinematic = {"shepard_sum": z(wp.float32), "correction": z(wp.mat33), "equivalent_strain": z(wp.float32)}
         wp.launch(differentiable.deformation_finish, dim=n, device=dev,
-                  inputs=[*sums, model.numerics.xsph, model.reference_densities],
+                  inputs=[*sums, model.numerics.xsph, model.reference_densities, model.bodies.body_id,
+                          self._no_rotations],
                   outputs=[kinematic["shepard_sum"], kinematic["correction"], z(wp.int32), out["deformation_gradient"],
                            out["strain"], kinematic["equivalent_strain"], out["densities"], out["xsph_velocity"]])
         wp.launch(_compute_volumes, dim=n, device=dev,

@@ -196,6 +196,7 @@ class Model:
         rho0 = np.array([m.density for m in table], dtype=np.float64)[ids]
         masses = particle_masses(problem)
         bodies = RigidBodies(problem.resolved_body_id, masses, problem.positions, problem.spacing, device,
+                             problem.resolved_interface_distance,
                              constants=None if block is None else block.body_constants,
                              contributing=None if block is None else block.own)
         constraints = compile_conditions(problem.conditions, problem.groups, np.asarray(problem.positions, np.float64))

@@ -53,16 +53,18 @@ class InstabilityError(RuntimeError):
         super().__init__(f"run went unstable at step {step} (t = {time:.6g} s): particle {particle} has {quantity}")
 
 
-def neighbour_pass_kernels(numerics, max_registers: int | None = None) -> dict:
-    """The kernels of the three neighbour passes for these numerics; with max_registers, copies
+def neighbour_pass_kernels(numerics, max_registers: int | None = None, with_bodies: bool = False) -> dict:
+    """The kernels of the three neighbour passes for these numerics (``with_bodies``: for a model
+    with rigid bodies, whose kinematics pass forms the interface terms); with max_registers, copies
     compiled with that CUDA register cap (``warpsph bench --max-registers``: fewer registers per
     thread let more threads share an SM, at the price of spilling to local memory)."""
     # updated-Lagrangian with the mismatch from positions: the step hands the momentum pass one
     # position array as both configurations, so the hourglass bond is the pair's own
     bond_from_pair = numerics.formulation == "ulsph" and numerics.hourglass_separation == "positions"
     kernels = {
-        "kinematics": kinematics.compute_deformation,
-        "kinematics_grid": kinematics.compute_deformation_from_grid,
+        "kinematics": kinematics.compute_deformation_with_bodies if with_bodies else kinematics.compute_deformation,
+        "kinematics_grid": (kinematics.compute_deformation_with_bodies_from_grid if with_bodies
+                            else kinematics.compute_deformation_from_grid),
         "damage": damage.update_damage_and_stress,
         "damage_grid": damage.update_damage_and_stress_from_grid,
     }
@@ -118,7 +120,7 @@ class Solver:
         The defaults are what the solver runs with; the others exist for ``warpsph bench``."""
         self.model = model
         self.block_dim = block_dim
-        self.kernels = neighbour_pass_kernels(model.numerics, max_registers)
+        self.kernels = neighbour_pass_kernels(model.numerics, max_registers, model.bodies.count > 0)
         if model.device.is_cpu and flush_subnormals:
             # subnormal floats ahead of the wave fronts made the CPU step 1.4-1.7x slower (kernels/fpenv.py)
             wp.launch(fpenv.flush_subnormals_to_zero, dim=1, device=model.device)
@@ -193,7 +195,8 @@ class Solver:
             for name in filter(self._serves, ("kinematics", "kinematics_grid")):  # the table's, then the rest
                 wp.launch(self.kernels[name], dim=n, device=dev, block_dim=self.block_dim,
                           inputs=[self.search.neighbours, where, state.displacements, state.velocities, model.masses,
-                                  volumes_from, fields.volumes, model.reference_densities, model.kernel,
+                                  volumes_from, fields.volumes, model.reference_densities, model.bodies.body_id,
+                                  model.bodies.interface_distance, state.body_rotation, model.kernel,
                                   model.numerics.xsph, int(tl), int(tl and self._reference_normalised)],
                           outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
                                    fields.deformation_gradient, fields.strain, fields.equivalent_strain,
@@ -264,6 +267,9 @@ class Solver:
             for name in ("momentum", "momentum_grid"):
                 if name in self.kernels and self._serves(name):
                     self._launch_momentum(self.kernels[name], state_in, densities)
+            model.bodies.find_couples(self.search.neighbours,
+                                      model.reference_positions if self.total_lagrangian else state_in.positions,
+                                      state_in, model, densities, fields.volumes, fields.stress_correction)
         with self.phase("integration"):
             model.bodies.advance(model, state_in, state_out, fields.acceleration, dt)
             wp.launch(integration.integrate_particles, dim=n, device=dev,

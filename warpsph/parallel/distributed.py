@@ -42,7 +42,8 @@ def subset_problem(problem, local: np.ndarray):
     return dataclasses.replace(problem, positions=problem.positions[local], volumes=problem.volumes[local],
                                material_id=np.asarray(problem.material_id)[local], groups=groups,
                                speed_limit=problem.resolved_speed_limit, context=None,
-                               body_id=None if problem.body_id is None else np.asarray(problem.body_id)[local])
+                               body_id=None if problem.body_id is None else np.asarray(problem.body_id)[local],
+                               interface_distance=problem.resolved_interface_distance[local])
 
 
 class MigratingHalo(HaloExchange):
