@@ -51,8 +51,8 @@ class SpecimenParameters:
                           "calcite grains and pores in the clay, warpsph.io.microstructure); --image reads one instead",
                           choices=GENERATORS)
     spacing: float = param(1.0e-6, "particle spacing dx, one particle per voxel [m]", metavar="METRES")
-    edge: float | None = param(None, "box edge L [m], a whole number of voxels (default: 24 voxels)",
-                               metavar="METRES")
+    edge: float | None = param(None, "box edge L [m], a whole number of voxels (default: 24 voxels, 64 with "
+                               "--generate grains)", metavar="METRES")
     edge_voxels: int | None = param(None, "box edge in voxels [-] (instead of --edge)", metavar="N")
     radius: float | None = param(None, "sphere radius R [m] (default: a quarter of the edge)", metavar="METRES")
     radius_voxels: float | None = param(None, "sphere radius in voxels [-] (instead of --radius)", metavar="R")
@@ -103,7 +103,8 @@ class SpecimenParameters:
                                 "ratio; the hourglass mismatch from displacements: a specimen's strains are small)")
 
     GRAINS_EDGE_VOXELS = 64
-    """Default edge of --generate grains [voxels]: room for the default 5-25 um grains at 1 um."""
+    """Default edge of --generate grains [voxels]: at 1 um, the smallest box whose default radii are
+    the unscaled 5-25 um (warpsph.io.microstructure.default_radius_range)."""
     MIN_EDGE_VOXELS = 6
     MAX_EDGE_VOXELS = 400
     MIN_RADIUS_VOXELS = 2.0
@@ -126,6 +127,8 @@ class SpecimenParameters:
         self.resolved_numerics.validate()
         finite_positive("spacing", self.spacing)
         self._validate_sizes()
+        if self.generate == "grains":
+            self.microstructure.validate_grains(self.dx, self.voxels)
         if self.generate == "inclusion" and self.inclusion is None:
             raise ParameterError("generate", self.generate, "'box' or 'cavity' unless the inclusion's material is "
                                  "given ([materials.inclusion] in --config, or --inclusion-youngs-modulus, "
@@ -520,10 +523,15 @@ class Specimen(ScenarioBase):
         added at the loaded faces."""
         micro = params.microstructure
         phases = micro.phase_table()
-        labels = micro.labels(params.dx, params.voxels)
+        if micro.image is None:
+            grains, labels = micro.generate(params.dx, params.voxels)
+        else:
+            labels = micro.labels(params.dx, params.voxels)
         axis = AXES.index(params.axis)
         geometry = voxel_geometry(labels, phases, micro.void_label, params.dx, axis, params.grip_layers,
                                   params.resolved_numerics.support_radius)
+        if micro.image is None:
+            geometry.grains = micro.grain_record(grains, labels, params.dx, params.voxels)
         extent = geometry.extent
         geometry.plan = params.plan(extent[axis], phases.materials[geometry.matrix])
         geometry.area = float(np.prod(np.delete(np.asarray(extent), axis)))
@@ -629,6 +637,7 @@ class Specimen(ScenarioBase):
             "strain_rate": plan.resolved_strain_rate, "ramp_time": plan.ramp_time, "transit_time": plan.transit_time,
             "cross_section": geometry.area, "damage_free_particles": int(geometry.groups["grip_zone"].size),
             "held_particles": int(geometry.groups["grip_low"].size + geometry.groups["grip_high"].size),
+            **({"grains": geometry.grains} if geometry.grains is not None else {}),
         }
 
     def notes(self, params: SpecimenParameters) -> list[str]:

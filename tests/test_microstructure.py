@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warpsph.io.microstructure import (COX_FRACTIONS, Grain, connected_bodies, generate_cox_grains, random_grains,
-                                    volume_fractions, voxelise)
+from warpsph.io.microstructure import (COX_FRACTIONS, COX_RADII, Grain, connected_bodies, default_radius_range,
+                                    generate_cox_grains, grain_fractions, random_grains, volume_fractions, voxelise)
 from warpsph.io.params import ParameterError
 from warpsph.io.phases import COX_PHASES, PhaseTable, load_phases
 
@@ -125,9 +125,85 @@ def test_random_grains_refusals():
     refused("radius_range", lambda: random_grains(100e-6, {2: 0.1}, radius_range=(6e-6, 5e-6)))
     refused("edge", lambda: random_grains(-1.0, {2: 0.1}))
     refused("gap", lambda: random_grains(100e-6, {2: 0.1}, gap=-1e-6))
-    # a gap as wide as the grains leaves no room for a third of the box: the attempts run out
-    refused("fractions", lambda: random_grains(60e-6, {2: 0.35}, radius_range=(5e-6, 6e-6), gap=5e-6,
-                                               attempts=200), "reached")
+    refused("seed", lambda: random_grains(100e-6, {2: 0.1}, seed=-1), ">= 0")
+    # a gap as wide as the grains leaves no room for a third of the box: every pass jams
+    refused("fractions[2]", lambda: random_grains(60e-6, {2: 0.35}, radius_range=(5e-6, 6e-6), gap=5e-6,
+                                                  attempts=200), "jammed with", "radii 5e-06 to 6e-06 m")
+
+
+def in_box_fractions(grains, edge, n=256):
+    """label -> in-box volume fraction of the spheres: a cut grain's volume is the integral over
+    x and z (n midpoints each) of its chord along y clipped to the box, written here apart from
+    the generator's (which takes 64), within 2e-4 of a grain's volume against Monte Carlo."""
+    out = {}
+    for g in grains:
+        c, r = np.asarray(g.centre), g.radius
+        if np.all(c - r >= 0) and np.all(c + r <= edge):
+            volume = 4.0 / 3.0 * np.pi * r**3
+        else:
+            (x0, x1), (z0, z1) = [(max(0.0, c[i] - r), min(edge, c[i] + r)) for i in (0, 2)]
+            x = x0 + (np.arange(n) + 0.5) * (x1 - x0) / n
+            z = z0 + (np.arange(n) + 0.5) * (z1 - z0) / n
+            half = np.sqrt(np.clip(r**2 - (x[:, None] - c[0]) ** 2 - (z[None, :] - c[2]) ** 2, 0.0, None))
+            chord = np.clip(c[1] + half, 0, edge) - np.clip(c[1] - half, 0, edge)
+            volume = chord.sum() * (x1 - x0) * (z1 - z0) / n**2
+        out[g.label] = out.get(g.label, 0.0) + volume / edge**3
+    return out
+
+
+def test_default_radii_follow_the_box_and_the_voxels():
+    dx = 1e-6
+    assert default_radius_range(64 * dx, dx) == COX_RADII == (5e-6, 25e-6)  # the 64 um box keeps 5-25 um as it is
+    assert default_radius_range(128 * dx, dx) == COX_RADII
+    for n in range(16, 64):
+        r_min, r_max = default_radius_range(n * dx, dx)
+        assert r_max == pytest.approx(25 / 64 * n * dx, rel=1e-12)  # rounding of the scale
+        assert r_min == pytest.approx(max(r_max / 5, 2.5 * dx), rel=1e-12)
+    # coarse voxels: 2.5 to 6.25 voxels, not the 1.25 to 6.25 that 5-25 um would be at 4 um
+    assert np.allclose(default_radius_range(24 * 4e-6, 4e-6), (10e-6, 25e-6), rtol=1e-12)
+    assert np.allclose(default_radius_range(24 * 10e-6, 10e-6), (25e-6, 62.5e-6), rtol=1e-12)
+    r_min, r_max = default_radius_range(6 * dx, dx)  # no room for 2.5 voxels beside 6.25: both 25/64 of the edge
+    assert r_min == r_max == pytest.approx(25 / 64 * 6 * dx, rel=1e-12)
+
+
+@pytest.mark.parametrize("voxels", [16, 24, 32, 48, 64])
+def test_default_grains_pack_every_box_and_seed(voxels):
+    """generate_cox_grains at its defaults (1 um voxels, the box's radii, a gap of sqrt(3) voxels)
+    places the default fractions for seeds 0-19, grains apart and inside their radii."""
+    dx = 1e-6
+    edge = voxels * dx
+    r_min, r_max = default_radius_range(edge, dx)
+    for seed in range(20):
+        grains, labels = generate_cox_grains(edge, dx, seed)
+        reached = in_box_fractions(grains, edge)
+        for label, target in COX_FRACTIONS.items():
+            # each phase ends within half a smallest grain of its target: 8e-3 of a 16^3 box of
+            # 2.5-voxel grains, less in larger boxes
+            assert reached.get(label, 0.0) == pytest.approx(target, abs=0.01), (voxels, seed, label)
+            # the generator's 64 midpoints against these 256: 5e-4 of a grain, a few grains cut
+            assert grain_fractions(grains, edge).get(label, 0.0) == pytest.approx(reached.get(label, 0.0), abs=2e-4)
+        assert pair_gaps(grains).min() >= np.sqrt(3) * dx, (voxels, seed)
+        radii = np.array([g.radius for g in grains])
+        assert radii.min() >= r_min and radii.max() <= r_max
+        assert labels.shape == (voxels,) * 3
+
+
+def test_the_study_settings_pack_every_seed():
+    """24^3 voxels of 4 um, radii 8-20 um (2-5 voxels) and a gap of sqrt(3) voxels: the gap makes
+    each small grain exclude two to three times its volume, and 13 of seeds 0-19 jam in the plain
+    pass; the free-space passes place every one, reproducibly."""
+    edge, radii, gap = 9.6e-5, (8e-6, 2e-5), 6.9282e-6
+    for seed in range(20):
+        grains = random_grains(edge, COX_FRACTIONS, radii, gap, seed)
+        reached = in_box_fractions(grains, edge)
+        for label, target in COX_FRACTIONS.items():
+            # each phase ends within half a smallest grain of its target, 1.2e-3 of this box; the
+            # generator's cut-grain integral differs from this one by under 1e-4 of the box
+            assert reached[label] == pytest.approx(target, abs=1.3e-3), (seed, label)
+        assert pair_gaps(grains).min() >= gap
+        r = np.array([g.radius for g in grains])
+        assert r.min() >= radii[0] and r.max() <= radii[1]
+    assert random_grains(edge, COX_FRACTIONS, radii, gap, 0) == random_grains(edge, COX_FRACTIONS, radii, gap, 0)
 
 
 def test_voxelise_against_each_voxel():

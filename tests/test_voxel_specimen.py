@@ -88,3 +88,56 @@ def test_generated_grains_are_one_microstructure_at_every_resolution():
     assert np.array_equal(again.positions, problem.positions)  # reproducible from the seed
     # a few grains of 4-8 um at 1.3-2 um voxels: their voxel volumes differ by a few percent
     assert volumes[1] == pytest.approx(volumes[0], rel=0.08)
+
+
+def test_a_generated_specimen_records_its_radii_gap_and_fractions():
+    """run.json's derived.grains: the box's default radii and gap, and the fractions the spheres
+    and the voxels reach, beside the targets."""
+    from warpsph.io.microstructure import default_radius_range, volume_fractions
+
+    params = parse(SpecimenParameters, ["--generate", "grains", "--edge-voxels", "16", "--voxel-size", "1e-6"])
+    params.validate()
+    problem = SPECIMEN.build(params)
+    record = SPECIMEN.describe(params, problem)["grains"]
+    assert (record["radius_min"], record["radius_max"]) == default_radius_range(16e-6, 1e-6)
+    assert record["radii"] == "default" and record["gap_voxels"] == pytest.approx(np.sqrt(3))
+    grains, labels = params.microstructure.generate(1e-6, 16)
+    names = {2: "quartz", 3: "calcite", 0: "pore"}
+    assert record["voxel_fractions"] == {name: volume_fractions(labels).get(k, 0.0) for k, name in names.items()}
+    assert record["count"] == {name: sum(g.label == k for g in grains) for k, name in names.items()}
+    for name, target in record["target_fractions"].items():
+        # each phase within half a smallest grain (8e-3 of this box); its voxels within the
+        # surface layer of its few 2.5-6.25-voxel grains
+        assert record["fractions"][name] == pytest.approx(target, abs=0.01), name
+        assert record["voxel_fractions"][name] == pytest.approx(target, abs=0.02), name
+    assert SPECIMEN.describe(params, SPECIMEN.build(params))["grains"] == record  # reproducible from the seed
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--edge-voxels", "24", "--grain-radius-max", "2.5e-5"],
+     "--grain-radius-max must be at most half the box edge, 1.2e-05 m (24 voxels of 1e-06 m) (got 2.5e-05)"),
+    (["--edge-voxels", "24", "--grain-radius-min", "2e-5"],
+     "--grain-radius-min must be at most half the box edge, 1.2e-05 m (24 voxels of 1e-06 m) (got 2e-05)"),
+    (["--edge-voxels", "16", "--grain-radius-min", "1e-6", "--grain-radius-max", "2e-6", "--grain-gap", "3e-6"],
+     "--quartz-fraction must be reachable by random sequential addition of radii 1e-06 to 2e-06 m with a gap of "
+     "3e-06 m in a box of 1.6e-05 m"),
+    (["--quartz-fraction", "0.3"], "--calcite-fraction must be at most 0.08, so that the quartz, calcite and pore "
+                                   "fractions make at most 0.38 together"),
+    (["--seed", "-1"], "--seed must be an integer >= 0 (got -1)"),
+])
+def test_a_grain_generator_refusal_names_its_flag(args, fragment, tmp_path, capsys):
+    """As for tests/bad_input_cases.py: exit code 2, one line naming the flag, the value and what
+    is allowed, no traceback, nothing written."""
+    from bad_input_cases import prepare
+    from warpsph.cli import main
+
+    argv = prepare(tmp_path, ["--generate", "grains", *args], None)
+    before = sorted(tmp_path.rglob("*"))
+    capsys.readouterr()
+    assert main(["scenario", "specimen", *argv]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("warpsph: error: ") and "Traceback" not in err[0]
+    assert fragment in err[0], err[0]
+    assert "radius_range" not in err[0] and "fractions[" not in err[0]  # the generator's own names stay inside
+    assert captured.out == "" and sorted(tmp_path.rglob("*")) == before

@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from warpsph.io.images import BYTE_ORDERS, RAW_DTYPES, coarsen, crop, read_labels
-from warpsph.io.microstructure import connected_bodies, random_grains, voxelise
+from warpsph.io.microstructure import (RSA_JAMMING, connected_bodies, default_radius_range, grain_fractions,
+                                       random_grains, volume_fractions, voxelise)
 from warpsph.core.model import cell_order
 from warpsph.io.params import ParameterError, finite_positive, param
 from warpsph.io.phases import COX_PHASES, PhaseTable, load_phases
@@ -55,6 +56,8 @@ class VoxelGeometry:
     """The scenario's load plan (scenarios.specimen.LoadPlan), set when it builds."""
     area: float = 0.0
     """Cross-section normal to the loading axis [m^2], set likewise."""
+    grains: dict | None = None
+    """--generate grains: the radii, the gap and the fractions reached (MicrostructureParameters.grain_record)."""
 
     @property
     def equivalent_radius(self) -> float:
@@ -117,6 +120,8 @@ def voxel_geometry(labels: np.ndarray, phases: PhaseTable, void_label: int, voxe
 GAP_VOXELS = math.sqrt(3.0)
 """Default least gap between grains, in voxels: two grains one voxel apart can still own voxels
 that touch at a corner, which 26-connectivity would merge into one body."""
+PHASE_FLAGS = {2: "quartz_fraction", 3: "calcite_fraction", 0: "pore_fraction"}
+"""The generated labels and the fields of their volume fractions."""
 
 
 def image_shape(path, shape=None) -> tuple[int, ...]:
@@ -159,15 +164,21 @@ class MicrostructureParameters:
                                "warpsph.io.phases (1 clay, 2 quartz, 3 calcite, both rigid; 0 void)", metavar="FILE")
     support_voxels: float = param(2.5, "--image / --generate grains: kernel support radius in voxels [-] (sets h; "
                                   "--h is for the built-in shapes)", metavar="K")
-    seed: int = param(0, "--generate grains: random seed (the same seed, edge and gap give the same grains)")
-    quartz_fraction: float = param(0.15, "--generate grains: volume fraction of quartz grains (label 2) [-]",
-                                   metavar="PHI")
+    seed: int = param(0, "--generate grains: random seed, an integer >= 0 (the same seed, edge, radii and gap give "
+                      "the same grains)")
+    quartz_fraction: float = param(0.15, "--generate grains: volume fraction of quartz grains (label 2) [-] (the "
+                                   "three fractions at most 0.38 together)", metavar="PHI")
     calcite_fraction: float = param(0.15, "--generate grains: volume fraction of calcite grains (label 3) [-]",
                                     metavar="PHI")
     pore_fraction: float = param(0.03, "--generate grains: volume fraction of spherical pores (label 0) [-]",
                                  metavar="PHI")
-    grain_radius_min: float = param(5.0e-6, "--generate grains: smallest grain radius [m]", metavar="METRES")
-    grain_radius_max: float = param(25.0e-6, "--generate grains: largest grain radius [m]", metavar="METRES")
+    grain_radius_min: float | None = param(None, "--generate grains: smallest grain radius [m] (default: a fifth of "
+                                           "the largest, 5e-6 beside its default 2.5e-5, or 2.5 voxels if more, so "
+                                           "that a grain spans the default kernel support; at most the largest)",
+                                           metavar="METRES")
+    grain_radius_max: float | None = param(None, "--generate grains: largest grain radius [m], at most half the edge "
+                                           "(default: 2.5e-5, or 6.25 voxels if more, but at most 25/64 of the edge; "
+                                           "with only --grain-radius-min given, at least that)", metavar="METRES")
     grain_gap: float | None = param(None, "--generate grains: least surface-to-surface distance between grains [m] "
                                     "(default: sqrt(3) voxels, which keeps two grains' voxels from touching at a "
                                     "corner; a resolution study gives its coarsest voxel's, to keep one "
@@ -191,16 +202,53 @@ class MicrostructureParameters:
             raise ParameterError("support_voxels", self.support_voxels, "in [1.2, 8] voxels (below 1.2 the corrected "
                                  "gradient has too few neighbours)")
         if generated:
-            for name in ("quartz_fraction", "calcite_fraction", "pore_fraction"):
+            total = 0.0
+            for name in PHASE_FLAGS.values():
                 value = getattr(self, name)
                 if not (math.isfinite(value) and 0.0 <= value < 1.0):
                     raise ParameterError(name, value, "in [0, 1)")
-            finite_positive("grain_radius_min", self.grain_radius_min)
-            if not (math.isfinite(self.grain_radius_max) and self.grain_radius_max >= self.grain_radius_min):
-                raise ParameterError("grain_radius_max", self.grain_radius_max,
-                                     f">= grain_radius_min = {self.grain_radius_min:.4g} m")
+                if total + value > RSA_JAMMING:
+                    raise ParameterError(name, value, f"at most {RSA_JAMMING - total:.4g}, so that the quartz, calcite "
+                                         f"and pore fractions make at most {RSA_JAMMING} together (random sequential "
+                                         f"addition of spheres jams near it)")
+                total += value
+            if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+                raise ParameterError("seed", self.seed, "an integer >= 0")
+            if self.grain_radius_min is not None:
+                finite_positive("grain_radius_min", self.grain_radius_min)
+            if self.grain_radius_max is not None:
+                finite_positive("grain_radius_max", self.grain_radius_max)
+                if self.grain_radius_min is not None and self.grain_radius_max < self.grain_radius_min:
+                    raise ParameterError("grain_radius_max", self.grain_radius_max,
+                                         f">= grain_radius_min = {self.grain_radius_min:.4g} m")
             if self.grain_gap is not None:
                 finite_positive("grain_gap", self.grain_gap)
+
+    def grain_radii(self, voxel_size: float, edge_voxels: int) -> tuple[float, float]:
+        """(smallest, largest) grain radius [m] of --generate grains in a cube of edge_voxels voxels
+        of voxel_size [m]: those given, the other (or both) from the box's defaults
+        (warpsph.io.microstructure.default_radius_range) kept on its side of the given one."""
+        r_min, r_max = default_radius_range(edge_voxels * voxel_size, voxel_size)
+        if self.grain_radius_min is not None and self.grain_radius_max is not None:
+            return self.grain_radius_min, self.grain_radius_max
+        if self.grain_radius_min is not None:
+            return self.grain_radius_min, max(r_max, self.grain_radius_min)
+        if self.grain_radius_max is not None:
+            return min(r_min, self.grain_radius_max), self.grain_radius_max
+        return r_min, r_max
+
+    def grain_gap_in(self, voxel_size: float) -> float:
+        """Least surface-to-surface distance between grains [m]: --grain-gap, or sqrt(3) voxels."""
+        return self.grain_gap if self.grain_gap is not None else GAP_VOXELS * voxel_size
+
+    def validate_grains(self, voxel_size: float, edge_voxels: int) -> None:
+        """--generate grains' radii against the box: the largest at most half its edge."""
+        r_min, r_max = self.grain_radii(voxel_size, edge_voxels)
+        edge = edge_voxels * voxel_size
+        if r_max > 0.5 * edge:
+            name = "grain_radius_max" if self.grain_radius_max is not None else "grain_radius_min"
+            raise ParameterError(name, getattr(self, name), f"at most half the box edge, {0.5 * edge:.4g} m "
+                                 f"({edge_voxels} voxels of {voxel_size:.4g} m)")
 
     def voxel_count(self, edge_voxels: int) -> int:
         """Voxels the labels will have, from the file's header (nothing read) or the generator's
@@ -216,17 +264,54 @@ class MicrostructureParameters:
     def phase_table(self) -> PhaseTable:
         return COX_PHASES if self.phases is None else load_phases(self.phases)
 
+    def generate(self, voxel_size: float, edge_voxels: int):
+        """(grains, labels): --generate grains in a cube of edge_voxels voxels of voxel_size [m] and
+        its (z, y, x) label image (clay 1 around them). A packing the generator cannot reach is a
+        ParameterError named by the field of the phase it left short (quartz_fraction, ...)."""
+        edge = edge_voxels * voxel_size
+        fractions = {label: getattr(self, name) for label, name in PHASE_FLAGS.items()}
+        fractions = {label: value for label, value in fractions.items() if value > 0}
+        try:
+            grains = random_grains(edge, fractions, self.grain_radii(voxel_size, edge_voxels),
+                                   gap=self.grain_gap_in(voxel_size), seed=self.seed) if fractions else []
+        except ParameterError as error:
+            raise self._named(error) from None
+        return grains, voxelise(grains, (edge_voxels,) * 3, voxel_size, background=1)
+
+    @staticmethod
+    def _named(error: ParameterError) -> ParameterError:
+        """The generator's error named by the field it comes from."""
+        if error.name.startswith("fractions["):
+            label = int(error.name[len("fractions["):-1])
+            return ParameterError(PHASE_FLAGS.get(label, "quartz_fraction"), error.value, error.allowed + "; lower "
+                                  "the fractions, widen --grain-radius-min to --grain-radius-max or narrow --grain-gap")
+        names = {"radius_range": "grain_radius_max", "gap": "grain_gap", "fractions": "quartz_fraction"}
+        return ParameterError(names.get(error.name, error.name), error.value, error.allowed)
+
+    def grain_record(self, grains, labels: np.ndarray, voxel_size: float, edge_voxels: int) -> dict:
+        """run.json's account of --generate grains: the radii and gap used (given or the box's
+        defaults), the grains of each phase, their target fractions, the fractions the spheres
+        reach inside the box and those of the voxels."""
+        r_min, r_max = self.grain_radii(voxel_size, edge_voxels)
+        gap = self.grain_gap_in(voxel_size)
+        names = {label: name[:-len("_fraction")] for label, name in PHASE_FLAGS.items()}
+        spheres = grain_fractions(grains, edge_voxels * voxel_size)
+        voxels = volume_fractions(labels)
+        return {"seed": self.seed, "radius_min": r_min, "radius_max": r_max,
+                "radius_min_voxels": r_min / voxel_size, "radius_max_voxels": r_max / voxel_size,
+                "radii": "given" if self.grain_radius_min is not None and self.grain_radius_max is not None else
+                "default" if self.grain_radius_min is None and self.grain_radius_max is None else "partly given",
+                "gap": gap, "gap_voxels": gap / voxel_size,
+                "count": {names[k]: sum(g.label == k for g in grains) for k in PHASE_FLAGS},
+                "target_fractions": {names[k]: getattr(self, name) for k, name in PHASE_FLAGS.items()},
+                "fractions": {names[k]: spheres.get(k, 0.0) for k in PHASE_FLAGS},
+                "voxel_fractions": {names[k]: voxels.get(k, 0.0) for k in PHASE_FLAGS}}
+
     def labels(self, voxel_size: float, edge_voxels: int) -> np.ndarray:
         """The (z, y, x) label image: the file read, cropped and coarsened, or grains generated in a
         cube of edge_voxels voxels of voxel_size [m]."""
         if self.image is None:
-            edge = edge_voxels * voxel_size
-            fractions = {2: self.quartz_fraction, 3: self.calcite_fraction, 0: self.pore_fraction}
-            grains = random_grains(edge, {k: v for k, v in fractions.items() if v > 0},
-                                   (self.grain_radius_min, self.grain_radius_max),
-                                   gap=self.grain_gap if self.grain_gap is not None else GAP_VOXELS * voxel_size,
-                                   seed=self.seed)
-            return voxelise(grains, (edge_voxels,) * 3, voxel_size, background=1)
+            return self.generate(voxel_size, edge_voxels)[1]
         labels = read_labels(self.image, self.image_shape, self.image_dtype, self.image_byte_order)
         if self.crop is not None:
             labels = crop(labels, self.crop)

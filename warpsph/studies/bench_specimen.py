@@ -9,11 +9,10 @@ the bodies' force, torque and motion (kernels.bodies) count in ``integration``, 
 particles' stress (the kernel average of their deformable neighbours') and the damage dissipation
 sum in ``damage``.
 
-The scenario's grains (radii 5-25 um, seed 0) need an edge of at least 50 voxels; a smaller box
-takes the grains of the scenario's default 64-voxel box scaled by N / 64, with no radius below
-the kernel support (2.5 voxels), so that every grain spans a support and the random packing does
-not jam (every edge from 12 to 63 voxels then packs; 11 does not). From 64 voxels up the grains
-are the scenario's own.
+The grains are the scenario's defaults (seed 0; warpsph.io.microstructure.default_radius_range):
+radii 5-25 um from 64 voxels up; a smaller box takes those of the 64-voxel box scaled by N / 64,
+with no radius below the kernel support (2.5 voxels), so that every grain spans a support and
+the random packing does not jam.
 """
 
 from __future__ import annotations
@@ -29,17 +28,12 @@ from warpsph.core.voxel_specimen import MicrostructureParameters
 
 VOXEL_SIZE = 1.0e-6
 """Voxel edge [m], the scenario's micrometre voxels."""
-REFERENCE_EDGE_VOXELS = SpecimenParameters.GRAINS_EDGE_VOXELS
-"""Edge [voxels] from which the scenario's default grains are used as they are (64)."""
 
 
 def grain_radii(edge_voxels: int) -> tuple[float, float]:
-    """(smallest, largest) grain radius [m] of the benchmark specimen of this edge [voxels]."""
-    defaults = MicrostructureParameters()
-    scale = min(1.0, edge_voxels / REFERENCE_EDGE_VOXELS)
-    largest = defaults.grain_radius_max * scale
-    support = defaults.support_voxels * VOXEL_SIZE
-    return min(largest, max(defaults.grain_radius_min * scale, support)), largest
+    """(smallest, largest) grain radius [m] of the benchmark specimen of this edge [voxels]: the
+    scenario's defaults for it."""
+    return MicrostructureParameters().grain_radii(VOXEL_SIZE, edge_voxels)
 
 
 def _refused(error: ParameterError, edge_voxels: int) -> ParameterError:
@@ -52,11 +46,8 @@ def _refused(error: ParameterError, edge_voxels: int) -> ParameterError:
 def specimen_parameters(edge_voxels: int, formulation: str = "ulsph") -> SpecimenParameters:
     """The specimen's validated parameters (cheap: nothing built); ParameterError, named
     ``specimen_voxels``, when the scenario refuses this edge."""
-    smallest, largest = grain_radii(edge_voxels)
     flags = ["--generate", "grains", "--edge-voxels", str(edge_voxels), "--voxel-size", repr(VOXEL_SIZE),
              "--formulation", formulation]
-    if edge_voxels < REFERENCE_EDGE_VOXELS:
-        flags += ["--grain-radius-min", repr(smallest), "--grain-radius-max", repr(largest)]
     try:
         return parse(SpecimenParameters, flags)  # validated
     except ParameterError as error:
@@ -94,7 +85,7 @@ def bench_specimen(edge_voxels: int, device: str, steps: int, repeats: int, warm
             "particles_by_material": described["particles_by_material"],
             "porosity": described["porosity"],
             "grip_layers": described["grip_layers"],
-            "grain_radius_range": [params.microstructure.grain_radius_min, params.microstructure.grain_radius_max],
+            "grain_radius_range": list(grain_radii(edge_voxels)),
             "seed": params.microstructure.seed,
             "support_over_dx": problem.numerics.support_radius / problem.spacing,
             "time_step": problem.time_step_cfl,
