@@ -5,7 +5,10 @@ and run.json, and the FEM solves them in each reading of the grip material, at e
 voxel into s^3 elements and extrapolated.
 
     python tools/fem_compare.py box16 rigid20 [--splits 2 4] [--readings kept attached cut]
-                                [--work DIR] [--reuse] [--json FILE]
+                                [--work DIR] [--reuse] [--json FILE] [--device cuda] [--sph-only]
+
+(``--sph-only`` runs warpsph alone, on ``--device``: the 40^3 cases on a GPU, their FEM later here
+with ``--reuse``.)
 
 Cases (CASES): box16 (a 16^3 box), pore20 (a centred pore of R = 5 voxels in 20^3), quartz20 (an
 elastic quartz sphere of R = 5, warpsph's QUARTZ_ELASTIC), rigid20 (a rigid sphere of R = 5),
@@ -49,6 +52,31 @@ CASES = {
     "grains20": ["--generate", "grains", "--edge-voxels", "20", "--voxel-size", "2e-6", "--grain-radius-min",
                  "4e-6", "--grain-radius-max", "1e-5", "--seed", "1"],
 }
+SPHERE40 = ["--edge-voxels", "40", "--radius-voxels", "10"]
+# the same physical grains at 2 and 1 um voxels: the gap of the coarser voxels (sqrt(3) of them) in both
+GRAINS = ["--generate", "grains", "--grain-radius-min", "4e-6", "--grain-radius-max", "1e-5",
+          "--grain-gap", "3.4641016e-6"]
+CASES.update({
+    "box32": ["--generate", "box", "--edge-voxels", "32"] + MATRIX_FLAGS,
+    "pore40": ["--generate", "cavity"] + SPHERE40 + MATRIX_FLAGS,
+    "quartz40": ["--generate", "inclusion"] + SPHERE40 + MATRIX_FLAGS + QUARTZ,
+    "rigid40": ["--generate", "inclusion", "--inclusion-kind", "rigid", "--inclusion-density", "2650"]
+    + SPHERE40 + MATRIX_FLAGS,
+    **{f"grains{n}s{seed}{kind}": GRAINS + ["--edge-voxels", str(n), "--voxel-size", f"{40 / n:g}e-6", "--seed",
+                                           str(seed)]
+       for n in (20, 40) for seed in (1, 2) for kind in ("", "e")},
+})
+ELASTIC_GRAINS = """
+[materials.quartz]
+youngs-modulus = 94.5e9
+poisson-ratio = 0.074
+density = 2650
+
+[materials.calcite]
+youngs-modulus = 84.3e9
+poisson-ratio = 0.317
+density = 2710
+"""
 ELASTIC_PHASES = f"""# warpsph's COx-like phases (docs/examples/cox_phases.toml) with the clay elastic (no damage law)
 [phases]
 1 = "clay"
@@ -70,18 +98,23 @@ density = 2710
 """
 
 
-def run_sph(name: str, work: Path, reuse: bool) -> Path:
-    """The case's warpsph run directory, run now unless ``reuse`` finds it completed."""
+def run_sph(name: str, work: Path, reuse: bool, device: str = "cpu") -> Path:
+    """The case's warpsph run directory, run now on ``device`` unless ``reuse`` finds it completed
+    (cases named grains...e: the grains elastic, warpsph's elastic quartz and calcite)."""
     out = work / name
     record = out / "run.json"
     if reuse and record.exists() and json.loads(record.read_text()).get("status") == "completed":
         return out
     flags = list(CASES[name])
     if name.startswith("grains"):
-        phases = (work / "elastic_phases").with_suffix(".toml")
-        phases.write_text(ELASTIC_PHASES)
+        phases = (work / ("elastic_grains" if name.endswith("e") else "elastic_phases")).with_suffix(".toml")
+        if name.endswith("e"):
+            rigid = ELASTIC_PHASES.split("[materials.quartz]")[0]
+            phases.write_text(rigid + ELASTIC_GRAINS)
+        else:
+            phases.write_text(ELASTIC_PHASES)
         flags += ["--phases", str(phases.resolve())]
-    command = [sys.executable, "-m", "warpsph", "scenario", "specimen", *flags, "--device", "cpu", "--quiet",
+    command = [sys.executable, "-m", "warpsph", "scenario", "specimen", *flags, "--device", device, "--quiet",
                "--frames", "1", "--out", str(out), "--overwrite"]
     run = subprocess.run(command, capture_output=True, text=True)
     if run.returncode != 0:
@@ -138,11 +171,22 @@ def main(argv=None) -> int:
     parser.add_argument("--work", type=Path, default=Path("fem_compare_runs"), help="the warpsph runs go here")
     parser.add_argument("--reuse", action="store_true", help="keep a completed run of a case instead of rerunning")
     parser.add_argument("--json", type=Path, default=Path("fem_compare.json"), help="results file")
+    parser.add_argument("--device", default="cpu", help="warpsph's device")
+    parser.add_argument("--sph-only", action="store_true", help="run warpsph alone; keep the first frame only")
     args = parser.parse_args(argv)
     args.work.mkdir(parents=True, exist_ok=True)
+    if args.sph_only:
+        for name in args.cases:
+            start = time.perf_counter()
+            out = run_sph(name, args.work, args.reuse, args.device)
+            for frame in sorted(out.glob("specimen_*.vtu"))[1:]:
+                frame.unlink()
+            print(f"{name}: SPH {sph_modulus(out)['youngs_over_matrix']:.4f} ({time.perf_counter() - start:.0f} s)",
+                  flush=True)
+        return 0
     results = {}
     for name in args.cases:
-        out = run_sph(name, args.work, args.reuse)
+        out = run_sph(name, args.work, args.reuse, args.device)
         sph = sph_modulus(out)
         fem = {reading: fem_modulus(out, reading, args.splits) for reading in args.readings}
         commit = json.loads((out / "run.json").read_text()).get("source_commit")
