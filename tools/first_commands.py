@@ -23,8 +23,7 @@ COMMANDS = {
     "inclusion": "warpsph scenario specimen --generate inclusion --edge-voxels 20 --radius-voxels 2 "
                  "--inclusion-youngs-modulus 94.5e9 --inclusion-poisson-ratio 0.074 --inclusion-density 2650 "
                  "--strain-rate 3e3",
-    "grains": "warpsph scenario specimen --generate grains --edge-voxels 16 --voxel-size 1e-6 "
-              "--grain-radius-min 2.5e-6 --grain-radius-max 6.25e-6",
+    "grains": "warpsph scenario specimen --generate grains --edge-voxels 16",
     "image": "warpsph scenario specimen --image docs/examples/rock16.npy --voxel-size 1e-6 "
              "--phases docs/examples/cox_phases.toml",
 }
