@@ -5,10 +5,11 @@ A rigid particle p of body b follows the body exactly:
 ``x_p = X_p + u_p``, ``u_p = d_b + (R_b r0_p - r0_p)``, ``v_p = V_b + w_b x R_b r0_p``, with
 ``r0_p = X_p - X_b`` its reference offset from the body's centre of mass X_b, d_b the body's
 translation, R_b its rotation (a unit quaternion q_b), V_b and w_b its velocity and angular
-velocity. Its material has no stress (a rigid row of the table has zero moduli), so in the
-variational momentum form, the transpose of the strain operator, it takes the stresses of its
-deformable neighbours and gives none: the pair accelerations the momentum pass leaves on the
-rigid particles are the reaction of the matrix on the body, ``f_p = m_p a_p``. Pairs of two
+velocity. Its material has no law (a rigid row of the table has zero moduli); it carries the
+matrix's law at the matrix's strain where the two meet (:func:`extrapolate_rigid_stress`), and
+the pair accelerations the momentum pass leaves on the rigid particles are the reaction of the
+matrix on the body, ``f_p = m_p a_p``, the matrix's pushes acting where the matrix sees the
+body (:func:`interface_couples`; docs/theory_specimens.md, 'Where the interface lies'). Pairs of two
 particles of one body keep their stress terms: they add no force to the body but the torque that
 balances the non-central pairs across its surface, so angular momentum is conserved
 (docs/theory.md, 'Rigid bodies'); their viscous and hourglass terms are central and antisymmetric,
@@ -30,21 +31,14 @@ side dx, ``m dx^2 / 6``, which keeps a body of one particle or a line of particl
 
 import warp as wp
 
-from warpsph.kernels.damage import variational_factor
+from warpsph.kernels.damage import MaterialParams, corotational_stresses, variational_factor
+from warpsph.kernels.kinematics import stretch_strain
 from warpsph.kernels.neighbours import Neighbours
+from warpsph.kernels.rigid_motion import interface_offset, rotated_offset
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_pair, inverse_distance, pair_distance
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
-
-
-@wp.func
-def rotated_offset(rotation: wp.quat, offset: wp.vec3):
-    """R r0 - r0 [m] without the cancellation of two lengths of about r0: for q = (s, w),
-    ``R r0 - r0 = 2 w (s x r0) + 2 s x (s x r0)``, s the vector part, w the scalar part."""
-    s = wp.vec3(rotation[0], rotation[1], rotation[2])
-    t = wp.cross(s, offset)
-    return 2.0 * rotation[3] * t + 2.0 * wp.cross(s, t)
 
 
 @wp.kernel
@@ -157,13 +151,25 @@ def advance_bodies(
     new_translation[b] = translation[b] + wp.vec3(v) * dt
 
 
+MIN_SPREAD = wp.constant(1.0e-2)
+"""det B / (tr B / 3)^3 of a rigid particle's matrix neighbours (:func:`extrapolate_rigid_stress`)
+below which they do not span three directions well enough for a strain: an edge or a corner of a
+body touching one or two matrix particles; its stress is then their kernel average."""
+
+
 @wp.kernel
 def extrapolate_rigid_stress(
     neighbours: Neighbours,
     positions: wp.array(dtype=wp.vec3),
+    displacements: wp.array(dtype=wp.vec3),
     masses: wp.array(dtype=wp.float32),
     densities: wp.array(dtype=wp.float32),
+    damage: wp.array(dtype=wp.float32),
     body_id: wp.array(dtype=wp.int32),
+    interface_distance: wp.array(dtype=wp.float32),
+    body_rotation: wp.array(dtype=wp.quat),
+    material_id: wp.array(dtype=wp.int32),
+    materials: wp.array(dtype=MaterialParams),
     rigid_particles: wp.array(dtype=wp.int32),
     correction: wp.array(dtype=wp.mat33),
     kernel: KernelParams,
@@ -173,19 +179,39 @@ def extrapolate_rigid_stress(
     stress_cauchy: wp.array(dtype=wp.mat33),
     stress_correction: wp.array(dtype=wp.mat33),
 ):
-    """A rigid particle's stress: the kernel average of its deformable neighbours' stresses,
-    ``sigma_p = sum_j V_j sigma_j W_pj / sum_j V_j W_pj`` over j not in a body [Pa] (zero with
-    none), and its variational factor sigma_p L_p (P_p L_p total-Lagrangian). The stress a rigid
-    body carries is a reaction, not a law of its own; the matrix beside it needs a partner whose
-    stress is its own, else the interface acts as a free surface to the corrected gradient's
-    stencil: the first matrix layer hardly feels the body (measured on a rigid sphere: half the
-    pole's displacement gradient missing). This is the stress extrapolation of SPH wall particles."""
+    """A rigid particle p's stress [Pa]: its matrix neighbours' law applied to their strain where
+    they meet the body, and its variational factor sigma_p L_p (P_p L_p total-Lagrangian). The
+    stress a rigid body carries is a reaction, not a law of its own; the matrix beside it needs
+    a partner whose stress follows the matrix's motion against the body, else every other matrix
+    particle beside the body is held by it only through the hourglass control
+    (docs/theory_specimens.md, 'Where the interface lies').
+
+    The matrix's displacement gradient at the interface, seen from p: each matrix neighbour j is
+    compared with the body's displacement where the segment from x_p to x_j crosses the interface,
+    y_j = x_p + t_j (x_j - x_p), t_j = d_p / (d_p + d_j) of the interface distances, and
+    ``H = A B^-1`` with ``A = sum_j (u_j - u(y_j)) (x) g_j``, ``B = sum_j (x_j - y_j) (x) g_j``,
+    g_j = (1 - r/R) (x_j - x_p) / R dimensionless weights (R the support radius): exact for a
+    matrix field affine up to a flat face of the body. F and the stretch strain follow from H
+    as in the kinematics pass, and the corotational law of the nearest matrix neighbour's
+    material with its neighbours' kernel-averaged damage gives P_p and sigma_p. Where the
+    neighbours do not span three directions (``MIN_SPREAD``), the stress is their kernel
+    average, ``sum_j V_j sigma_j W_pj / sum_j V_j W_pj`` (zero with none), the stress
+    extrapolation of SPH wall particles (Adami, Hu & Adams, J. Comput. Phys. 231, 2012)."""
     k = wp.tid()
     i = rigid_particles[k]
     x_i = positions[i]
+    u_i = displacements[i]
+    d_i = interface_distance[i]
+    rotation = body_rotation[body_id[i]]
+    inverse_support = 1.0 / kernel.support_radius
     total_pk1 = wp.mat33(0.0)
     total_cauchy = wp.mat33(0.0)
     weight = wp.float32(0.0)
+    total_damage = wp.float32(0.0)
+    a = wp.mat33(0.0)
+    b = wp.mat33(0.0)
+    nearest = kernel.support_radius
+    nearest_material = int(0)
     listed = neighbours.count[i]
     from_table = listed > 0 and listed <= neighbours.table.shape[0]
     query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
@@ -199,17 +225,37 @@ def extrapolate_rigid_stress(
             n += 1
         elif not wp.hash_grid_query_next(query, j):
             break
-        r = wp.length(x_i - positions[j])
+        x_ji = positions[j] - x_i
+        r = wp.length(x_ji)
         if r < kernel.support_radius and body_id[j] < 0:
             w = (masses[j] / densities[j]) * cubic_spline(r, kernel)
             total_pk1 += w * stress_pk1[j]
             total_cauchy += w * stress_cauchy[j]
+            total_damage += w * damage[j]
             weight += w
+            t = d_i / (d_i + interface_distance[j])
+            g = ((1.0 - r * inverse_support) * inverse_support) * x_ji
+            u_y = u_i + interface_offset(rotation, t * x_ji, total_lagrangian)
+            a += wp.outer(inverse_support * (displacements[j] - u_y), g)
+            b += wp.outer(((1.0 - t) * inverse_support) * x_ji, g)
+            if r < nearest:  # the first of equals in the walk's order: reruns agree
+                nearest = r
+                nearest_material = material_id[j]
     p = wp.mat33(0.0)
     sigma = wp.mat33(0.0)
     if weight > 0.0:
         p = total_pk1 / weight
         sigma = total_cauchy / weight
+        spread = wp.trace(b) / 3.0
+        if wp.abs(wp.determinant(b)) > MIN_SPREAD * spread * spread * spread:
+            h = a * wp.inverse(b)
+            f = wp.identity(n=3, dtype=wp.float32) + h
+            g_f = h  # F - I
+            if total_lagrangian == 0:  # h is du/dx: F = (I - H)^-1, F - I = F H
+                f = wp.inverse(wp.identity(n=3, dtype=wp.float32) - h)
+                g_f = f * h
+            p, sigma = corotational_stresses(stretch_strain(g_f), f, total_damage / weight,
+                                             materials[nearest_material])
     stress_pk1[i] = p
     stress_cauchy[i] = sigma
     stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)

@@ -21,7 +21,7 @@ force, already reduced.
 
 import warp as wp
 
-from warpsph.kernels.bodies import rotated_offset
+from warpsph.kernels.rigid_motion import rotated_offset
 
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)

@@ -14,9 +14,9 @@ zero under a rigid rotation.
 
 import warp as wp
 
-from warpsph.kernels.bodies import rotated_offset
 from warpsph.kernels.correction import invert_moment
 from warpsph.kernels.neighbours import GRID_WALK, TABLE_WALK, Neighbours, listed_in_table
+from warpsph.kernels.rigid_motion import interface_offset
 from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_pair, inverse_distance, pair_distance
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
@@ -181,20 +181,6 @@ class DeformationSums:
     """sum_j (2 m_j / (rho_i + rho_j)) W_ij (v_j - v_i) [m/s], the XSPH sum."""
     count: wp.int32
     """Neighbours inside the support, self excluded."""
-
-
-@wp.func
-def interface_offset(rotation: wp.quat, arm: wp.vec3, total_lagrangian: wp.int32):
-    """u(y) - u(x_p) [m] of a rigid body between its particle at x_p and the point y = x_p + arm
-    [m] of the configuration the gradients live in: (I - R^T) arm updated-Lagrangian (arm
-    current), (R - I) arm total-Lagrangian (arm reference), without the cancellation of two
-    lengths of about |arm|."""
-    offset = wp.vec3(0.0)
-    if total_lagrangian != 0:
-        offset = rotated_offset(rotation, arm)
-    else:
-        offset = -rotated_offset(wp.quat_inverse(rotation), arm)
-    return offset
 
 
 @wp.func

@@ -244,28 +244,48 @@ def test_angular_momentum_of_a_free_specimen_is_conserved(device, rigid):
 
 
 @pytest.mark.parametrize("device", DEVICES)
-def test_a_rigid_particle_carries_the_average_stress_of_its_matrix_neighbours(device):
+def test_a_rigid_particle_carries_its_matrix_law_at_the_matrix_strain_where_they_meet(device):
     problem = specimen_problem(Numerics(smoothing_length=2.5 * DX, viscosity_alpha=0.0, hourglass=0.0, xsph=0.0))
     model = Model.from_problem(problem, device)
     x0 = problem.positions
     v0 = np.stack([2.0e5 * x0[:, 1], 1.0e5 * (x0[:, 0] - 2 * DX), 0.5e5 * x0[:, 2]], axis=1)
     state, solver = advance(model, v0, np.zeros(3), np.zeros(3), 6, time_step(problem))
     x = state.positions.numpy().astype(np.float64)
+    u = state.displacements.numpy().astype(np.float64)
     volumes = model.masses.numpy().astype(np.float64) / state.densities.numpy().astype(np.float64)
     sigma = solver.fields.stress_cauchy.numpy().astype(np.float64)
+    distance = model.bodies.interface_distance.numpy().astype(np.float64)
+    rotation = quaternion_matrix(state.body_rotation.numpy()[0].astype(np.float64))
     body = model.bodies.host_body_id
     h = model.numerics.support_radius
-    checked = 0
+    lame, shear = CLAY.lame_lambda, CLAY.shear_modulus
+    from_strain = averaged = 0
     for p in np.flatnonzero(body == 0):
         r = np.linalg.norm(x - x[p], axis=1)
         near = (r < h) & (body < 0)
         if not near.any():
             assert np.abs(sigma[p]).max() == 0.0  # deep inside: no matrix neighbour, no stress
             continue
-        q = r[near] / h
-        w = volumes[near] * np.where(q < 0.5, 0.5 - 3 * q**2 + 3 * q**3, (1 - q) ** 3)
-        expected = np.einsum("j,jab->ab", w, sigma[near]) / w.sum()
-        # float32 sums of a few dozen terms
-        assert np.abs(sigma[p] - expected).max() < 1e-5 * np.abs(expected).max()
-        checked += 1
-    assert checked > 20
+        offset = x[near] - x[p]
+        t = (distance[p] / (distance[p] + distance[near]))[:, None]
+        u_seen = u[p] + (t * offset) @ (np.eye(3) - rotation)  # (I - R^T) (y - x_p), row vectors
+        g = ((1.0 - r[near] / h) / h)[:, None] * offset
+        a = np.einsum("ja,jb->ab", (u[near] - u_seen) / h, g)
+        b = np.einsum("ja,jb->ab", (1.0 - t) * offset / h, g)
+        if abs(np.linalg.det(b)) > 1e-2 * (np.trace(b) / 3.0) ** 3:
+            f = np.linalg.inv(np.eye(3) - a @ np.linalg.inv(b))  # updated-Lagrangian: H = du/dx
+            values, vectors = np.linalg.eigh(f @ f.T)
+            stretch = vectors @ np.diag(np.sqrt(values)) @ vectors.T
+            e = stretch - np.eye(3)
+            tau = lame * np.trace(e) * np.eye(3) + 2.0 * shear * e
+            cauchy = tau @ stretch / np.linalg.det(f)
+            expected = 0.5 * (cauchy + cauchy.T)
+            from_strain += 1
+        else:
+            q = r[near] / h
+            w = volumes[near] * np.where(q < 0.5, 0.5 - 3 * q**2 + 3 * q**3, (1 - q) ** 3)
+            expected = np.einsum("j,jab->ab", w, sigma[near]) / w.sum()
+            averaged += 1
+        # float32 sums of a few dozen terms, through B^-1 (conditioned to MIN_SPREAD) and F
+        assert np.abs(sigma[p] - expected).max() < 1e-4 * np.abs(expected).max()
+    assert from_strain > 20 and averaged > 0

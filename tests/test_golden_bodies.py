@@ -3,7 +3,7 @@ byte before the body kernels changed (issue 17: their force and torque reduced a
 
 A 12-voxel CPU box with a centred rigid sphere of radius 3 voxels, pulled to its end: the body's
 force, torque and motion (kernels.bodies) and the stress its particles take from the matrix
-(extrapolate_rigid_stress) feed every column of response.csv and energy.csv and every array of
+(extrapolate_rigid_stress: the matrix's law at its strain where it meets the body) feed every column of response.csv and energy.csv and every array of
 the VTU frames. The rules of tests/test_golden.py apply: bit for bit under the Warp version and
 CPU architecture that wrote the files, float32 round-off under another.
 

@@ -77,3 +77,13 @@ def test_a_piecewise_affine_field_across_a_rigid_face_is_reproduced_exactly(devi
     assert np.abs(f[rigid] - r).max() < 1e-6  # the body's rotation matrix in float32
     strain = solver.fields.strain.numpy().astype(np.float64)
     assert np.abs(strain[rigid]).max() == 0.0  # a rigid particle does not deform
+    # the body's particles beside the face carry the clay's stress: its law at the clay's strain
+    # where the two meet (kernels.bodies.extrapolate_rigid_stress), uniform here
+    sigma = solver.fields.stress_cauchy.numpy().astype(np.float64)
+    clay_stress = sigma[~rigid].mean(axis=0)
+    beside = rigid & (reference[:, 2] > -DX)  # the first layer: the support reaches no clay from the next
+    # float32 round-off (total-Lagrangian); updated-Lagrangian its first-order reading of where a
+    # strained pair crosses the face (module docstring): an error of about g^2 in the strain the
+    # body's one-sided stencil reads, g of the stress
+    bound = 1e-4 if formulation == "tlsph" else np.abs(SHEAR).max()
+    assert np.abs(sigma[beside] - clay_stress).max() < bound * np.abs(clay_stress).max()

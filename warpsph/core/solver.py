@@ -227,8 +227,10 @@ class Solver:
                 if self.halo is not None:  # the deformable ghosts' stresses, which the extrapolation averages
                     self.halo.exchange("stresses", state, fields)
                 wp.launch(bodies.extrapolate_rigid_stress, dim=model.bodies.members.shape[0], device=dev,
-                          inputs=[self.search.neighbours, where, model.masses, densities, model.bodies.body_id,
-                                  model.bodies.members, fields.correction, model.kernel, int(tl)],
+                          inputs=[self.search.neighbours, where, state.displacements, model.masses, densities,
+                                  state.damage, model.bodies.body_id, model.bodies.interface_distance,
+                                  state.body_rotation, model.material_id, model.materials, model.bodies.members,
+                                  fields.correction, model.kernel, int(tl)],
                           outputs=[fields.stress_pk1, fields.stress_cauchy, fields.stress_correction])
             if smooth:
                 if self.halo is not None:  # the ghosts' own stresses, which eq. (8b) averages

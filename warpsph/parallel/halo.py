@@ -24,9 +24,9 @@ ROUNDS = {
     # the new densities and Shepard sums give the ghosts' volumes and neighbour shares
     # (kinematics.compute_volumes runs over all particles); the damage pass reads eps_eq
     "kinematics": (("state", "densities"), ("fields", "shepard_sum"), ("fields", "equivalent_strain")),
-    # with rigid bodies: the deformable ghosts' stresses, which a rigid particle's extrapolation
-    # averages (kernels.bodies.extrapolate_rigid_stress) before the damage round sends its sigma L
-    "stresses": (("fields", "stress_cauchy"), ("fields", "stress_pk1")),
+    # with rigid bodies: the deformable ghosts' stresses and damage, which a rigid particle's
+    # stress (kernels.bodies.extrapolate_rigid_stress) reads before the damage round sends its sigma L
+    "stresses": (("fields", "stress_cauchy"), ("fields", "stress_pk1"), ("state", "damage")),
     # with eq. (8b): the ghosts' own stresses, which the smoothing averages
     "local_stresses": (("fields", "local_stress_cauchy"), ("fields", "local_stress_pk1")),
     # the next step's damage (its old damage), momentum (F, sigma L, E(D)/E0) passes
