@@ -140,8 +140,11 @@ class RankRun:
         # its ghosts serve the whole run, however far the particles move
         self.total_lagrangian = problem.numerics.formulation == "tlsph"
         migrate = migrate and not self.total_lagrangian
-        self.problem, self.comm, self.migrate, self.margin = problem, comm, migrate, 0.5 * (halo - support)
         problem.validate()  # the whole; a block may hold pieces of bodies, or rigid particles only
+        # the whole body's interface distances, found once: every cut's blocks (a migrating run
+        # cuts again and again) take their slices of them
+        problem = dataclasses.replace(problem, interface_distance=problem.resolved_interface_distance)
+        self.problem, self.comm, self.migrate, self.margin = problem, comm, migrate, 0.5 * (halo - support)
         self.device = device
         self.whole_bodies = body_constants(problem.resolved_body_id, particle_masses(problem), problem.positions,
                                            problem.spacing)
