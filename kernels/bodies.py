@@ -8,8 +8,9 @@ translation, R_b its rotation (a unit quaternion q_b), V_b and w_b its velocity 
 velocity. Its material has no law (a rigid row of the table has zero moduli); it carries the
 matrix's law at the matrix's strain where the two meet (:func:`extrapolate_rigid_stress`), and
 the pair accelerations the momentum pass leaves on the rigid particles are the reaction of the
-matrix on the body, ``f_p = m_p a_p``, the matrix's pushes acting where the matrix sees the
-body (:func:`interface_couples`; docs/theory_specimens.md, 'Where the interface lies'). Pairs of two
+matrix on the body, ``f_p = m_p a_p``, acting at x_p: the momentum pass takes the plain
+correction matrices, whose identity sum_j V_j L_p grad W_pj (x) (x_j - x_p) = I makes the pair
+forces' torques cancel (docs/theory_specimens.md, 'Where the interface lies'). Pairs of two
 particles of one body keep their stress terms: they add no force to the body but the torque that
 balances the non-central pairs across its surface, so angular momentum is conserved
 (docs/theory.md, 'Rigid bodies'); their viscous and hourglass terms are central and antisymmetric,
@@ -35,7 +36,7 @@ from warpsph.kernels.damage import MaterialParams, corotational_stresses, variat
 from warpsph.kernels.kinematics import stretch_strain
 from warpsph.kernels.neighbours import Neighbours
 from warpsph.kernels.rigid_motion import interface_offset, rotated_offset
-from warpsph.kernels.spline import KernelParams, cubic_spline, cubic_spline_pair, inverse_distance, pair_distance
+from warpsph.kernels.spline import KernelParams, cubic_spline
 
 # explicit dynamics never differentiates a step: no adjoint kernels (compiles ~2x faster)
 wp.set_module_options({"enable_backward": False})
@@ -52,15 +53,13 @@ def sum_body_chunks(
     acceleration: wp.array(dtype=wp.vec3),
     body_reference_centre: wp.array(dtype=wp.vec3),
     body_translation: wp.array(dtype=wp.vec3),
-    couple: wp.array(dtype=wp.vec3),
     # outputs
     chunk_force: wp.array(dtype=wp.vec3d),
     chunk_torque: wp.array(dtype=wp.vec3d),
 ):
-    """Force sum m_p a_p [N] and torque sum (x_p - x_b) x m_p a_p + c_p [N m] of one chunk of a
-    body's particles (entries chunk_start[k] to chunk_start[k + 1] of ``body_particles``), in
-    order, c_p the member's couple (:func:`interface_couples`). The lever arm is r0_p + (u_p -
-    d_b), free of the float32 rounding of x_p - x_b."""
+    """Force sum m_p a_p [N] and torque sum (x_p - x_b) x m_p a_p [N m] of one chunk of a body's
+    particles (entries chunk_start[k] to chunk_start[k + 1] of ``body_particles``), in order. The
+    lever arm is r0_p + (u_p - d_b), free of the float32 rounding of x_p - x_b."""
     k = wp.tid()
     b = chunk_body[k]
     centre = body_reference_centre[b]
@@ -72,7 +71,7 @@ def sum_body_chunks(
         f = masses[p] * acceleration[p]
         arm = (reference_positions[p] - centre) + (displacements[p] - translation)
         force += wp.vec3d(f)
-        torque += wp.vec3d(wp.cross(arm, f) + couple[entry])
+        torque += wp.vec3d(wp.cross(arm, f))
     chunk_force[k] = force
     chunk_torque[k] = torque
 
@@ -259,58 +258,3 @@ def extrapolate_rigid_stress(
     stress_pk1[i] = p
     stress_cauchy[i] = sigma
     stress_correction[i] = variational_factor(p, sigma, correction[i], total_lagrangian)
-
-
-@wp.kernel
-def interface_couples(
-    neighbours: Neighbours,
-    positions: wp.array(dtype=wp.vec3),
-    reference_positions: wp.array(dtype=wp.vec3),
-    displacements: wp.array(dtype=wp.vec3),
-    masses: wp.array(dtype=wp.float32),
-    densities: wp.array(dtype=wp.float32),
-    volumes: wp.array(dtype=wp.float32),
-    stress_correction: wp.array(dtype=wp.mat33),
-    body_id: wp.array(dtype=wp.int32),
-    interface_distance: wp.array(dtype=wp.float32),
-    rigid_particles: wp.array(dtype=wp.int32),
-    kernel: KernelParams,
-    # outputs
-    couple: wp.array(dtype=wp.vec3),
-):
-    """The couple [N m] on rigid particle p's body from its deformable neighbours' pushes acting
-    where the matrix sees p, at y = x_p + t (x_i - x_p) (kernels.kinematics.add_deformation_pair),
-    not at x_p: ``sum_i t (x_i - x_p) x V_p V_i sigma_i L_i grad W_pi``, the part of p's pair
-    force that i's strain energy gives (``positions`` and ``densities`` those of the momentum
-    pass; the lever in the current configuration, X + u). The body then takes the torque of the
-    energy whose gradient the kinematics pass forms, which keeps angular momentum
-    (docs/theory_specimens.md, 'Where the interface lies')."""
-    k = wp.tid()
-    p = rigid_particles[k]
-    x_p = positions[p]
-    current_p = reference_positions[p] + displacements[p]
-    d_p = interface_distance[p]
-    volume_p = masses[p] / densities[p]
-    total = wp.vec3(0.0)
-    listed = neighbours.count[p]
-    from_table = listed > 0 and listed <= neighbours.table.shape[0]
-    query = wp.hash_grid_query(neighbours.grid, x_p, neighbours.query_radius)
-    n = int(0)
-    i = int(0)
-    while True:  # the loop head of kernels/neighbours.py: the table's row, or the grid
-        if from_table:
-            if n == listed:
-                break
-            i = neighbours.table[n, p]
-            n += 1
-        elif not wp.hash_grid_query_next(query, i):
-            break
-        x_pi = x_p - positions[i]
-        r = pair_distance(x_pi)
-        if r < kernel.support_radius and body_id[i] < 0:
-            grad_w = x_pi * cubic_spline_pair(r, inverse_distance(r), kernel)[1]
-            force = (volume_p * volumes[i]) * (stress_correction[i] * grad_w)
-            t = d_p / (interface_distance[i] + d_p)
-            lever = t * ((reference_positions[i] + displacements[i]) - current_p)
-            total += wp.cross(lever, force)
-    couple[k] = total

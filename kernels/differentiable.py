@@ -48,8 +48,10 @@ def deformation_pairs(
     densities: wp.array(dtype=wp.float32),
     volumes: wp.array(dtype=wp.float32),
     body_id: wp.array(dtype=wp.int32),
+    material_id: wp.array(dtype=wp.int32),
     interface_distance: wp.array(dtype=wp.float32),
     body_rotation: wp.array(dtype=wp.quat),
+    one_sided_gradient: wp.array(dtype=wp.mat33),
     kernel: KernelParams,
     # outputs, zeroed by the caller
     shepard_sum: wp.array(dtype=wp.float32),
@@ -67,9 +69,9 @@ def deformation_pairs(
     rho_i = densities[i]
     for k in range(neighbours.count[i]):
         j = neighbours.table[k, i]
-        term = add_deformation_pair(DeformationSums(), i, j, x_i, u_i, v_i, rho_i, False, False, 0, positions,
-                                    displacements, velocities, masses, densities, volumes, body_id,
-                                    interface_distance, body_rotation, kernel)
+        term = add_deformation_pair(DeformationSums(), i, j, x_i, u_i, v_i, rho_i, 0, False, False, False, 0,
+                                    positions, displacements, velocities, masses, densities, volumes, body_id,
+                                    material_id, interface_distance, body_rotation, one_sided_gradient, kernel)
         wp.atomic_add(shepard_sum, i, term.shepard_sum)
         wp.atomic_add(moment, i, term.moment)
         wp.atomic_add(raw_gradient, i, term.raw_gradient)
@@ -108,7 +110,7 @@ def deformation_finish(
     sums.count = counts[i]
     finish_deformation(i, sums, False, 0, xsph_coefficient, reference_densities, shepard_sum, correction,
                        neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities, xsph_velocity,
-                       False, body_id, body_rotation)
+                       False, body_id, body_rotation, False, correction)
 
 
 @wp.kernel

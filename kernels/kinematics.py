@@ -175,6 +175,10 @@ class DeformationSums:
     """S_i = sum_j V_j W_ij [-]."""
     moment: wp.mat33
     """sum_j V_j grad W_ij (x) (x_j - x_i) [-], whose inverse is L_i."""
+    moment_deficit: wp.mat33
+    """sum_j t_j V_j grad W_ij (x) (x_j - x_i) over the neighbours seen at an interface crossing
+    [-]: what ``moment`` lacks of the plain moment over the neighbours' own centres, whose
+    inverse the momentum pass takes (docs/theory_specimens.md, 'Where the interface lies')."""
     raw_gradient: wp.mat33
     """sum_j V_j (u_j - u_i) (x) grad W_ij [-], the displacement gradient before L_i."""
     smoothing: wp.vec3
@@ -192,7 +196,9 @@ def add_deformation_pair(
     u_i: wp.vec3,
     v_i: wp.vec3,
     rho_i: wp.float32,
+    material_i: wp.int32,
     sees_bodies: wp.bool,
+    sees_materials: wp.bool,
     reuse: wp.bool,
     total_lagrangian: wp.int32,
     positions: wp.array(dtype=wp.vec3),
@@ -202,8 +208,10 @@ def add_deformation_pair(
     densities: wp.array(dtype=wp.float32),
     volumes: wp.array(dtype=wp.float32),
     body_id: wp.array(dtype=wp.int32),
+    material_id: wp.array(dtype=wp.int32),
     interface_distance: wp.array(dtype=wp.float32),
     body_rotation: wp.array(dtype=wp.quat),
+    one_sided_gradient: wp.array(dtype=wp.mat33),
     kernel: KernelParams,
 ):
     """``sums`` with neighbour j's terms added if j lies inside the support (with ``reuse``, the
@@ -211,9 +219,13 @@ def add_deformation_pair(
     enters the displacement gradient where the segment from x_j to x_i crosses the interface,
     at y = x_j + t x_ij with t = d_j / (d_i + d_j) of the two interface distances, with the
     body's displacement there (docs/theory_specimens.md, 'Where the interface lies'): its
-    moment term is (1 - t) times the plain one, its displacement u_j + u(y) - u(x_j).
-    ``sees_bodies``: i is deformable and the model has bodies (a compile-time False in the
-    kernels of a model without, so that their loop keeps its registers)."""
+    moment term is (1 - t) times the plain one, its displacement u_j + u(y) - u(x_j). A deformable
+    neighbour j of another material than i's (``material_i``) is seen at its crossing likewise,
+    with the displacement its own material's field gives there, u_j + H_j (y - x_j) with H_j its
+    one-sided gradient (kernels.interfaces.compute_one_sided_gradients; docs/theory_specimens.md,
+    'Between two deformable materials'). ``sees_bodies``, ``sees_materials``: i is deformable
+    and the model has bodies, materials that meet (a compile-time False in the kernels of a model
+    without, so that their loop keeps its registers)."""
     x_ij = x_i - positions[j]
     r = pair_distance(x_ij)
     if r < kernel.support_radius:
@@ -232,9 +244,17 @@ def add_deformation_pair(
                 t = d_j / (interface_distance[i] + d_j)
                 seen_at = 1.0 - t
                 u_j = u_j + interface_offset(body_rotation[body_j], t * x_ij, total_lagrangian)
+            elif sees_materials:
+                if material_id[j] != material_i:
+                    d_j = interface_distance[j]
+                    t = d_j / (interface_distance[i] + d_j)
+                    seen_at = 1.0 - t
+                    u_j = u_j + one_sided_gradient[j] * (t * x_ij)
         if not reuse:
             sums.shepard_sum += volume_j * w
             sums.moment += (seen_at * volume_j) * wp.outer(grad_w, -x_ij)  # grad W_ij (x) (y_j - x_i)
+            if seen_at < 1.0:  # a pair seen at an interface crossing
+                sums.moment_deficit += ((1.0 - seen_at) * volume_j) * wp.outer(grad_w, -x_ij)
             if j != i:
                 sums.count += 1
         sums.raw_gradient += volume_j * wp.outer(u_j - u_i, grad_w)
@@ -261,20 +281,30 @@ def finish_deformation(
     rigid_i: wp.bool,
     body_id: wp.array(dtype=wp.int32),
     body_rotation: wp.array(dtype=wp.quat),
+    with_interfaces: wp.bool,
+    interface_correction: wp.array(dtype=wp.mat33),
 ):
     """Particle i's fields from its sums: L_i (or the stored one with ``reuse``), F_i, the
     strain, the equivalent strain, the density and the XSPH velocity. A rigid particle's F is
     its body's rotation, its strain zero and its density rho0: the body does not deform, whatever
     the matrix beside it (its sums serve its correction matrix only, which its extrapolated
-    stress uses)."""
+    stress uses). ``with_interfaces``: the gradient takes L~_i of the moment with the pairs seen
+    at interface crossings (stored in ``interface_correction``), and ``correction`` holds the
+    plain L_i over the neighbours' own centres, which the momentum pass takes
+    (docs/theory_specimens.md, 'Where the interface lies')."""
     l_i = wp.mat33(0.0)
     if reuse:
         l_i = correction[i]
+        if with_interfaces:
+            l_i = interface_correction[i]
     else:
         l_i = invert_moment(sums.moment)
         shepard_sum[i] = sums.shepard_sum
         correction[i] = l_i
         neighbour_count[i] = sums.count
+        if with_interfaces:
+            interface_correction[i] = l_i
+            correction[i] = invert_moment(sums.moment + sums.moment_deficit)
     displacement_gradient = sums.raw_gradient * wp.transpose(l_i)
     identity = wp.identity(n=3, dtype=wp.float32)
     f = identity
@@ -300,13 +330,14 @@ def finish_deformation(
     xsph_velocity[i] = xsph_coefficient * sums.smoothing
 
 
-def deformation_kernel(walk: str, with_bodies: bool):
+def deformation_kernel(walk: str, with_interfaces: bool):
     """The kinematics pass for the particles the neighbour table lists (TABLE_WALK) or for the
     others (GRID_WALK: a row that overflows the table, or every particle where there is none),
     through the hash grid, whose query state would cost the table loop registers, threads per
     SM, for a rare case; a compile-time choice (kernels.momentum.variational_kernel), as is
-    ``with_bodies``, the interface terms of rigid bodies (:func:`add_deformation_pair`), whose
-    registers the table loop of a model without bodies need not hold (``tools/kernel_registers.py``)."""
+    ``with_interfaces``, the interface terms of rigid bodies and of materials that meet
+    (:func:`add_deformation_pair`), whose registers the table loop of a one-material model need
+    not hold (``tools/kernel_registers.py``)."""
 
     @wp.kernel
     def compute(
@@ -319,15 +350,19 @@ def deformation_kernel(walk: str, with_bodies: bool):
         volumes: wp.array(dtype=wp.float32),
         reference_densities: wp.array(dtype=wp.float32),
         body_id: wp.array(dtype=wp.int32),
+        material_id: wp.array(dtype=wp.int32),
         interface_distance: wp.array(dtype=wp.float32),
         body_rotation: wp.array(dtype=wp.quat),
+        one_sided_gradient: wp.array(dtype=wp.mat33),
         kernel: KernelParams,
         xsph_coefficient: wp.float32,
         total_lagrangian: wp.int32,
         reuse_normalisation: wp.int32,
-        # outputs (shepard_sum, correction and neighbour_count are inputs when reuse_normalisation = 1)
+        # outputs (shepard_sum, correction, interface_correction and neighbour_count are inputs when
+        # reuse_normalisation = 1)
         shepard_sum: wp.array(dtype=wp.float32),
         correction: wp.array(dtype=wp.mat33),
+        interface_correction: wp.array(dtype=wp.mat33),
         neighbour_count: wp.array(dtype=wp.int32),
         deformation_gradient: wp.array(dtype=wp.mat33),
         strain: wp.array(dtype=wp.mat33),
@@ -361,29 +396,32 @@ def deformation_kernel(walk: str, with_bodies: bool):
         rho_i = densities[i]
         reuse = reuse_normalisation != 0
         rigid_i = False
-        sees_bodies = False
-        if wp.static(with_bodies):
+        sees_interfaces = False
+        material_i = int(0)
+        if wp.static(with_interfaces):
             rigid_i = body_id[i] >= 0
-            sees_bodies = not rigid_i
+            sees_interfaces = not rigid_i
+            material_i = material_id[i]
         sums = DeformationSums()
         if wp.static(walk == TABLE_WALK):
             for k in range(neighbours.count[i]):
                 j = neighbours.table[k, i]
-                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, sees_bodies, reuse,
-                                            total_lagrangian, positions, displacements, velocities, masses,
-                                            densities, volumes, body_id, interface_distance, body_rotation,
-                                            kernel)
+                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, material_i, sees_interfaces,
+                                            sees_interfaces, reuse, total_lagrangian, positions, displacements,
+                                            velocities, masses, densities, volumes, body_id, material_id,
+                                            interface_distance, body_rotation, one_sided_gradient, kernel)
         else:
             query = wp.hash_grid_query(neighbours.grid, x_i, neighbours.query_radius)
             j = int(0)
             while wp.hash_grid_query_next(query, j):  # in the grid's order
-                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, sees_bodies, reuse,
-                                            total_lagrangian, positions, displacements, velocities, masses,
-                                            densities, volumes, body_id, interface_distance, body_rotation,
-                                            kernel)
+                sums = add_deformation_pair(sums, i, j, x_i, u_i, v_i, rho_i, material_i, sees_interfaces,
+                                            sees_interfaces, reuse, total_lagrangian, positions, displacements,
+                                            velocities, masses, densities, volumes, body_id, material_id,
+                                            interface_distance, body_rotation, one_sided_gradient, kernel)
         finish_deformation(i, sums, reuse, total_lagrangian, xsph_coefficient, reference_densities, shepard_sum,
                            correction, neighbour_count, deformation_gradient, strain, equivalent_strain, new_densities,
-                           xsph_velocity, rigid_i, body_id, body_rotation)
+                           xsph_velocity, rigid_i, body_id, body_rotation, wp.static(with_interfaces),
+                           interface_correction)
 
     return compute
 
@@ -392,7 +430,8 @@ compute_deformation = deformation_kernel(TABLE_WALK, False)
 """The kinematics pass for the particles the neighbour table lists, in a model without rigid bodies."""
 compute_deformation_from_grid = deformation_kernel(GRID_WALK, False)
 """The same for the others, through the hash grid."""
-compute_deformation_with_bodies = deformation_kernel(TABLE_WALK, True)
-"""The kinematics pass for the particles the neighbour table lists, in a model with rigid bodies."""
-compute_deformation_with_bodies_from_grid = deformation_kernel(GRID_WALK, True)
+compute_deformation_with_interfaces = deformation_kernel(TABLE_WALK, True)
+"""The kinematics pass for the particles the neighbour table lists, in a model with rigid bodies or
+materials that meet."""
+compute_deformation_with_interfaces_from_grid = deformation_kernel(GRID_WALK, True)
 """The same for the others, through the hash grid."""

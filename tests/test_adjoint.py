@@ -328,3 +328,21 @@ def test_warp_replays_a_loop_carried_sum_wrongly():
                            for e in np.eye(4)])
     assert not np.allclose(gradient(split=False), difference, rtol=TOLERANCE)
     np.testing.assert_allclose(gradient(split=True), difference, rtol=TOLERANCE)
+
+
+def test_a_specimen_whose_deformable_materials_meet_is_refused():
+    """The differentiable kinematics sees every neighbour at its own centre; where two
+    deformable materials meet, the solver sees them at the interface (kernels.interfaces), so the
+    gradient would be of another run: a calibration refuses it, naming the phases."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_interface import QUARTZ_ELASTIC, layered_problem
+
+    from warpsph.calibration.adjoint import check_supported
+    from warpsph.io.params import ParameterError
+
+    model = Model.from_problem(layered_problem("ulsph", QUARTZ_ELASTIC), "cpu")
+    with pytest.raises(ParameterError, match="2 deformable materials"):
+        check_supported(model)

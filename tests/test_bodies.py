@@ -119,15 +119,13 @@ def reaction_numpy(model: Model, solver: Solver, state) -> tuple[np.ndarray, np.
     """Force [N] and torque about the body's centre [N m] on body 0 in float64: the variational
     form's stress terms V_p V_j (sigma_p L_p + sigma_j L_j) grad W_pj of every neighbour j of every
     particle p of the body, sigma_p the body's extrapolated stress (the pairs inside the body add
-    no force, but a torque; viscosity and hourglass off), a deformable j's share acting where the
-    matrix sees p, at x_p + t (x_j - x_p), t = d_p / (d_j + d_p) of the interface distances."""
+    no force, but a torque; viscosity and hourglass off), each acting at x_p."""
     x = state.positions.numpy().astype(np.float64)
     masses = model.masses.numpy().astype(np.float64)
     volumes = masses / state.densities.numpy().astype(np.float64)
     factor = solver.fields.stress_correction.numpy().astype(np.float64)
     h = model.numerics.support_radius
     body = model.bodies.host_body_id
-    distance = model.bodies.interface_distance.numpy().astype(np.float64)
     centre = model.bodies.centre[0] + state.body_translation.numpy()[0]
     force, torque = np.zeros(3), np.zeros(3)
     for p in np.flatnonzero(body == 0):
@@ -140,11 +138,8 @@ def reaction_numpy(model: Model, solver: Solver, state) -> tuple[np.ndarray, np.
         volume = (volumes[p] * volumes[near])[:, None]
         own = np.einsum("ab,jb->ja", factor[p], grad) * volume
         theirs = np.einsum("jab,jb->ja", factor[near], grad) * volume
-        matrix = body[near] < 0
-        t = np.where(matrix, distance[p] / (distance[near] + distance[p]), 0.0)[:, None]
-        seen_at = x[p] + t * (x[near] - x[p])
         force += (own + theirs).sum(axis=0)
-        torque += np.cross(x[p] - centre, own).sum(axis=0) + np.cross(seen_at - centre, theirs).sum(axis=0)
+        torque += np.cross(x[p] - centre, own + theirs).sum(axis=0)
     return force, torque
 
 
@@ -239,7 +234,8 @@ def test_angular_momentum_of_a_free_specimen_is_conserved(device, rigid):
     end, scale = angular_momentum(problem_model, state)
     # exact but for float32 rounding and XSPH, which moves positions by a smoothed velocity (and
     # not the body's): the stress terms inside the body skipped give 1.3e-4, a law whose Cauchy
-    # stress is not symmetric 8.8e-5
+    # stress is not symmetric 8.8e-5, the body's pushes taken at the interface crossings instead
+    # of at x_p 1.2e-4
     assert np.linalg.norm(end - start) < 1e-6 * scale
 
 

@@ -16,10 +16,12 @@ DENSITY = 1550.0
 
 
 def no_bodies(n, device):
-    """The kinematics pass's body arguments for n deformable particles: body ids -1, interface
-    distances (unread) and no body rotations."""
-    return (wp.full(n, -1, dtype=wp.int32, device=device), wp.zeros(n, dtype=wp.float32, device=device),
-            wp.zeros(0, dtype=wp.quat, device=device))
+    """The kinematics pass's interface arguments for n particles of one deformable material: body
+    ids -1, material ids 0, interface distances (unread), no body rotations and no one-sided
+    gradients."""
+    return (wp.full(n, -1, dtype=wp.int32, device=device), wp.zeros(n, dtype=wp.int32, device=device),
+            wp.zeros(n, dtype=wp.float32, device=device), wp.zeros(0, dtype=wp.quat, device=device),
+            wp.zeros(0, dtype=wp.mat33, device=device))
 
 
 def launch_volumes(device, masses, densities, shepard=None):
@@ -48,9 +50,9 @@ def launch_kinematics(device, x, displacements, total_lagrangian=False, *, masse
     masses = array(np.full(n, DENSITY * SPACING**3) if masses is None else masses, wp.float32)
     densities = array(np.full(n, DENSITY) if densities is None else densities, wp.float32)
     search = NeighbourSearch(positions, SUPPORT)
-    names = ["shepard_sum", "correction", "neighbour_count", "deformation_gradient", "strain", "equivalent_strain",
-             "density", "xsph"]
-    dtypes = [wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3]
+    names = ["shepard_sum", "correction", "interface_correction", "neighbour_count", "deformation_gradient", "strain",
+             "equivalent_strain", "density", "xsph"]
+    dtypes = [wp.float32, wp.mat33, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3]
     outputs = [wp.zeros(n, dtype=t, device=device) for t in dtypes]
     wp.launch(compute_deformation, dim=n, device=device,
               inputs=[search.neighbours, positions, array(displacements, wp.vec3),

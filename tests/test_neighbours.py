@@ -160,14 +160,14 @@ def pass_neighbour_counts(search: NeighbourSearch, positions: wp.array) -> np.nd
     densities = wp.full(n, DENSITY, dtype=wp.float32, device=device)
     zeros3 = wp.zeros(n, dtype=wp.vec3, device=device)
     outputs = [wp.zeros(n, dtype=t, device=device)
-               for t in (wp.float32, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3)]
+               for t in (wp.float32, wp.mat33, wp.mat33, wp.int32, wp.mat33, wp.mat33, wp.float32, wp.float32, wp.vec3)]
     volumes = launch_volumes(device, masses, densities)[0]
     for kernel in (compute_deformation, compute_deformation_from_grid):  # the table's rows, the others
         wp.launch(kernel, dim=n, device=device,
                   inputs=[search.neighbours, positions, zeros3, zeros3, masses, densities, volumes, densities,
                           *no_bodies(n, device), kernel_params(SUPPORT), 0.0, 0, 0],
                   outputs=outputs)
-    return outputs[2].numpy()
+    return outputs[3].numpy()
 
 
 def test_overflowing_rows_find_every_neighbour_in_the_grid_of_the_last_fill(device, rng):

@@ -43,7 +43,7 @@ def test_stress_around_a_spherical_pore(tmp_path, nu):
 def test_uniform_strain_inside_an_elastic_inclusion(tmp_path, contrast):
     """Eshelby: the strain inside is uniform, its volumetric part scaled by (3K + 4mu)/(3K_i + 4mu)
     and its deviatoric part by 1/(1 + beta(mu_i/mu - 1)); nu = 0.25 on both sides. Measured at
-    a = 4: volumetric 2.5% and 2.0%, deviatoric 2.1% and 0.3% off, spread 2.1% and 1.5% (3x
+    a = 4: volumetric 1.0% and 1.8%, deviatoric 1.0% and 2.1% off, spread 0.7% and 0.9% (3x
     stiffer, 3x softer)."""
     e = 5.0e9 * contrast
     record = run(tmp_path, f"inclusion{contrast:.2f}", "--generate", "inclusion", "--matrix-poisson-ratio", "0.25",
@@ -87,12 +87,14 @@ def test_stress_concentration_at_the_pole_of_a_rigid_sphere(tmp_path):
     particles next to the poles against the exact field (docs/theory_specimens.md, 'Closed forms: the bonded rigid
     sphere'; 1.938 S at the interface,
     1.988 S at those particles, 1.913 S kernel-averaged over their support). Measured at a = 4:
-    1.73 S, 9.5% under the averaged value; 1.89 S against 2.00 S (5.6%) at a = 8 (docs/validation.md)."""
+    1.93 S, 1.0% over the averaged value; 1.97 S against 2.00 S (1.5% under) at a = 8
+    (docs/validation.md)."""
     v = run(tmp_path, "rigid", *RIGID)["verification"]
     peak = v["pole_peak"]
     assert peak["exact_at_interface"] == pytest.approx(126.0 / 65.0, rel=1e-6)  # 9(1 - nu)/((1 + nu)(4 - 5 nu))
-    # a 4-spacing sphere: the first matrix layer's stencil reaches into the body
-    assert peak["sph"] == pytest.approx(peak["exact_smoothed"], rel=0.15)
+    # the 5% a first matrix layer must meet; at a = 4 the voxels' staircase has steps of a quarter
+    # radius (a pole field off by 9.5% when the interface stood at the rigid particles' centres)
+    assert peak["sph"] == pytest.approx(peak["exact_smoothed"], rel=0.05)
     assert peak["sph"] > 1.5  # the concentration is carried, not lost to a free-surface-like interface
     assert v["outside"]["tensor_rms"] < 0.1
 
@@ -103,7 +105,7 @@ def test_damage_starts_at_the_pole_of_a_rigid_sphere(tmp_path):
     tensile spot, docs/theory_specimens.md, 'Where damage starts: onset loads from the stress concentration'), at the
     remote stress where the elastic equivalent strain,
     averaged by the damage kernel over the matrix particles of the support, reaches eps_t0.
-    Measured 0.947 MPa against 0.868 MPa (+9.2%: the SPH field at the pole is 9.5% under the
+    Measured 0.863 MPa against 0.868 MPa (-0.5%: the SPH field at the pole is within 1% of the
     smoothed exact one at this resolution, the test above); the exact interface concentration
     k_w = 1.671 would say 0.898 MPa."""
     out = tmp_path / "onset"
@@ -114,5 +116,5 @@ def test_damage_starts_at_the_pole_of_a_rigid_sphere(tmp_path):
     assert all(d < 1.0 for d in first["off_axis_over_support"])  # on the axis, within one support
     assert all(r < 1.0 + support / a for r in first["distance_over_radius"])  # next to the interface
     onset = record["verification"]["onset"]
-    # the SPH field's deficit at a 4-voxel pole and the ramp's lag
-    assert onset["measured_remote_stress"] == pytest.approx(onset["predicted_remote_stress"], rel=0.12)
+    # the pole field's error at a 4-voxel sphere (the test above) and the ramp's lag, as for the pore
+    assert onset["measured_remote_stress"] == pytest.approx(onset["predicted_remote_stress"], rel=0.1)

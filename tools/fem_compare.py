@@ -6,9 +6,12 @@ voxel into s^3 elements and extrapolated.
 
     python tools/fem_compare.py box16 rigid20 [--splits 2 4] [--readings kept attached cut]
                                 [--work DIR] [--reuse] [--json FILE] [--device cuda] [--sph-only]
+                                [--fem-from FILE ...]
 
 (``--sph-only`` runs warpsph alone, on ``--device``: the 40^3 cases on a GPU, their FEM later here
-with ``--reuse``.)
+with ``--reuse``. ``--fem-from`` takes each case's FEM from earlier result files instead of
+solving it again: for a change of warpsph that leaves the voxels as they were, which the case's
+solid and rigid voxel counts stand for, checked where the file records them.)
 
 Cases (CASES): box16 (a 16^3 box), pore20 (a centred pore of R = 5 voxels in 20^3), quartz20 (an
 elastic quartz sphere of R = 5, warpsph's QUARTZ_ELASTIC), rigid20 (a rigid sphere of R = 5),
@@ -131,6 +134,15 @@ def sph_modulus(out: Path) -> dict:
     return {"youngs_over_matrix": float(slope / MATRIX_YOUNGS), "rows_fitted": int(after.size)}
 
 
+def voxel_counts(out: Path) -> dict:
+    """The solid, pore and rigid voxels of a run's voxel model: what a change of the voxels would
+    change, recorded beside the SPH result so that a later ``--fem-from`` can check it."""
+    model, _ = read_warpsph_output(out)
+    rigid = model.body >= 0
+    return {"solid": int(np.count_nonzero((model.youngs > 0) | rigid)), "rigid": int(np.count_nonzero(rigid)),
+            "bodies": int(model.body.max()) + 1}
+
+
 def fem_modulus(out: Path, reading: str, splits) -> dict:
     model, axis = read_warpsph_output(out)
     start = time.perf_counter()
@@ -173,6 +185,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, default=Path("fem_compare.json"), help="results file")
     parser.add_argument("--device", default="cpu", help="warpsph's device")
     parser.add_argument("--sph-only", action="store_true", help="run warpsph alone; keep the first frame only")
+    parser.add_argument("--fem-from", type=Path, nargs="+", default=[],
+                        help="result files whose FEM of the same voxels is taken instead of a new solve")
     args = parser.parse_args(argv)
     args.work.mkdir(parents=True, exist_ok=True)
     if args.sph_only:
@@ -184,11 +198,21 @@ def main(argv=None) -> int:
             print(f"{name}: SPH {sph_modulus(out)['youngs_over_matrix']:.4f} ({time.perf_counter() - start:.0f} s)",
                   flush=True)
         return 0
+    earlier = {}
+    for path in args.fem_from:
+        earlier.update(json.loads(path.read_text())["cases"])
     results = {}
     for name in args.cases:
         out = run_sph(name, args.work, args.reuse, args.device)
         sph = sph_modulus(out)
-        fem = {reading: fem_modulus(out, reading, args.splits) for reading in args.readings}
+        if name in earlier:
+            fem = {reading: earlier[name]["fem"][reading] for reading in args.readings}
+            sph["voxels"] = voxel_counts(out)
+            if earlier[name]["sph"].get("voxels", sph["voxels"]) != sph["voxels"]:
+                raise SystemExit(f"{name}: other voxels than the FEM of {earlier[name]['run']}")
+        else:
+            fem = {reading: fem_modulus(out, reading, args.splits) for reading in args.readings}
+            sph["voxels"] = voxel_counts(out)
         commit = json.loads((out / "run.json").read_text()).get("source_commit")
         results[name] = {"flags": CASES[name], "run": str(out), "source_commit": commit, "sph": sph, "fem": fem,
                          "sph_over_fem": {r: sph["youngs_over_matrix"] / fem[r]["estimate"] for r in fem}}

@@ -21,7 +21,7 @@ guard (a calibration stops as a run does, with a message) and the kinks of the d
 irreversible max, eps_t0 and eps_tu), where it takes one side's derivative.
 
 Served: updated-Lagrangian, variational momentum form, strain or no non-locality, no stress
-smoothing, no rigid bodies (:func:`check_supported`).
+smoothing, no rigid bodies and one deformable material (:func:`check_supported`).
 """
 
 from __future__ import annotations
@@ -107,6 +107,10 @@ def check_supported(model: Model) -> None:
     if model.bodies.count:
         raise ParameterError("phases", f"{model.bodies.count} rigid bodies",
                              "a specimen without rigid phases in a calibration (warpsph.calibration.adjoint)")
+    if model.material_interfaces:
+        deformable = [name for name, m in model.material_table.items() if not m.rigid]
+        raise ParameterError("phases", f"{len(deformable)} deformable materials ({', '.join(deformable)})",
+                             "one deformable material in a calibration (warpsph.calibration.adjoint)")
 
 
 class AdjointRun:
@@ -127,6 +131,7 @@ class AdjointRun:
                           else differentiable.accumulate_acceleration)
         self._bodies = model.bodies.integration_inputs(model.state())
         self._no_rotations = wp.zeros(0, dtype=wp.quat, device=model.device)  # no bodies (check_supported)
+        self._no_gradients = wp.zeros(0, dtype=wp.mat33, device=model.device)  # one deformable material
         self._initial = self._initial_snapshot()
         self.means = np.zeros((self.steps + 1, 3))
         """The group's (strain_aa, P_aa, D) at every step of the last forward pass."""
@@ -219,8 +224,9 @@ class AdjointRun:
         sums = [z(wp.float32), z(wp.mat33), z(wp.mat33), z(wp.vec3), z(wp.int32)]
         wp.launch(differentiable.deformation_pairs, dim=n, device=dev,
                   inputs=[self.search.neighbours, out["positions"], out["displacements"], out["velocities"],
-                          model.masses, s["densities"], s["volumes"], model.bodies.body_id,
-                          model.bodies.interface_distance, self._no_rotations, model.kernel], outputs=sums)
+                          model.masses, s["densities"], s["volumes"], model.bodies.body_id, model.material_id,
+                          model.bodies.interface_distance, self._no_rotations, self._no_gradients, model.kernel],
+                  outputs=sums)
         kinematic = {"shepard_sum": z(wp.float32), "correction": z(wp.mat33), "equivalent_strain": z(wp.float32)}
         wp.launch(differentiable.deformation_finish, dim=n, device=dev,
                   inputs=[*sums, model.numerics.xsph, model.reference_densities, model.bodies.body_id,

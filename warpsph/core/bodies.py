@@ -19,22 +19,23 @@ BODY_CHUNK = 256
 short and the per-body pass to a handful of entries even for a grain of 10^5 particles."""
 
 
-def interface_distances(body_id: np.ndarray, positions: np.ndarray, spacing: float, reach: float) -> np.ndarray:
-    """Each particle's distance [m] to the rigid-matrix interface, the boundary between the cubes
-    of side ``spacing`` that the particles stand for (docs/theory_specimens.md, 'Where the
-    interface lies'): for a deformable particle the distance from its centre to the nearest cube
-    of a rigid particle, for a rigid one to the nearest cube of a deformable particle, each
-    searched within ``reach`` [m] (the support radius: a pair of a deformable and a rigid
-    particle is never farther apart), ``reach`` where there is none. float32, as the device
-    holds it.
+def interface_distances(phase: np.ndarray, positions: np.ndarray, spacing: float, reach: float) -> np.ndarray:
+    """Each particle's distance [m] to the nearest interface between phases, the boundary between
+    the cubes of side ``spacing`` that the particles stand for (docs/theory_specimens.md, 'Where
+    the interface lies'): the distance from its centre to the nearest cube of a particle of
+    another ``phase`` (one label for every rigid particle, one per deformable material: see
+    :func:`interface_phases`), searched within ``reach`` [m] (the support radius: a pair of two
+    phases is never farther apart), ``reach`` where there is none. float32, as the device holds
+    it. A particle near two other phases takes the nearer one's distance for both.
 
     Found on the host in float64 over the whole body, so that a decomposed run's blocks take the
-    same values as one domain: particles are binned in cells of edge ``reach``, and each side's
-    particles are compared with the other side's in the 27 cells around them."""
+    same values as one domain: particles are binned in cells of edge ``reach``, and each phase's
+    particles are compared with the others' in the 27 cells around them."""
     positions = np.asarray(positions, np.float64)
-    rigid = np.asarray(body_id) >= 0
+    phase = np.asarray(phase)
     distance = np.full(positions.shape[0], reach, np.float64)
-    if not rigid.any() or rigid.all():
+    labels = np.unique(phase)
+    if labels.size < 2:
         return distance.astype(np.float32)
     cells = np.floor((positions - positions.min(axis=0)) / reach).astype(np.int64)
     span = cells.max(axis=0) + 3  # room for the offsets of -1 and +1 along each axis
@@ -42,8 +43,8 @@ def interface_distances(body_id: np.ndarray, positions: np.ndarray, spacing: flo
     def keys(c):
         return ((c[:, 0] + 1) * span[1] + (c[:, 1] + 1)) * span[2] + (c[:, 2] + 1)
 
-    for side, other in ((~rigid, rigid), (rigid, ~rigid)):
-        mine, theirs = np.flatnonzero(side), np.flatnonzero(other)
+    for label in labels:
+        mine, theirs = np.flatnonzero(phase == label), np.flatnonzero(phase != label)
         order = theirs[np.argsort(keys(cells[theirs]), kind="stable")]
         sorted_keys = keys(cells[order])
         for offset in np.ndindex(3, 3, 3):
@@ -59,6 +60,13 @@ def interface_distances(body_id: np.ndarray, positions: np.ndarray, spacing: flo
             gap = np.maximum(np.abs(positions[partner] - positions[query]) - 0.5 * spacing, 0.0)
             np.minimum.at(distance, query, np.sqrt((gap * gap).sum(axis=1)))
     return np.minimum(distance, reach).astype(np.float32)
+
+
+def interface_phases(body_id: np.ndarray, material_id: np.ndarray) -> np.ndarray:
+    """The phase of each particle for :func:`interface_distances`: -1 for a rigid one (bodies
+    never touch: no interface lies between two of them), its material's row for a deformable one."""
+    body_id = np.asarray(body_id)
+    return np.where(body_id >= 0, -1, np.asarray(material_id)).astype(np.int64)
 
 
 def body_constants(body_id: np.ndarray, masses: np.ndarray, positions: np.ndarray, spacing: float) -> dict:
@@ -124,10 +132,8 @@ class RigidBodies:
 
         self.body_id = array(body_id, wp.int32, np.int32)
         self.interface_distance = array(interface_distance, wp.float32, np.float32)
-        """Each particle's distance to the rigid-matrix interface [m] (:func:`interface_distances`)."""
-        self.couple = wp.zeros(len(members), dtype=wp.vec3, device=device)
-        """Each member's couple from the matrix's pushes acting at the interface [N m], by entry
-        of ``members`` (kernels.bodies.interface_couples)."""
+        """Each particle's distance to the nearest interface between phases [m] (:func:`interface_distances`):
+        a rigid body and the matrix, or two deformable materials."""
         self.members = array(members, wp.int32, np.int32)
         self.chunk_start = array(chunk_start, wp.int32, np.int32)
         self.chunk_body = array(chunk_body, wp.int32, np.int32)
@@ -159,7 +165,7 @@ class RigidBodies:
         wp.launch(body_kernels.sum_body_chunks, dim=self.chunks, device=self.device,
                   inputs=[self.chunk_start, self.chunk_body, self.members, model.reference_positions,
                           state_in.displacements, model.masses, acceleration, self.reference_centre,
-                          state_in.body_translation, self.couple],
+                          state_in.body_translation],
                   outputs=[self.chunk_force, self.chunk_torque])
         wp.launch(body_kernels.sum_bodies, dim=self.count, device=self.device,
                   inputs=[self.body_chunk_start, self.chunk_force, self.chunk_torque],
@@ -172,17 +178,6 @@ class RigidBodies:
                           model.damping],
                   outputs=[state_out.body_translation, state_out.body_velocity, state_out.body_rotation,
                            state_out.body_angular_velocity])
-
-    def find_couples(self, neighbours, positions, state_in, model, densities, volumes, stress_correction) -> None:
-        """Each member's couple (kernels.bodies.interface_couples) from the momentum pass's
-        configuration (``positions``, ``densities``) and the last stresses, for :meth:`advance`."""
-        if self.count == 0:
-            return
-        wp.launch(body_kernels.interface_couples, dim=self.members.shape[0], device=self.device,
-                  inputs=[neighbours, positions, model.reference_positions, state_in.displacements, model.masses,
-                          densities, volumes, stress_correction, self.body_id, self.interface_distance, self.members,
-                          model.kernel],
-                  outputs=[self.couple])
 
     def integration_inputs(self, state_out) -> list:
         """The integration kernel's body arguments: the body of each particle, the reference

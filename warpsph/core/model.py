@@ -180,6 +180,12 @@ class Model:
         return self.reference_positions.shape[0]
 
     @property
+    def material_interfaces(self) -> bool:
+        """Whether the table holds more than one deformable material, whose particles the
+        kinematics pass sees across their interfaces (kernels.interfaces)."""
+        return sum(not m.rigid for m in self.material_table.values()) > 1
+
+    @property
     def host_materials(self) -> list[Material]:
         return list(self.material_table.values())
 
@@ -336,6 +342,13 @@ class Fields:
         """P before the kernel average of eq. (8b) [Pa]; allocated by a solver that smooths the stress."""
         self.local_stress_cauchy = None
         """sigma before the kernel average of eq. (8b) [Pa]; likewise."""
+        self.interface_correction = None
+        """L~_i, the correction matrix of the moment with the pairs seen at interface crossings [-],
+        which the displacement gradient takes (kernels.kinematics.finish_deformation; ``correction``
+        is then the plain L_i); allocated by the solver of a model with bodies or materials that meet."""
+        self.one_sided_gradient = None
+        """Each particle's displacement gradient from its own material's side of an interface [-]
+        (kernels.interfaces); allocated by the solver of a model whose materials meet."""
         self.xsph_velocity = zeros(wp.vec3)
         """XSPH velocity correction [m/s]."""
         self.acceleration = zeros(wp.vec3)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from warpsph.core.bodies import interface_distances
+from warpsph.core.bodies import interface_distances, interface_phases
 from warpsph.io.params import Material, Numerics, ParameterError, plan_steps
 
 
@@ -53,8 +53,8 @@ class Problem:
     """Rigid body of each particle (n,): 0, 1, ... for a particle of a rigid material, -1 for a
     deformable one; None: no rigid material (warpsph.core.bodies)."""
     interface_distance: np.ndarray | None = None
-    """Each particle's distance to the rigid-matrix interface [m] (n,), the whole body's where
-    this problem is a rank's block of it; None: found from body_id
+    """Each particle's distance to the nearest interface between phases [m] (n,), the whole body's
+    where this problem is a rank's block of it; None: found from body_id and material_id
     (warpsph.core.bodies.interface_distances)."""
     track_dissipation: bool = False
     """Accumulate the damage dissipation (the integral of Y dD) of each particle every step."""
@@ -104,8 +104,8 @@ class Problem:
         """interface_distance, or the distances of warpsph.core.bodies.interface_distances."""
         if self.interface_distance is not None:
             return np.asarray(self.interface_distance, np.float32)
-        return interface_distances(self.resolved_body_id, self.positions, self.spacing,
-                                   self.numerics.support_radius)
+        phases = interface_phases(self.resolved_body_id, self.material_id)
+        return interface_distances(phases, self.positions, self.spacing, self.numerics.support_radius)
 
     def _validate_bodies(self) -> None:
         table = list(self.materials.values())

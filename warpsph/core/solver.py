@@ -36,6 +36,7 @@ import warpsph.kernels.damage as damage
 import warpsph.kernels.diagnostics as diagnostics
 import warpsph.kernels.fpenv as fpenv
 import warpsph.kernels.integration as integration
+import warpsph.kernels.interfaces as interfaces
 import warpsph.kernels.kinematics as kinematics
 import warpsph.kernels.momentum as momentum
 import warpsph.kernels.neighbours as neighbours_kernels
@@ -53,17 +54,19 @@ class InstabilityError(RuntimeError):
         super().__init__(f"run went unstable at step {step} (t = {time:.6g} s): particle {particle} has {quantity}")
 
 
-def neighbour_pass_kernels(numerics, max_registers: int | None = None, with_bodies: bool = False) -> dict:
-    """The kernels of the three neighbour passes for these numerics (``with_bodies``: for a model
-    with rigid bodies, whose kinematics pass forms the interface terms); with max_registers, copies
+def neighbour_pass_kernels(numerics, max_registers: int | None = None, with_interfaces: bool = False) -> dict:
+    """The kernels of the three neighbour passes for these numerics (``with_interfaces``: for a
+    model with rigid bodies or materials that meet, whose kinematics pass forms the interface
+    terms); with max_registers, copies
     compiled with that CUDA register cap (``warpsph bench --max-registers``: fewer registers per
     thread let more threads share an SM, at the price of spilling to local memory)."""
     # updated-Lagrangian with the mismatch from positions: the step hands the momentum pass one
     # position array as both configurations, so the hourglass bond is the pair's own
     bond_from_pair = numerics.formulation == "ulsph" and numerics.hourglass_separation == "positions"
     kernels = {
-        "kinematics": kinematics.compute_deformation_with_bodies if with_bodies else kinematics.compute_deformation,
-        "kinematics_grid": (kinematics.compute_deformation_with_bodies_from_grid if with_bodies
+        "kinematics": (kinematics.compute_deformation_with_interfaces if with_interfaces
+                       else kinematics.compute_deformation),
+        "kinematics_grid": (kinematics.compute_deformation_with_interfaces_from_grid if with_interfaces
                             else kinematics.compute_deformation_from_grid),
         "damage": damage.update_damage_and_stress,
         "damage_grid": damage.update_damage_and_stress_from_grid,
@@ -120,7 +123,8 @@ class Solver:
         The defaults are what the solver runs with; the others exist for ``warpsph bench``."""
         self.model = model
         self.block_dim = block_dim
-        self.kernels = neighbour_pass_kernels(model.numerics, max_registers, model.bodies.count > 0)
+        self.kernels = neighbour_pass_kernels(model.numerics, max_registers,
+                                              model.bodies.count > 0 or model.material_interfaces)
         if model.device.is_cpu and flush_subnormals:
             # subnormal floats ahead of the wave fronts made the CPU step 1.4-1.7x slower (kernels/fpenv.py)
             wp.launch(fpenv.flush_subnormals_to_zero, dim=1, device=model.device)
@@ -148,15 +152,24 @@ class Solver:
     def rebind(self, model: Model, fields: Fields, search: NeighbourSearch) -> None:
         """Run on another model of the same numerics from now on (a decomposed run's new cut,
         warpsph.parallel.distributed): its fields and neighbour search replace this solver's."""
-        self.model, self.fields, self.search = model, self._with_options(fields), search
+        self.model = model
+        self.fields, self.search = self._with_options(fields), search
         self.reference_densities = model.reference_densities
 
     def _with_options(self, fields: Fields) -> Fields:
-        """fields with the arrays only some numerics use (eq. 8b: each particle's own stresses)."""
+        """fields with the arrays only some numerics and models use (eq. 8b: each particle's own
+        stresses; materials that meet: the one-sided gradients; bodies or materials that meet: the
+        kinematics' own correction matrices; one row where a model needs none)."""
+        n, device = fields.volumes.shape[0], fields.volumes.device
         if self.smooth_stress and fields.local_stress_pk1 is None:
-            n, device = fields.volumes.shape[0], fields.volumes.device
             fields.local_stress_pk1 = wp.zeros(n, dtype=wp.mat33, device=device)
             fields.local_stress_cauchy = wp.zeros(n, dtype=wp.mat33, device=device)
+        model = self.model
+        for name, needed in (("one_sided_gradient", model.material_interfaces),
+                             ("interface_correction", model.material_interfaces or model.bodies.count > 0)):
+            rows = n if needed else 1
+            if getattr(fields, name) is None or getattr(fields, name).shape[0] != rows:
+                setattr(fields, name, wp.zeros(rows, dtype=wp.mat33, device=device))
         return fields
 
     # ---- the passes ---------------------------------------------------------------------
@@ -192,14 +205,23 @@ class Solver:
         with self.phase("kinematics"):
             if not volumes_current:
                 self._compute_volumes(volumes_from)
+            if model.material_interfaces:
+                wp.launch(interfaces.compute_one_sided_gradients, dim=n, device=dev, block_dim=self.block_dim,
+                          inputs=[self.search.neighbours, where, state.displacements, state.velocities, model.masses,
+                                  volumes_from, fields.volumes, model.bodies.body_id, model.material_id,
+                                  model.bodies.interface_distance, state.body_rotation, model.kernel, int(tl)],
+                          outputs=[fields.one_sided_gradient])
+                if self.halo is not None:  # what the kinematics pass reads of the ghosts across an interface
+                    self.halo.exchange("interfaces", state, fields)
             for name in filter(self._serves, ("kinematics", "kinematics_grid")):  # the table's, then the rest
                 wp.launch(self.kernels[name], dim=n, device=dev, block_dim=self.block_dim,
                           inputs=[self.search.neighbours, where, state.displacements, state.velocities, model.masses,
                                   volumes_from, fields.volumes, model.reference_densities, model.bodies.body_id,
-                                  model.bodies.interface_distance, state.body_rotation, model.kernel,
+                                  model.material_id, model.bodies.interface_distance, state.body_rotation,
+                                  fields.one_sided_gradient, model.kernel,
                                   model.numerics.xsph, int(tl), int(tl and self._reference_normalised)],
-                          outputs=[fields.shepard_sum, fields.correction, fields.neighbour_count,
-                                   fields.deformation_gradient, fields.strain, fields.equivalent_strain,
+                          outputs=[fields.shepard_sum, fields.correction, fields.interface_correction,
+                                   fields.neighbour_count, fields.deformation_gradient, fields.strain, fields.equivalent_strain,
                                    state.densities, fields.xsph_velocity])
             if self.halo is not None:  # the ghosts' densities and Shepard sums, for their volumes
                 self.halo.exchange("kinematics", state, fields)
@@ -269,9 +291,6 @@ class Solver:
             for name in ("momentum", "momentum_grid"):
                 if name in self.kernels and self._serves(name):
                     self._launch_momentum(self.kernels[name], state_in, densities)
-            model.bodies.find_couples(self.search.neighbours,
-                                      model.reference_positions if self.total_lagrangian else state_in.positions,
-                                      state_in, model, densities, fields.volumes, fields.stress_correction)
         with self.phase("integration"):
             model.bodies.advance(model, state_in, state_out, fields.acceleration, dt)
             wp.launch(integration.integrate_particles, dim=n, device=dev,

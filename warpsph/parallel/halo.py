@@ -21,6 +21,8 @@ import warpsph.kernels.decomposition as decomposition
 ROUNDS = {
     # the momentum pass's and the next kinematics pass's x, u, v of the ghosts
     "integration": (("state", "positions"), ("state", "displacements"), ("state", "velocities")),
+    # where materials meet: the ghosts' one-sided gradients, which the kinematics pass extrapolates
+    "interfaces": (("fields", "one_sided_gradient"),),
     # the new densities and Shepard sums give the ghosts' volumes and neighbour shares
     # (kinematics.compute_volumes runs over all particles); the damage pass reads eps_eq
     "kinematics": (("state", "densities"), ("fields", "shepard_sum"), ("fields", "equivalent_strain")),
