@@ -40,7 +40,7 @@ def slab_means(run: Path) -> dict:
         mine = layer == k
         means.append(float(sigma[mine].sum() * dx * dx / area) if area else float(sigma[mine].mean()))
     ratio = np.array(means) / reaction
-    return {"run": str(run), "reaction_stress": reaction, "slabs": high - low - 1,
+    return {"run": str(run), "reaction_stress": reaction, "slabs": int(high - low - 1),
             "slab_over_reaction": ratio.round(4).tolist(), "min": float(ratio.min()), "max": float(ratio.max())}
 
 

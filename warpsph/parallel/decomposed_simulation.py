@@ -66,7 +66,10 @@ def rank_device(requested: str | None, resolved: str, comm) -> str:
 
 
 def _field_names(fields) -> list[str]:
-    return [name for name, array in vars(fields).items() if isinstance(array, wp.array)]
+    """The per-particle arrays of ``fields``: not the one-row stand-ins of the arrays a model does
+    not use (warpsph.core.solver.Solver._with_options)."""
+    rows = fields.volumes.shape[0]
+    return [name for name, array in vars(fields).items() if isinstance(array, wp.array) and array.shape[0] == rows]
 
 
 def _all_names(fields) -> list[str]:
