@@ -51,13 +51,14 @@ def rotation_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * k @ k
 
 
-def layered_problem(formulation: str, lower: Material = QUARTZ) -> Problem:
-    """The lattice of cubes of edge DX, the face between the lower material (a body where it is
-    rigid) and clay at z = 0."""
-    axes = [(np.arange(n) + 0.5) * DX for n in SHAPE]
+def layered_problem(formulation: str, lower: Material = QUARTZ, shape=SHAPE, lower_layers: int = BODY_LAYERS,
+                    hourglass_separation: str = "positions") -> Problem:
+    """The lattice of ``shape`` cubes of edge DX, the face between the lower material's
+    ``lower_layers`` (a body where it is rigid) and clay at z = 0."""
+    axes = [(np.arange(n) + 0.5) * DX for n in shape]
     x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    x[:, 2] -= BODY_LAYERS * DX
-    numerics = Numerics(smoothing_length=1.9 * DX, formulation=formulation)
+    x[:, 2] -= lower_layers * DX
+    numerics = Numerics(smoothing_length=1.9 * DX, formulation=formulation, hourglass_separation=hourglass_separation)
     x = x[cell_order(x, numerics.support_radius)]
     n = len(x)
     lower_side = x[:, 2] < 0.0
@@ -157,16 +158,9 @@ def laminate_accelerations(lower: Material, formulation: str, device: str):
     along the axes by LOWER_GRADIENT's diagonal (not at all where rigid), the clay by that plus
     the jump a (x) e_z whose traction sigma e_z matches the lower side's (a along e_z: the two
     sides do not turn against each other, whose tractions would then differ at first order)."""
-    shape, half = (10, 10, 12), 6
-    axes = [(np.arange(n) + 0.5) * DX for n in shape]
-    x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    x[:, 2] -= half * DX
-    numerics = Numerics(smoothing_length=1.9 * DX, formulation=formulation, hourglass_separation="displacements")
-    x = x[cell_order(x, numerics.support_radius)]
-    below = x[:, 2] < 0.0
-    problem = Problem(positions=x, volumes=np.full(len(x), DX**3), material_id=below.astype(np.int32),
-                      materials={"clay": CLAY, "lower": lower}, spacing=DX, numerics=numerics, end_time=1e-9,
-                      frames=1, body_id=np.where(below, 0, -1).astype(np.int32) if lower.rigid else None)
+    shape = (10, 10, 12)
+    problem = layered_problem(formulation, lower, shape, shape[2] // 2, "displacements")
+    below = problem.positions[:, 2] < 0.0
     model = Model.from_problem(problem, device)
 
     def stress(material, strain):
