@@ -630,6 +630,7 @@ class Specimen(ScenarioBase):
         return {
             "image_shape": list(geometry.image_shape), "extent": list(geometry.extent), "spacing": params.dx,
             "matrix": geometry.matrix, "bodies": geometry.bodies, "pore_voxels": geometry.pores,
+            "labels": {str(label): name for label, name in (geometry.labels or {}).items()},
             "porosity": geometry.pores / float(np.prod(geometry.image_shape)),
             "particles_by_material": {names[k]: int(c) for k, c in zip(ids, counts)},
             "volume_fractions": {name: float(f) for name, f in zip(names, fractions)},

@@ -141,3 +141,29 @@ def test_a_grain_generator_refusal_names_its_flag(args, fragment, tmp_path, caps
     assert fragment in err[0], err[0]
     assert "radius_range" not in err[0] and "fractions[" not in err[0]  # the generator's own names stay inside
     assert captured.out == "" and sorted(tmp_path.rglob("*")) == before
+
+
+def test_run_json_records_the_materials_and_numerics_a_grain_run_used():
+    """A grain run takes its materials from the phase table, not the --matrix-* flags, and its
+    support from --support-voxels, not the smoothing-length default: run.json must say what was
+    used (the COx-like table: the clay's eps_t0 4e-4 and eps_tu 2e-3 of warpsph.io.phases.CLAY,
+    rigid quartz and calcite) and by which label. The record as the driver starts it (no step)."""
+    from warpsph.core.model import Model
+    from warpsph.core.runner import Simulation
+    from warpsph.io.params import as_record
+    from warpsph.io.phases import CLAY
+    from warpsph.parallel.driver import start_record
+
+    params = parse(SpecimenParameters, ["--generate", "grains", "--edge-voxels", "16"])
+    params.validate()
+    problem = SPECIMEN.build(params)
+    model = Model.from_problem(problem, "cpu")
+    sim = Simulation(model, problem.end_time, problem.frames, problem.resolved_speed_limit)
+    derived = start_record(SPECIMEN, params, problem, model, sim, 0, None)["derived"]
+    table = derived["material_table"]
+    assert table["clay"] == as_record(CLAY)
+    assert {table["quartz"]["kind"], table["calcite"]["kind"]} == {"rigid"}
+    assert derived["labels"] == {"1": "clay", "2": "quartz", "3": "calcite"}
+    # the support the run uses: --support-voxels' 2.5 voxels, with the default kernel support h
+    assert derived["numerics"]["smoothing_length"] == pytest.approx(derived["support_radius"])
+    assert derived["support_radius"] == pytest.approx(2.5 * derived["spacing"])

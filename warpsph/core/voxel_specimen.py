@@ -58,6 +58,8 @@ class VoxelGeometry:
     """Cross-section normal to the loading axis [m^2], set likewise."""
     grains: dict | None = None
     """--generate grains: the radii, the gap and the fractions reached (MicrostructureParameters.grain_record)."""
+    labels: dict | None = None
+    """image label -> material name, the phase table's."""
 
     @property
     def equivalent_radius(self) -> float:
@@ -113,6 +115,7 @@ def voxel_geometry(labels: np.ndarray, phases: PhaseTable, void_label: int, voxe
     return VoxelGeometry(positions=x, material_id=material_id.astype(np.int32), body_id=body_id.astype(np.int32),
                          materials=dict(phases.materials), groups=groups, extent=extent,
                          image_shape=tuple(labels.shape), bodies=count, matrix=phases.labels[matrix],
+                         labels=dict(phases.labels),
                          pores=int((labels == void_label).sum()))
 
 

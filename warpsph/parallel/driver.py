@@ -111,6 +111,10 @@ def start_record(scenario, params, problem, model: Model, sim: Simulation, check
             "steps_planned": sim.steps,
             "speed_limit": problem.resolved_speed_limit,
             "materials": list(problem.materials),
+            # what the run used, which the parameters need not show (a phase file's table, the
+            # support a specimen's --support-voxels sets)
+            "material_table": {name: as_record(material) for name, material in problem.materials.items()},
+            "numerics": as_record(problem.numerics),
             **scenario.describe(params, problem),
         },
         "device": str(model.device),
