@@ -53,8 +53,9 @@ GOLDEN_SUMMARIES = Path(__file__).parent / "golden" / "studies_short"
 def test_summaries_through_the_sweep_equal_those_of_the_study_pool(studies, name):
     """Golden comparison: every short-form study run through warpsph.parallel.sweep (Dask, a process a
     case) gives the summary.csv that the study's own process pool gave (tests/golden/studies_short/,
-    written by the pool of commit 42f307d, which the sweep replaced, and rewritten once as the
-    corotational law's stated change: docs/results/objective_law/studies_short_changes.json), cell
+    written by the pool of commit 42f307d, which the sweep replaced, rewritten as the corotational
+    law's stated change: docs/results/objective_law/studies_short_changes.json, and the inclusion
+    study's as the interfaces' stated change: docs/results/interface/studies_short_inclusion_changes.json), cell
     for cell but the wall times: the cases are the same processes with the same arguments. Bytes hold only for the
     Warp build that
     wrote them (another compiles the kernels anew, and a width can move by a particle spacing)."""
