@@ -67,6 +67,22 @@ def layered_problem(formulation: str, lower: Material = QUARTZ, shape=SHAPE, low
                    frames=1, body_id=np.where(lower_side, 0, -1).astype(np.int32) if lower.rigid else None)
 
 
+def evaluated(model: Model, reference: np.ndarray, below: np.ndarray, lower_map: np.ndarray, clay_map: np.ndarray,
+              body_rotation: np.ndarray | None = None):
+    """(the solver, the state) of the lattice placed piecewise-affinely, the solver's fields
+    evaluated there: the particles ``below`` the face by ``lower_map``, the others by
+    ``clay_map`` (reference @ map^T)."""
+    current = np.where(below[:, None], reference @ lower_map.T, reference @ clay_map.T)
+    state = model.state()
+    state.positions.assign(current.astype(np.float32))
+    state.displacements.assign((current - reference).astype(np.float32))
+    if body_rotation is not None:
+        state.body_rotation.assign(body_rotation)
+    solver = Solver(model)
+    solver.initialise(state)
+    return solver, state
+
+
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("formulation", ["ulsph", "tlsph"])
 def test_a_piecewise_affine_field_across_a_rigid_face_is_reproduced_exactly(device, formulation):
@@ -76,14 +92,9 @@ def test_a_piecewise_affine_field_across_a_rigid_face_is_reproduced_exactly(devi
     rigid = problem.body_id >= 0
     r = rotation_matrix(AXIS, ANGLE)
     clay_map = r @ (np.eye(3) + np.outer(SHEAR, [0.0, 0.0, 1.0]))
-    current = np.where(rigid[:, None], reference @ r.T, reference @ clay_map.T)
-    state = model.state()
-    state.positions.assign(current.astype(np.float32))
-    state.displacements.assign((current - reference).astype(np.float32))
     half = 0.5 * ANGLE
-    state.body_rotation.assign(np.array([[*(np.sin(half) * AXIS), np.cos(half)]], np.float32))
-    solver = Solver(model)
-    solver.initialise(state)
+    solver, _ = evaluated(model, reference, rigid, r, clay_map,
+                          np.array([[*(np.sin(half) * AXIS), np.cos(half)]], np.float32))
     f = solver.fields.deformation_gradient.numpy().astype(np.float64)
     # float32 coordinates of about 10 dx carry ~1e-6 dx of rounding; the corrected gradient
     # divides differences over about a dx by the moment matrix: 1e-5 of F is round-off
@@ -119,12 +130,7 @@ def test_a_piecewise_affine_field_across_two_elastic_materials_is_reproduced_exa
     r = rotation_matrix(AXIS, ANGLE)
     lower_map = r @ (np.eye(3) + LOWER_GRADIENT)
     clay_map = r @ (np.eye(3) + LOWER_GRADIENT + np.outer(JUMP, [0.0, 0.0, 1.0]))
-    current = np.where(lower[:, None], reference @ lower_map.T, reference @ clay_map.T)
-    state = model.state()
-    state.positions.assign(current.astype(np.float32))
-    state.displacements.assign((current - reference).astype(np.float32))
-    solver = Solver(model)
-    solver.initialise(state)
+    solver, _ = evaluated(model, reference, lower, lower_map, clay_map)
     f = solver.fields.deformation_gradient.numpy().astype(np.float64)
     # float32 round-off as in the rigid face's test (total-Lagrangian); updated-Lagrangian the
     # crossing's first-order position (module docstring): about |a|^2 of F, |a| = 5.4e-3
@@ -178,12 +184,7 @@ def laminate_accelerations(lower: Material, formulation: str, device: str):
     reference = problem.positions.astype(np.float32).astype(np.float64)
     lower_map = np.eye(3) + lower_strain
     clay_map = lower_map + np.outer(jump, [0.0, 0.0, 1.0])
-    current = np.where(below[:, None], reference @ lower_map.T, reference @ clay_map.T)
-    state = model.state()
-    state.positions.assign(current.astype(np.float32))
-    state.displacements.assign((current - reference).astype(np.float32))
-    solver = Solver(model)
-    solver.initialise(state)
+    solver, state = evaluated(model, reference, below, lower_map, clay_map)
     solver.step(state, model.state(), 1e-15)
     acceleration = solver.fields.acceleration.numpy().astype(np.float64)
     centre = 0.5 * shape[0] * DX
