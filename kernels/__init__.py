@@ -12,5 +12,6 @@ normalisation and the corrected gradient')
 - :mod:`~warpsph.kernels.damage`      PCW damage (eqs. 9-12), non-local strain, damaged stress
 - :mod:`~warpsph.kernels.momentum`    momentum balance and artificial viscosity
 - :mod:`~warpsph.kernels.integration` time integration and the driven end layers
+- :mod:`~warpsph.kernels.mirror_grips` a specimen's grip layers as the mirror image of its material
 - :mod:`~warpsph.kernels.diagnostics` instability guard and centre-station history (no physics)
 """

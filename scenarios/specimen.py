@@ -5,9 +5,10 @@ rock of the paper's aim).
 A cube of N^3 voxels of spacing dx, one particle per voxel centre, x, y, z from -L/2 to +L/2
 (L = N dx). ``--generate cavity`` removes the voxels whose centres lie within R of the centre;
 ``--generate inclusion`` gives them the inclusion's material. The grips are the layers the kernel
-support spans (ceil(support/dx)) at the two faces normal to the loading axis; they move along the
-axis only, at -+v after a half-cosine ramp, and are free across it (frictionless grips: uniaxial
-stress in a homogeneous box). The other four faces are free. Damage is kept out of the grips and
+support spans (ceil(support/dx)) at the two faces normal to the loading axis: the specimen is cut
+at the innermost of them, which moves along the axis only, at -+v after a half-cosine ramp, and is
+free across it (frictionless grips: uniaxial stress in a homogeneous box); the layers beyond are
+its mirror image (kernels/mirror_grips.py). The other four faces are free. Damage is kept out of the grips and
 within support + dx of them, as for the bar.
 
 Defaults: the synthetic COx-like clay matrix of docs/theory_specimens.md, 'Phase data of the clay rock' (E = 5 GPa, nu =
@@ -24,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from warpsph.core.boundary import NoDamage, PrescribedDisplacement, PrescribedVelocity
+from warpsph.core.boundary import MirrorImage, NoDamage, PrescribedDisplacement, PrescribedVelocity, grip_groups
 from warpsph.core.model import cell_order
 from warpsph.io.params import Material, Numerics, ParameterError, finite_positive, nested, param
 from warpsph.core.problem import Problem
@@ -59,8 +60,9 @@ class SpecimenParameters:
     axis: str = param("x", "loading axis", choices=AXES)
     loading: str = param("tension", "tension (grips pulled apart) or compression (pushed together)",
                          choices=LOADINGS)
-    boundary: str = param("grips", "grips: the support-thick layers of the two faces normal to the axis move "
-                          "along it (frictionless), the other faces free; exact: the outer layers of every face "
+    boundary: str = param("grips", "grips: the specimen is cut at the innermost of the support-thick layers of "
+                          "the two faces normal to the axis, held there along the axis and free across it "
+                          "(frictionless), the layers beyond its mirror image, the other faces free; exact: the outer layers of every face "
                           "are held at the closed-form displacement of the sphere in an infinite body under the "
                           "remote stress (docs/theory_specimens.md, 'Closed forms: one ansatz for the pore and the "
                           "bonded spheres'), which removes the finite-size error", choices=BOUNDARIES)
@@ -399,11 +401,10 @@ def build_geometry(params: SpecimenParameters) -> SpecimenGeometry:
     depth = half - np.abs(positions[:, a])  # distance from the nearer loaded face
     held_depth = depth if params.boundary == "grips" else half - np.abs(positions).max(axis=1)  # any face
     thickness = params.grip_layers * dx
-    gripped = depth < thickness
     inner_grip = (params.grip_layers - 0.5) * dx
     free_of_damage = held_depth - inner_grip <= (params.resolved_numerics.support_radius + dx) * (1.0 + 1e-6)
-    groups = {"grip_low": np.flatnonzero(gripped & (positions[:, a] < 0)),
-              "grip_high": np.flatnonzero(gripped & (positions[:, a] > 0)),
+    layer = np.rint((positions[:, a] + half) / dx - 0.5).astype(np.int64)
+    groups = {**grip_groups(layer, n, params.grip_layers),
               "shell": np.flatnonzero(held_depth < thickness),
               "grip_zone": np.flatnonzero(free_of_damage),
               "matrix": np.flatnonzero(~inside), "inclusion": np.flatnonzero(inside)}
@@ -553,7 +554,9 @@ class Specimen(ScenarioBase):
         a = AXES.index(params.axis)
         low[a], high[a] = -sign * plan.grip_speed, sign * plan.grip_speed
         return [PrescribedVelocity("grip_low", tuple(low), plan.ramp_time),
-                PrescribedVelocity("grip_high", tuple(high), plan.ramp_time)]
+                PrescribedVelocity("grip_high", tuple(high), plan.ramp_time),
+                MirrorImage("grip_low_ghosts", "grip_low_plane", params.axis),
+                MirrorImage("grip_high_ghosts", "grip_high_plane", params.axis)]
 
     @staticmethod
     def _problem(params, geometry, materials, body_id, conditions, relaxation) -> Problem:
@@ -589,8 +592,10 @@ class Specimen(ScenarioBase):
         plan = problem.context.plan
         gauge = plan.gauge_length if params.boundary == "grips" else \
             float(problem.positions[high, axis].mean() - problem.positions[low, axis].mean())
+        planes = (problem.groups["grip_low_plane"], problem.groups["grip_high_plane"]) \
+            if params.boundary == "grips" else None
         recorders = [UniaxialResponse(model, sim, low, high, axis, gauge, problem.context.area,
-                                      compression=params.loading == "compression"),
+                                      compression=params.loading == "compression", planes=planes),
                      DamageOnset(model, problem.positions, geometry_radius(problem), params.resolved_numerics.support_radius,
                                  axis, load_scale=self._load_scale(params))]
         if problem.relaxation is not None:

@@ -97,17 +97,18 @@ def _modulus_ratio(out):
 def test_box_below_damage_onset_has_the_matrix_youngs_modulus(tmp_path, loading):
     """Uniaxial stress between frictionless grips: the reaction force over the cross-section
     against the grips' displacement over the gauge length gives E, in tension and in compression
-    alike (strain 1e-4, a third of eps_t0: no damage). Measured: 0.969 at 12 voxels, 0.989 at 20;
-    the core's lateral strain -0.275 and -0.288 of the axial (nu = 0.3)."""
+    alike (strain 1e-4, a third of eps_t0: no damage). The mirrored grips leave the box's field
+    uniform (the old grips, whose outer layers moved with the plane, gave 0.969 and a lateral
+    strain of -0.275 of the axial at 12 voxels)."""
     out = tmp_path / loading
     assert main(["scenario", "specimen", "--loading", loading, *SMALL, "--out", str(out)]) == 0
     ratio, r = _modulus_ratio(out)
     sign = 1.0 if loading == "tension" else -1.0
     assert sign * r["applied_strain"][-1] == pytest.approx(1e-4, rel=1e-3)  # the end strain is reached
     assert np.all(r["damaged_volume_fraction"] == 0.0)
-    # a 9-voxel gauge, its free surfaces and the dynamic loading (40 transits): a few percent;
-    # a wrong area or gauge length would be off by 30% or more
-    assert np.all(np.abs(ratio - 1.0) < 0.05), ratio
+    # the exact answer is E; what is left is the dynamic loading (40 transits) and the lateral free
+    # surfaces' SPH error, a fraction of a percent; a wrong area or gauge length is off by 30% or more
+    assert np.all(np.abs(ratio - 1.0) < 0.01), ratio
     # Poisson's ratio 0.3 in the kernels: the core contracts (or swells) across the axis by -nu eps
     import meshio
 
@@ -115,8 +116,8 @@ def test_box_below_damage_onset_has_the_matrix_youngs_modulus(tmp_path, loading)
     x, strain = mesh.point_data["reference_position"], mesh.point_data["strain"].reshape(-1, 3, 3)
     core = (np.abs(x[:, 0]) < 2.5e-6) & (np.abs(x[:, 1]) < 2e-6) & (np.abs(x[:, 2]) < 2e-6)
     for lateral in (1, 2):
-        # the lateral faces 4 dx from the core: -0.275 here, -0.288 at 20 voxels, falling towards -nu
-        assert strain[core, lateral, lateral].mean() / strain[core, 0, 0].mean() == pytest.approx(-0.3, rel=0.12)
+        # uniaxial stress: -nu exactly, to the same fraction of a percent (the old grips' -0.275 fails)
+        assert strain[core, lateral, lateral].mean() / strain[core, 0, 0].mean() == pytest.approx(-0.3, rel=0.01)
 
 
 def test_specimen_outputs_carry_materials_positions_and_3d_tensors(tmp_path):

@@ -135,12 +135,23 @@ def sph_modulus(out: Path) -> dict:
 
 
 def voxel_counts(out: Path) -> dict:
-    """The solid, pore and rigid voxels of a run's voxel model: what a change of the voxels would
-    change, recorded beside the SPH result so that a later ``--fem-from`` can check it."""
-    model, _ = read_warpsph_output(out)
-    rigid = model.body >= 0
-    return {"solid": int(np.count_nonzero((model.youngs > 0) | rigid)), "rigid": int(np.count_nonzero(rigid)),
-            "bodies": int(model.body.max()) + 1}
+    """The solid and rigid voxels between the grip planes (what the cut reading solves) and the
+    bodies of a run's voxel model: what a change of the voxels would change, recorded beside the
+    SPH result so that a later ``--fem-from`` can check it."""
+    model, axis = read_warpsph_output(out)
+    low, high = model.grip_planes(axis)
+    inside = [slice(None)] * 3
+    inside[axis] = slice(int(np.floor(low)), int(np.ceil(high)) + 1)
+    body = model.body[tuple(inside)]
+    rigid = body >= 0
+    return {"solid_between_planes": int(np.count_nonzero((model.youngs[tuple(inside)] > 0) | rigid)),
+            "rigid": int(np.count_nonzero(rigid)), "bodies": int(model.body.max()) + 1}
+
+
+def same_voxels(earlier: dict, now: dict) -> bool:
+    """Whether two voxel_counts agree on every count both record (files before the mirror grips
+    counted the whole model, grip layers included, as "solid")."""
+    return all(earlier[key] == now[key] for key in earlier.keys() & now.keys())
 
 
 def fem_modulus(out: Path, reading: str, splits) -> dict:
@@ -208,7 +219,7 @@ def main(argv=None) -> int:
         if name in earlier:
             fem = {reading: earlier[name]["fem"][reading] for reading in args.readings}
             sph["voxels"] = voxel_counts(out)
-            if earlier[name]["sph"].get("voxels", sph["voxels"]) != sph["voxels"]:
+            if not same_voxels(earlier[name]["sph"].get("voxels", {}), sph["voxels"]):
                 raise SystemExit(f"{name}: other voxels than the FEM of {earlier[name]['run']}")
         else:
             fem = {reading: fem_modulus(out, reading, args.splits) for reading in args.readings}

@@ -27,8 +27,8 @@ def main(paths) -> int:
         cases.update(json.load(open(path))["cases"])
     pairs = dict(PAIRS)
     pairs.update({n: n.replace("20", "40", 1) for n in cases if n.startswith("grains20")})
-    print("| case | voxels | SPH | FEM cut (splits) | SPH / cut | SPH / kept | error order, cut |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print("| case | voxels | SPH | FEM cut (splits) | SPH / FEM | error order |")
+    print("| --- | --- | --- | --- | --- | --- |")
     for coarse, fine in pairs.items():
         if coarse not in cases:
             continue
@@ -37,7 +37,7 @@ def main(paths) -> int:
             if name not in cases:
                 continue
             case = cases[name]
-            cut, kept = case["fem"]["cut"], case["fem"]["kept"]
+            cut = case["fem"]["cut"]
             errors.append(abs(case["sph_over_fem"]["cut"] - 1.0))
             order = ""
             if len(errors) == 2 and errors[1] > 0 and errors[0] > 0:
@@ -45,7 +45,7 @@ def main(paths) -> int:
             voxels = name[len(name.rstrip("0123456789")):] if not name.startswith("grains") else name[6:8]
             splits = "+".join(str(s) for s in cut["splits"])
             print(f"| {label(name)} | {voxels}^3 | {case['sph']['youngs_over_matrix']:.4f} | {cut['estimate']:.4f} "
-                  f"({splits}) | {case['sph_over_fem']['cut']:.3f} | {case['sph_over_fem']['kept']:.3f} | {order} |")
+                  f"({splits}) | {case['sph_over_fem']['cut']:.3f} | {order} |")
     return 0
 
 

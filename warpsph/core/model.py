@@ -129,6 +129,25 @@ def nonlocal_code(numerics: Numerics) -> int:
 
 
 @dataclass
+class MirrorImages:
+    """The MirrorImage ghosts on the device (warpsph.core.boundary.MirrorArrays; int32 arrays)."""
+
+    ghost: wp.array
+    foot: wp.array
+    partner: wp.array
+    axis: wp.array
+
+    @classmethod
+    def from_host(cls, arrays, device) -> "MirrorImages":
+        return cls(*(wp.array(np.asarray(getattr(arrays, f), np.int32), dtype=wp.int32, device=device)
+                     for f in ("ghost", "foot", "partner", "axis")))
+
+    @property
+    def count(self) -> int:
+        return self.ghost.shape[0]
+
+
+@dataclass
 class Model:
     """Static description of a particle body on one device."""
 
@@ -174,6 +193,8 @@ class Model:
     """Accumulate each particle's damage dissipation every step (State.dissipation)."""
     damping: float = 0.0
     """Mass-proportional damping of dynamic relaxation [1/s] (kernels.integration); 0: none."""
+    mirror: "MirrorImages" = None
+    """The grips' mirror ghosts (kernels.mirror_grips; none: count 0)."""
 
     @property
     def particle_count(self) -> int:
@@ -205,7 +226,8 @@ class Model:
                              problem.resolved_interface_distance,
                              constants=None if block is None else block.body_constants,
                              contributing=None if block is None else block.own)
-        constraints = compile_conditions(problem.conditions, problem.groups, np.asarray(problem.positions, np.float64))
+        constraints = compile_conditions(problem.conditions, problem.groups, np.asarray(problem.positions, np.float64),
+                                         None if block is None else block.own)
         held_rigid = np.flatnonzero((constraints.constraint != 0) & (problem.resolved_body_id >= 0))
         if held_rigid.size:
             raise ParameterError("conditions", f"{held_rigid.size} particles of rigid bodies held",
@@ -239,6 +261,7 @@ class Model:
             rest_volume_array=wp.array(np.asarray(problem.volumes, np.float64), dtype=wp.float64, device=device),
             track_dissipation=problem.track_dissipation,
             damping=problem.damping,
+            mirror=MirrorImages.from_host(constraints.mirror, device),
         )
 
     def state(self) -> "State":

@@ -42,11 +42,14 @@ class UniaxialResponse(Recorder):
     run.json's "response" (peak, end, damage onset)."""
 
     def __init__(self, model, sim, low: np.ndarray, high: np.ndarray, axis: int, gauge: float, area: float,
-                 compression: bool = False):
+                 compression: bool = False, planes: tuple | None = None):
+        """``planes``: the (low, high) particles whose displacements give the strain, where not all
+        of each group's (mirrored grips: the planes they are held at; their ghosts' reflect the
+        specimen's)."""
         self.model, self.axis, self.gauge, self.area, self.sign = model, axis, gauge, area, -1.0 if compression else 1.0
-        self.members = [low, high]
+        self.members = [low, high] if planes is None else list(planes)
         self.grips = np.concatenate([np.asarray(low, np.int64), np.asarray(high, np.int64)])
-        self.groups = [GroupReduction(m, model.device) for m in self.members]
+        self.groups = [GroupReduction(m, model.device) for m in (low, high)]
         self.reaction = wp.zeros(2, dtype=wp.vec3d, device=model.device)
         self.masses = model.masses.numpy().astype(np.float64)
         self.volumes = self.masses / model.reference_densities.numpy().astype(np.float64)

@@ -11,7 +11,8 @@ Order within ``step(state_in, state_out, dt)`` (the fields of ``state_in`` are a
 1. momentum: accelerations from the stress of state_in (kernels.momentum)
 2. integration: the rigid bodies' force, torque and motion (kernels.bodies), then v, x, u of
    state_out, the prescribed axes of the boundary conditions at the new time and the rigid
-   particles on their bodies (kernels.integration)
+   particles on their bodies (kernels.integration); a specimen's grip ghosts follow their mirror
+   partners (kernels.mirror_grips), as their fields do after steps 4 and 5
 3. neighbours: the neighbour table refilled, and the hash grid rebuilt on the new positions
    for it, if some particle has moved more than half its skin (kernels.neighbours)
 4. one neighbour loop: Shepard sum, correction matrix (kernels.correction), deformation
@@ -38,12 +39,14 @@ import warpsph.kernels.fpenv as fpenv
 import warpsph.kernels.integration as integration
 import warpsph.kernels.interfaces as interfaces
 import warpsph.kernels.kinematics as kinematics
+import warpsph.kernels.mirror_grips as mirror_grips
 import warpsph.kernels.momentum as momentum
 import warpsph.kernels.neighbours as neighbours_kernels
 from warpsph.core.model import Fields, Model, State, nonlocal_code
 from warpsph.core.neighbours import TABLE_SKIN, NeighbourSearch
 
-KERNEL_MODULES = (neighbours_kernels, kinematics, damage, momentum, bodies, integration, diagnostics, fpenv)
+KERNEL_MODULES = (neighbours_kernels, kinematics, damage, momentum, bodies, integration, mirror_grips, diagnostics,
+                  fpenv)
 
 
 class InstabilityError(RuntimeError):
@@ -223,6 +226,9 @@ class Solver:
                           outputs=[fields.shepard_sum, fields.correction, fields.interface_correction,
                                    fields.neighbour_count, fields.deformation_gradient, fields.strain, fields.equivalent_strain,
                                    state.densities, fields.xsph_velocity])
+            if model.mirror is not None and model.mirror.count:  # the grips' ghosts: their partners' reflected
+                self._mirror(mirror_grips.mirror_kinematics, state.densities, fields.shepard_sum,
+                             fields.equivalent_strain, fields.correction, fields.deformation_gradient, fields.strain)
             if self.halo is not None:  # the ghosts' densities and Shepard sums, for their volumes
                 self.halo.exchange("kinematics", state, fields)
             # the volumes of the new densities: the damage pass's, and the next step's momentum and
@@ -245,6 +251,11 @@ class Solver:
                                    fields.local_stress_pk1 if smooth else fields.stress_pk1,
                                    fields.local_stress_cauchy if smooth else fields.stress_cauchy,
                                    fields.stress_correction])
+            mirrored = model.mirror is not None and model.mirror.count > 0
+            if mirrored:  # before the rigid particles' and the smoothing's averages read them
+                self._mirror(mirror_grips.mirror_stresses, fields.remaining_stiffness,
+                             fields.local_stress_pk1 if smooth else fields.stress_pk1,
+                             fields.local_stress_cauchy if smooth else fields.stress_cauchy, fields.stress_correction)
             if model.bodies.count:
                 if self.halo is not None:  # the deformable ghosts' stresses, which the extrapolation averages
                     self.halo.exchange("stresses", state, fields)
@@ -262,8 +273,17 @@ class Solver:
                                   fields.local_stress_pk1, fields.local_stress_cauchy, fields.correction,
                                   model.kernel, int(tl)],
                           outputs=[fields.stress_pk1, fields.stress_cauchy, fields.stress_correction])
+            if mirrored and (smooth or model.bodies.count):  # a rigid partner's stress, the smoothed ones
+                self._mirror(mirror_grips.mirror_stresses, fields.remaining_stiffness, fields.stress_pk1,
+                             fields.stress_cauchy, fields.stress_correction)
             if self.halo is not None:  # what the next momentum and damage passes read of the ghosts
                 self.halo.exchange("damage", state, fields)
+
+    def _mirror(self, kernel, *arrays) -> None:
+        """One kernels.mirror_grips field kernel over the grips' ghosts."""
+        mirror = self.model.mirror
+        wp.launch(kernel, dim=mirror.count, device=self.device, inputs=[mirror.ghost, mirror.partner, mirror.axis],
+                  outputs=list(arrays))
 
     def initialise(self, state: State) -> None:
         """Evaluate the fields of the initial state (densities and damage are their own previous)."""
@@ -299,6 +319,11 @@ class Solver:
                               model.ramp_time, state_in.time + dt, dt, model.damping,
                               *model.bodies.integration_inputs(state_out)],
                       outputs=[state_out.positions, state_out.displacements, state_out.velocities])
+            mirror = model.mirror
+            if mirror is not None and mirror.count:  # the grips' ghosts follow their partners
+                wp.launch(mirror_grips.mirror_motion, dim=mirror.count, device=dev,
+                          inputs=[mirror.ghost, mirror.foot, mirror.partner, mirror.axis, model.reference_positions],
+                          outputs=[state_out.positions, state_out.displacements, state_out.velocities])
             if self.halo is not None:  # the ghosts where their owners moved them (or a new cut)
                 self.halo.exchange("integration", state_out, fields, previous=state_in)
                 model, fields, n = self.model, self.fields, self.model.particle_count  # a new cut: new arrays

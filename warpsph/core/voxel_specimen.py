@@ -8,8 +8,9 @@ an image may hold and the grain generator avoids.
 
 The grips are layers of the matrix material added outside the image at the two faces normal to
 the loading axis, as many as the kernel support spans (``grip_layers``), so that no voxel of the
-image is held and a grain or pore may reach the image's faces. The matrix is the material of the
-commonest deformable label. Damage is kept out of the grips and within support + dx of them, as
+image is held and a grain or pore may reach the image's faces. The specimen is cut and held at the
+innermost added layer; the layers beyond it mirror the image (kernels.mirror_grips), void where
+their mirror image is a pore. The matrix is the material of the commonest deformable label. Damage is kept out of the grips and within support + dx of them, as
 for the bar.
 """
 
@@ -23,6 +24,7 @@ import numpy as np
 from warpsph.io.images import BYTE_ORDERS, RAW_DTYPES, coarsen, crop, read_labels
 from warpsph.io.microstructure import (RSA_JAMMING, connected_bodies, default_radius_range, grain_fractions,
                                        random_grains, volume_fractions, voxelise)
+from warpsph.core.boundary import grip_groups
 from warpsph.core.model import cell_order
 from warpsph.io.params import ParameterError, finite_positive, param
 from warpsph.io.phases import COX_PHASES, PhaseTable, load_phases
@@ -41,7 +43,8 @@ class VoxelGeometry:
     materials: dict
     """name -> warpsph.io.params.Material, in material_id order."""
     groups: dict
-    """grip_low, grip_high (the added layers), grip_zone (no damage), solid (the image's particles)."""
+    """grip_low, grip_high (the added layers), their planes and ghosts (warpsph.core.boundary.grip_groups),
+    grip_zone (no damage), solid (the image's particles)."""
     extent: tuple[float, float, float]
     """Edge lengths of the padded box along x, y, z [m]."""
     image_shape: tuple[int, int, int]
@@ -78,6 +81,18 @@ def matrix_label(labels: np.ndarray, phases: PhaseTable, void_label: int) -> int
     return -max(deformable)[1]
 
 
+def mirror_pores(padded: np.ndarray, image_axis: int, grip_layers: int, void_label: int) -> None:
+    """Make the added layers beyond each grip plane void where their mirror image in the plane is a
+    pore (in place): the grips' ghosts mirror the specimen (kernels.mirror_grips), and a pore's
+    mirror is a pore. The rest of those layers stay matrix; a ghost whose image is a grain's voxel
+    mirrors that rigid particle's motion and stress."""
+    along = np.moveaxis(padded, image_axis, 0)  # a view: writes reach ``padded``
+    plane_low, plane_high = grip_layers - 1, along.shape[0] - grip_layers
+    for k in range(1, grip_layers):
+        along[plane_low - k][along[plane_low + k] == void_label] = void_label
+        along[plane_high + k][along[plane_high - k] == void_label] = void_label
+
+
 def voxel_geometry(labels: np.ndarray, phases: PhaseTable, void_label: int, voxel_size: float, axis: int,
                    grip_layers: int, support: float) -> VoxelGeometry:
     """The particles of ``labels`` (z, y, x) with voxels of ``voxel_size`` [m], loaded along ``axis``
@@ -94,6 +109,7 @@ def voxel_geometry(labels: np.ndarray, phases: PhaseTable, void_label: int, voxe
     pad[image_axis] = (grip_layers, grip_layers)
     padded = np.pad(labels, pad, constant_values=matrix)
     body = np.pad(body, pad, constant_values=-1)
+    mirror_pores(padded, image_axis, grip_layers, void_label)
     ids = phases.material_ids(padded, void_label)
     nz, ny, nx = padded.shape
     solid = padded != void_label
@@ -106,12 +122,12 @@ def voxel_geometry(labels: np.ndarray, phases: PhaseTable, void_label: int, voxe
     order = cell_order(x, support)
     x, index_along = x[order], index_along[order]
     material_id, body_id = ids[solid][order], body[solid][order]
-    in_low, in_high = index_along < grip_layers, index_along >= layers_along - grip_layers
     depth = np.minimum(index_along + 0.5, layers_along - index_along - 0.5) * voxel_size  # from the nearer loaded face
     inner_grip = (grip_layers - 0.5) * voxel_size
     free_of_damage = depth - inner_grip <= (support + voxel_size) * (1.0 + 1e-6)
-    groups = {"grip_low": np.flatnonzero(in_low), "grip_high": np.flatnonzero(in_high),
-              "grip_zone": np.flatnonzero(free_of_damage), "solid": np.flatnonzero(~in_low & ~in_high)}
+    in_image = (index_along >= grip_layers) & (index_along < layers_along - grip_layers)
+    groups = {**grip_groups(index_along, layers_along, grip_layers),
+              "grip_zone": np.flatnonzero(free_of_damage), "solid": np.flatnonzero(in_image)}
     return VoxelGeometry(positions=x, material_id=material_id.astype(np.int32), body_id=body_id.astype(np.int32),
                          materials=dict(phases.materials), groups=groups, extent=extent,
                          image_shape=tuple(labels.shape), bodies=count, matrix=phases.labels[matrix],
