@@ -47,6 +47,22 @@ def test_benchmark_report_lists_every_row_with_its_floors(tmp_path):
     assert len(rows) == 2 and all(("memory" in row or "compute" in row) for row in rows)
 
 
+def test_bench_times_the_default_bars_whole_run_and_reports_it(tmp_path):
+    """--default-bar alone times no step case, runs the default bar once to compile and then
+    --repeats times: the median of the timed loops over the run's own steps, in the report."""
+    path = tmp_path / "bench_cpu_small.json"
+    assert main(["bench", "--device", "cpu", "--default-bar", "--repeats", "1", "--json", str(path)]) == 0
+    document = json.loads(path.read_text())
+    bar = document["default_bar"]
+    assert document["rows"] == [] and document["specimens"] == []
+    assert bar["particles"] == 151 * 9 * 9 and bar["frames"] == 21  # the default bar, frames written
+    assert len(bar["loop_wall_time_s"]) == 1 and bar["median_loop_wall_time_s"] == bar["loop_wall_time_s"][0] > 0
+    assert bar["time_per_step_s"] == pytest.approx(bar["median_loop_wall_time_s"] / bar["steps"], rel=1e-12)
+    output = tmp_path / "benchmarks.md"
+    assert main(["report", "benchmarks", "--results", str(tmp_path), "--output", str(output)]) == 0
+    assert "| `warpsph scenario bar` | 12,231 | " in output.read_text()
+
+
 def test_bench_cli_times_a_grain_specimen(tmp_path):
     """A 16^3 claystone specimen (grains below 64 voxels scaled by N / 64, none smaller than the
     2.5-voxel support): its entry describes the specimen the scenario builds from the same flags."""

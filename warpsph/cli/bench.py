@@ -15,7 +15,7 @@ def run(args) -> int:
 
     device = resolve_device(args.device)
     edges = args.specimen_voxels or []
-    sizes = args.particles_total or ([] if edges else default_sizes(wp.get_device(device)))
+    sizes = args.particles_total or ([] if edges or args.default_bar else default_sizes(wp.get_device(device)))
     settings = BenchSettings(formulation=args.formulation, particle_order=args.particle_order,
                              neighbour_search=args.neighbour_search,
                              table_skin=TABLE_SKIN if args.table_skin is None else args.table_skin,
@@ -39,6 +39,40 @@ def run(args) -> int:
             raise
         # an edge the scenario refuses or cannot pack, or a specimen too large for the device
         raise UsageError(f"--specimen-voxels must be {error.allowed} (got {error.value!r})")
+    if args.default_bar:
+        document["default_bar"] = time_default_bar(device, args.repeats, log=lambda msg: print(msg, flush=True))
     if args.json:
         print(write_bench(document, args.json))
     return EXIT_OK
+
+
+def time_default_bar(device: str, repeats: int, log=print) -> dict:
+    """The default bar's whole run (``warpsph scenario bar`` in a process of its own, frames and
+    records written to a scratch directory) ``repeats`` times after one that compiles the kernels: each run's loop wall
+    time from its run.json, their median, and per step. A small run's step is bound by what the host
+    does around the kernels (launches, reads, frames), which the step benchmark leaves out."""
+    import json
+    import statistics
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    walls, record = [], {}
+    with tempfile.TemporaryDirectory() as scratch:
+        for k in range(repeats + 1):  # each its own process, as a user runs it
+            out = Path(scratch) / f"bar{k}"
+            run = subprocess.run([sys.executable, "-m", "warpsph", "scenario", "bar", "--device", device, "--quiet",
+                                  "--out", str(out)], capture_output=True, text=True)
+            if run.returncode != 0:
+                raise RuntimeError(f"the default bar failed:\n{run.stderr[-2000:]}")
+            record = json.loads((out / "run.json").read_text())
+            if k > 0:  # the first run compiles the kernels
+                walls.append(record["loop_wall_time_s"])
+    steps = record["derived"]["steps"]
+    median = statistics.median(walls) if walls else float("nan")
+    row = {"particles": record["derived"]["particles_total"], "steps": steps, "frames": len(record["frames"]),
+           "loop_wall_time_s": walls, "median_loop_wall_time_s": median, "time_per_step_s": median / steps}
+    log(f"default bar: {row['particles']} particles, {steps} steps, {row['frames']} frames: loop {median:.3f} s "
+        f"(median of {len(walls)}), {row['time_per_step_s'] * 1e3:.3f} ms a step")
+    return row

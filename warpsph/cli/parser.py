@@ -144,12 +144,16 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--device", metavar="DEVICE", default=None,
                        help="cpu, cuda or cuda:I (default: cuda if present, else cpu)")
     bench.add_argument("--particles-total", metavar="N", nargs="+", type=number("int", 0, integer=True),
-                       default=None, help="bar sizes (default: none with --specimen-voxels, else 24k and 195k on a "
-                       "CPU, 24k to 100M on a GPU)")
+                       default=None, help="bar sizes (default: none with --specimen-voxels or --default-bar, else "
+                       "24k and 195k on a CPU, 24k to 100M on a GPU)")
     bench.add_argument("--specimen-voxels", metavar="N", nargs="+", type=number("int", 0, integer=True),
                        default=None, help="edges of generated grain specimens of N^3 voxels of 1 um to time (the "
                        "COx-like claystone of 'scenario specimen --generate grains', rigid grains, pores and grips; "
                        "grains scaled down below 64 voxels; warpsph.studies.bench_specimen)")
+    bench.add_argument("--default-bar", action="store_true",
+                       help="also time the whole run of the default bar ('warpsph scenario bar', its frames and "
+                       "records written): the loop's wall time over --repeats runs after one that compiles, where "
+                       "a small run is bound by the host, not its kernels")
     bench.add_argument("--h-over-dx", metavar="R", nargs="+", type=number("float", 1.2, low_open=False),
                        default=[2.5], help="support radius over particle spacing")
     bench.add_argument("--steps", metavar="S", type=number("int", 0, integer=True), default=10,

@@ -450,7 +450,9 @@ def benchmark_markdown(results: Path) -> str:
              "of N^3 "
              "voxels: their step also moves the rigid grains (counted in integration) and gives their particles the "
              "matrix's stress (in damage); the floors count the bars' kernels only and are not given for them. The "
-             "analysis comes first; the tables of every result file follow it.", ""]
+             "default bar run (`--default-bar`) is the whole of `warpsph scenario bar` with its frames and records, "
+             "its loop's wall time (median of runs after one that compiles): what a small run costs, host "
+             "included. The analysis comes first; the tables of every result file follow it.", ""]
     notes = results.parent / "benchmarks_notes.md"  # the analysis first, then every file's table
     if notes.is_file():
         lines += [notes.read_text().strip(), ""]
@@ -485,6 +487,12 @@ def benchmark_markdown(results: Path) -> str:
                       f"{limits['fp32_flops_per_s'] / 1e9:.1f} GFLOP/s.", ""]
         if doc["rows"]:
             lines += _bar_table(doc, limits) + [""]
+        if doc.get("default_bar"):
+            bar = doc["default_bar"]
+            lines += _table(["default bar run", "particles", "steps", "frames", "loop wall time [s]", "ms/step"],
+                            [["`warpsph scenario bar`", f"{bar['particles']:,}", f"{bar['steps']}", f"{bar['frames']}",
+                              f"{bar['median_loop_wall_time_s']:.3f} (median of {len(bar['loop_wall_time_s'])})",
+                              f"{bar['time_per_step_s'] * 1e3:.3f}"]]) + [""]
         if doc.get("specimens"):
             header = ["specimen", "particles", "bodies", *STEP_COLUMNS, *(f"{p} [ms]" for p in doc["phases"])]
             lines += _table(header, [[row["specimen"], f"{row['particles']:,}", f"{row['bodies']}", *_step_cells(doc, row)]
