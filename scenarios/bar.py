@@ -21,7 +21,7 @@ import numpy as np
 from warpsph.core.analysis import PAPER_PEAK_DAMAGE, crossing_time, damage_peaks, damage_summary
 from warpsph.core.boundary import NoDamage, PrescribedVelocity
 from warpsph.core.model import cell_order
-from warpsph.io.output import write_csv
+from warpsph.io.output import FRAME_COMPRESSIONS, write_csv
 from warpsph.io.params import Material, Numerics, ParameterError, finite_positive, nested, param, plan_steps
 from warpsph.core.problem import Problem
 from warpsph.core.recorders import GroupHistory, ProfileAtMoment, Recorder
@@ -53,6 +53,10 @@ class BarParameters:
     end_time: float | None = param(None, "simulated time [s] (default: 1.5 L/c with L the half length, 22.2 us)",
                                    metavar="SECONDS")
     frames: int = param(20, "VTU frames after t = 0 [-]", metavar="K")
+    frame_compression: str = param("zlib", "the VTU frames' binary data: zlib (compressed, meshio's default) "
+                                   "or none (uncompressed: about 1.75 times the bytes, written an order of "
+                                   "magnitude faster, which a small run's loop spends most of its time on)",
+                                   choices=FRAME_COMPRESSIONS)
     profile_time: float | None = param(None, "also write profile_at_time.csv, the profile at this time [s] (the "
                                        "profile when the centre's D first reaches 0.28 is always written, as "
                                        "profile_at_0.28.csv)", flag="--profile-at", metavar="SECONDS")

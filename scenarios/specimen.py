@@ -27,6 +27,7 @@ import numpy as np
 
 from warpsph.core.boundary import MirrorImage, NoDamage, PrescribedDisplacement, PrescribedVelocity, grip_groups
 from warpsph.core.model import cell_order
+from warpsph.io.output import FRAME_COMPRESSIONS
 from warpsph.io.params import Material, Numerics, ParameterError, finite_positive, nested, param
 from warpsph.core.problem import Problem
 from warpsph.core.recorders import Recorder
@@ -62,10 +63,11 @@ class SpecimenParameters:
                          choices=LOADINGS)
     boundary: str = param("grips", "grips: the specimen is cut at the innermost of the support-thick layers of "
                           "the two faces normal to the axis, held there along the axis and free across it "
-                          "(frictionless), the layers beyond its mirror image, the other faces free; exact: the outer layers of every face "
-                          "are held at the closed-form displacement of the sphere in an infinite body under the "
-                          "remote stress (docs/theory_specimens.md, 'Closed forms: one ansatz for the pore and the "
-                          "bonded spheres'), which removes the finite-size error", choices=BOUNDARIES)
+                          "(frictionless), the layers beyond its mirror image, the other faces free; exact: the "
+                          "outer layers of every face are held at the closed-form displacement of the sphere in an "
+                          "infinite body under the remote stress (docs/theory_specimens.md, 'Closed forms: one "
+                          "ansatz for the pore and the bonded spheres'), which removes the finite-size error",
+                          choices=BOUNDARIES)
     remote_stress: float | None = param(None, "remote uniaxial stress S of --boundary exact [Pa] (default: a quarter "
                                         "of the matrix's E eps_t0, elastic even at a pore's 2 S)", metavar="PA")
     end_strain: float = param(1.0e-3, "nominal strain at the end: change of the grips' separation over the gauge "
@@ -88,6 +90,10 @@ class SpecimenParameters:
     hold_transits: float = param(40.0, "--boundary exact: P-wave transits of the box the load is held for after "
                                  "the ramp (a relaxed run stops earlier) [-]", metavar="K")
     frames: int = param(10, "VTU frames after t = 0 [-]", metavar="K")
+    frame_compression: str = param("zlib", "the VTU frames' binary data: zlib (compressed, meshio's default) "
+                                   "or none (uncompressed: about 1.75 times the bytes, written an order of "
+                                   "magnitude faster, which a small run's loop spends most of its time on)",
+                                   choices=FRAME_COMPRESSIONS)
     matrix: Material = nested(lambda: CLAY_MATRIX, "matrix material (default: synthetic COx-like clay, "
                               "docs/theory_specimens.md, 'Phase data of the clay rock'; TOML table [materials.matrix])",
                               prefix="matrix-", table="materials.matrix")

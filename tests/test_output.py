@@ -258,3 +258,33 @@ def test_failing_text_write_leaves_no_temporary(tmp_path, monkeypatch):
         output.write_text(tmp_path / "run.json", "{}\n")
     monkeypatch.undo()
     assert _listing(tmp_path) == []
+
+
+def test_uncompressed_frames_carry_the_same_arrays_in_more_bytes(tmp_path):
+    """--frame-compression none: the same arrays, bit for bit, through meshio and pyvista, in a file
+    with no compressor (ParaView reads both), and larger than the zlib one."""
+    points, data = _frame(200, seed=50)
+    write_vtu(tmp_path / "zlib.vtu", points, data)
+    write_vtu(tmp_path / "none.vtu", points, data, "none")
+    text = (tmp_path / "none.vtu").read_text()
+    assert "compressor" not in text and "vtkZLibDataCompressor" in (tmp_path / "zlib.vtu").read_text()
+    plain, packed = meshio.read(tmp_path / "none.vtu"), meshio.read(tmp_path / "zlib.vtu")
+    for name, values in data.items():
+        np.testing.assert_array_equal(plain.point_data[name], values)
+        np.testing.assert_array_equal(plain.point_data[name], packed.point_data[name])
+    np.testing.assert_array_equal(pv.read(tmp_path / "none.vtu").point_data["stress"], data["stress"])
+    assert (tmp_path / "none.vtu").stat().st_size > (tmp_path / "zlib.vtu").stat().st_size
+    with pytest.raises(ValueError, match="compression must be one of"):
+        write_vtu(tmp_path / "lz4.vtu", points, data, "lz4")
+
+
+def test_a_run_writes_its_frames_as_asked(tmp_path):
+    from warpsph.cli import main
+
+    out = tmp_path / "bar"
+    assert main(["scenario", "bar", "--particles", "51", "--h", "0.01", "--frames", "1", "--frame-compression", "none",
+                 "--device", "cpu", "--quiet", "--out", str(out)]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["parameters"]["frame_compression"] == "none"
+    for frame in record["frames"]:
+        assert "compressor" not in (out / frame["file"]).read_text()

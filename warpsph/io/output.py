@@ -66,19 +66,31 @@ def write_csv(path: Path, header: list[str], columns: list[np.ndarray]) -> None:
     atomic_write(path, write)
 
 
-def write_vtu(path: Path, points: np.ndarray, point_data: dict[str, np.ndarray]) -> None:
-    """Particles as VTK vertex cells with the given point data."""
+FRAME_COMPRESSIONS = ("zlib", "none")
+"""How VTU frames are written: zlib-compressed binary (meshio's default, at zlib's default level),
+or uncompressed binary, about 1.75 times the bytes and an order of magnitude faster to write
+(docs/benchmarks.md, "The small run")."""
+
+
+def write_vtu(path: Path, points: np.ndarray, point_data: dict[str, np.ndarray], compression: str = "zlib") -> None:
+    """Particles as VTK vertex cells with the given point data; ``compression`` one of
+    FRAME_COMPRESSIONS."""
+    if compression not in FRAME_COMPRESSIONS:
+        raise ValueError(f"compression must be one of {FRAME_COMPRESSIONS} (got {compression!r})")
     cells = [("vertex", np.arange(points.shape[0], dtype=np.int64).reshape(-1, 1))]
     mesh = meshio.Mesh(points=np.asarray(points, dtype=np.float64), cells=cells, point_data=point_data)
-    atomic_write(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
+    codec = None if compression == "none" else compression
+    atomic_write(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu", compression=codec))
 
 
 class PvdSeries:
     """A ParaView collection of VTU frames with their times, kept valid after every frame."""
 
-    def __init__(self, directory: Path, stem: str):
+    def __init__(self, directory: Path, stem: str, compression: str = "zlib"):
         self.directory = Path(directory)
         self.stem = stem
+        self.compression = compression
+        """One of FRAME_COMPRESSIONS."""
         self.frames: list[tuple[float, str]] = []
 
     @property
@@ -88,7 +100,7 @@ class PvdSeries:
     def add(self, time: float, points: np.ndarray, point_data: dict[str, np.ndarray]) -> Path:
         """Write frame number len(frames) at time [s] and relist the collection."""
         name = f"{self.stem}_{len(self.frames):04d}.vtu"
-        write_vtu(self.directory / name, points, point_data)
+        write_vtu(self.directory / name, points, point_data, self.compression)
         self.frames.append((time, name))
         lines = ['<?xml version="1.0"?>',
                  '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',

@@ -182,7 +182,7 @@ def run_scenario(scenario, params, out_dir: Path, device, progress: bool = False
         if comm is not None:
             record["ranks"] = comm.Get_size()
         write_json(out_dir / "run.json", record)
-        recorders = standard_recorders(model, sim, PvdSeries(out_dir, scenario.name))
+        recorders = standard_recorders(model, sim, PvdSeries(out_dir, scenario.name, params.frame_compression))
         recorders += scenario.recorders(params, problem, model, sim)
         if comm is not None:  # rank 0 gathers each step only what they read
             sim.readers = recorders
