@@ -182,7 +182,9 @@ def run_scenario(scenario, params, out_dir: Path, device, progress: bool = False
         if comm is not None:
             record["ranks"] = comm.Get_size()
         write_json(out_dir / "run.json", record)
-        recorders = standard_recorders(model, sim, PvdSeries(out_dir, scenario.name, params.frame_compression))
+        # a scenario of the protocol need not offer the choice: zlib, the frames' default, then
+        compression = getattr(params, "frame_compression", "zlib")
+        recorders = standard_recorders(model, sim, PvdSeries(out_dir, scenario.name, compression))
         recorders += scenario.recorders(params, problem, model, sim)
         if comm is not None:  # rank 0 gathers each step only what they read
             sim.readers = recorders
