@@ -201,6 +201,11 @@ class Model:
         return self.reference_positions.shape[0]
 
     @property
+    def mirrored(self) -> bool:
+        """Whether the model has grip ghosts to mirror (kernels.mirror_grips)."""
+        return self.mirror is not None and self.mirror.count > 0
+
+    @property
     def material_interfaces(self) -> bool:
         """Whether the table holds more than one deformable material, whose particles the
         kinematics pass sees across their interfaces (kernels.interfaces)."""

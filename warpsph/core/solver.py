@@ -226,7 +226,7 @@ class Solver:
                           outputs=[fields.shepard_sum, fields.correction, fields.interface_correction,
                                    fields.neighbour_count, fields.deformation_gradient, fields.strain, fields.equivalent_strain,
                                    state.densities, fields.xsph_velocity])
-            if model.mirror is not None and model.mirror.count:  # the grips' ghosts: their partners' reflected
+            if model.mirrored:  # the grips' ghosts: their partners' reflected
                 self._mirror(mirror_grips.mirror_kinematics, state.densities, fields.shepard_sum,
                              fields.equivalent_strain, fields.correction, fields.deformation_gradient, fields.strain)
             if self.halo is not None:  # the ghosts' densities and Shepard sums, for their volumes
@@ -251,8 +251,7 @@ class Solver:
                                    fields.local_stress_pk1 if smooth else fields.stress_pk1,
                                    fields.local_stress_cauchy if smooth else fields.stress_cauchy,
                                    fields.stress_correction])
-            mirrored = model.mirror is not None and model.mirror.count > 0
-            if mirrored:  # before the rigid particles' and the smoothing's averages read them
+            if model.mirrored:  # before the rigid particles' and the smoothing's averages read them
                 self._mirror(mirror_grips.mirror_stresses, fields.remaining_stiffness,
                              fields.local_stress_pk1 if smooth else fields.stress_pk1,
                              fields.local_stress_cauchy if smooth else fields.stress_cauchy, fields.stress_correction)
@@ -273,7 +272,7 @@ class Solver:
                                   fields.local_stress_pk1, fields.local_stress_cauchy, fields.correction,
                                   model.kernel, int(tl)],
                           outputs=[fields.stress_pk1, fields.stress_cauchy, fields.stress_correction])
-            if mirrored and (smooth or model.bodies.count):  # a rigid partner's stress, the smoothed ones
+            if model.mirrored and (smooth or model.bodies.count):  # a rigid partner's stress, the smoothed ones
                 self._mirror(mirror_grips.mirror_stresses, fields.remaining_stiffness, fields.stress_pk1,
                              fields.stress_cauchy, fields.stress_correction)
             if self.halo is not None:  # what the next momentum and damage passes read of the ghosts
@@ -319,8 +318,8 @@ class Solver:
                               model.ramp_time, state_in.time + dt, dt, model.damping,
                               *model.bodies.integration_inputs(state_out)],
                       outputs=[state_out.positions, state_out.displacements, state_out.velocities])
-            mirror = model.mirror
-            if mirror is not None and mirror.count:  # the grips' ghosts follow their partners
+            if model.mirrored:  # the grips' ghosts follow their partners
+                mirror = model.mirror
                 wp.launch(mirror_grips.mirror_motion, dim=mirror.count, device=dev,
                           inputs=[mirror.ghost, mirror.foot, mirror.partner, mirror.axis, model.reference_positions],
                           outputs=[state_out.positions, state_out.displacements, state_out.velocities])
